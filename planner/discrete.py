@@ -34,6 +34,12 @@ from .path import PiecewisePolyPath
 #: bisection widths of the backtracking tried in turn (a coarser one gets through
 #: some pinches where the finer one runs out of steps)
 RETRY_BISECT_TOL = (1.0 / 64, 0.25)
+#: if both fail: the ceiling is lowered to these fractions of the smooth static
+#: ceiling (:func:`smooth_ceiling`) in turn, until the pass gets through
+RETRY_CEILING = (0.6, 0.3, 0.12, 0.04, 0.01, 1e-3)
+#: largest change of log b from node to node in the smooth ceiling (the graded
+#: nodes next to the start and end pieces need log(1.05^(4/3)) = 0.065)
+CEILING_SLOPE = 0.08
 #: relative margin on the upper bounds of b (the quadratic may bulge between rows)
 UPPER_MARGIN = 2e-4
 
@@ -85,6 +91,41 @@ def _node_arrays(path, limits, constraints, grid, factor, margin):
     return h, ra, rb, rm, J, A, cap, capmid, float(b1), float(bN)
 
 
+def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
+    """A ceiling on b at the nodes that a jerk-limited motion can follow.
+
+    The static bounds at each node (b' = b'' = 0 in the rows of
+    :mod:`planner.constraints`: jerk |r3| b^(3/2) <= J, acceleration |r2| b <= A,
+    with r2, r3 the second and third derivatives of the path, one-sided from both
+    sides, and the upper bounds on b), limited to a change of log b of at most
+    CEILING_SLOPE per node both ways, from the start and end pieces' bounds b1 and bN.
+    A low enough multiple of it is followed by the greedy pass without a block: at
+    the scale lam the jerk of (b, b', b'') scales by lam^1.5 and the acceleration by
+    lam (homogeneity), so a row that fails at lam = 1 holds once lam is small."""
+    N = h.size
+    stat = np.full(N + 1, np.inf)
+    with np.errstate(divide="ignore"):
+        for r, at in ((ra, slice(0, N)), (rb, slice(1, N + 1))):
+            r2, r3 = np.abs(r[1]), np.abs(r[2])
+            jb = np.min(np.where(r3 > 0, (J / np.maximum(r3, 1e-300)) ** (2 / 3), np.inf), axis=1)
+            ab = np.min(np.where(r2 > 0, A / np.maximum(r2, 1e-300), np.inf), axis=1)
+            stat[at] = np.minimum(stat[at], np.minimum(jb, ab))
+    stat = np.minimum(stat, cap)
+    stat[1] = min(stat[1], b1)
+    stat[N - 1] = min(stat[N - 1], bN)
+    inner = stat[1:N]
+    top = float(np.max(inner[np.isfinite(inner)])) if np.any(np.isfinite(inner)) else max(b1, bN)
+    ell = np.log(np.minimum(inner, top)).tolist()
+    # running minimum of ell_j + CEILING_SLOPE |i - j|: forward, then backward
+    for i in range(1, len(ell)):
+        ell[i] = min(ell[i], ell[i - 1] + CEILING_SLOPE)
+    for i in range(len(ell) - 2, -1, -1):
+        ell[i] = min(ell[i], ell[i + 1] + CEILING_SLOPE)
+    out = np.zeros(N + 1)
+    out[1:N] = np.exp(ell)
+    return out
+
+
 def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: PathConstraints,
                    grid: np.ndarray, factor: np.ndarray, margin: float, warm=None):
     """b, d at every node of ``grid`` (b = 0 at both ends) and an info dict, as
@@ -107,7 +148,18 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     capml, capmr = np.minimum(capmid, big).tolist(), np.minimum(capmid[::-1, ::-1], big).tolist()
     capc = np.where(np.isfinite(cap), cap, big)
     failure = None
-    for tol in RETRY_BISECT_TOL:
+    ceiling = None
+    tries = [(tol, None) for tol in RETRY_BISECT_TOL] + [(RETRY_BISECT_TOL[0], lam) for lam in RETRY_CEILING]
+    for tol, lam in tries:
+        capc_now = capc
+        if lam is not None:
+            if ceiling is None:
+                ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
+            low = np.where(ceiling > 0, lam * ceiling, big)
+            capc_now = np.minimum(capc, low)
+            capr = capc_now[::-1].copy()
+            cm = np.minimum(np.minimum(capmid, big), np.minimum(low[:-1], low[1:])[:, None])
+            capml, capmr = cm.tolist(), cm[::-1, ::-1].tolist()
         try:
             bR, dR, st_b, bl_b = greedy_pass(hr, Rrl, Jr, Ar, capr.tolist(), capmr, bN, stop_at_cap=True,
                                              bisect_tol=tol)
@@ -116,10 +168,10 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
             # the backward profile is the ceiling only on the final stop: from the last
             # node where it rides the static ceiling on (the forward pass brakes into
             # interior bottlenecks itself, where its own cascade is the better brake)
-            riding = np.nonzero((B[1:-1] >= capc[1:-1] * (1 - 1e-3)))[0]
+            riding = np.nonzero((B[1:-1] >= capc_now[1:-1] * (1 - 1e-3)))[0]
             tail = int(riding[-1]) + 1 if riding.size else 0
-            capf = capc.copy()
-            capf[tail:] = np.minimum(capc[tail:], np.where(B[tail:] > 0, B[tail:], big))
+            capf = capc_now.copy()
+            capf[tail:] = np.minimum(capc_now[tail:], np.where(B[tail:] > 0, B[tail:], big))
             b, d, st_f, bl_f = greedy_pass(hl, Rl, Jl, Al, capf.tolist(), capml, b1,
                                            target=(B.tolist(), D.tolist()), tail=tail, bisect_tol=tol)
             break
@@ -132,5 +184,5 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     if not (np.all(np.isfinite(b)) and np.all(np.isfinite(d)) and np.all(b[1:-1] > 0)):
         raise PlanningError("discrete pass: a node came out at rest or not finite")
     info = {"windows": 1, "lp_solves": 0, "converged": True, "steps": st_b + st_f,
-            "blocks": bl_b + bl_f}
+            "blocks": bl_b + bl_f, "ceiling": lam}
     return b, d, info

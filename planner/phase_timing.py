@@ -142,20 +142,39 @@ class PhaseTiming:
 
     def _interval_time(self, i, w_target):
         """tau with w(tau) = w_target on interior interval(s) i: Newton on the closed
-        form (w' = v > 0), started from the linear-b value 2 w / (v0 + v(w))."""
+        form (w' = v > 0), started from the linear-b value 2 w / (v0 + v(w)), kept in
+        the bracket [0, w_target / sqrt(b_min)] (b_min the least b on [0, w_target]:
+        there w' = v >= sqrt(b_min)) and halved where a step leaves it.  Where b
+        sinks towards a turning point a plain Newton step can overshoot it (v < 0
+        beyond) and diverge; the bracket keeps it on the crossing branch."""
         w_target = np.asarray(w_target, dtype=float)
         b0, d0, k = self.b[i], self.d[i], self._k[i]
         bw = np.maximum(b0 + d0 * w_target + k * w_target**2, 0.0)
+        # least b on [0, w_target]: an end, or the vertex of the parabola inside
+        with np.errstate(divide="ignore", invalid="ignore"):
+            wv = -d0 / (2.0 * k)
+            inside = (k > 0) & (wv > 0) & (wv < w_target)
+            bmin = np.minimum(b0, bw)
+            bmin = np.where(inside, np.minimum(bmin, b0 - d0 * d0 / (4.0 * k)), bmin)
         # An interval that starts and ends at rest (b = 0 at both nodes) is never
         # crossed: its time is inf, and the planner refuses a timing law whose duration
         # is not finite (robust.py).  Silence the inf/NaN arithmetic that leads there.
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            lo = np.zeros_like(w_target)
+            hi = np.where(bmin > 0, w_target / np.sqrt(np.maximum(bmin, 1e-300)), np.inf)
             tau = 2.0 * w_target / (np.sqrt(b0) + np.sqrt(bw))
-            for _ in range(30):
+            tau = np.where(np.isfinite(hi), np.clip(tau, lo, hi), tau)
+            for _ in range(60):
                 w, v, _, _ = self._interior_state(i, tau)
-                step = (w - w_target) / np.maximum(v, 1e-300)
-                tau = tau - step
-                if np.all(np.abs(step) <= 1e-15 * np.maximum(tau, 1e-300)):
+                below = w < w_target
+                lo = np.where(below, np.maximum(lo, tau), lo)
+                hi = np.where(below, hi, np.minimum(hi, tau))
+                new = tau - (w - w_target) / np.maximum(v, 1e-300)
+                out = ~((new > lo) & (new < hi)) & np.isfinite(hi)
+                new = np.where(out, 0.5 * (lo + hi), new)
+                done = np.abs(new - tau) <= 1e-15 * np.maximum(tau, 1e-300)
+                tau = new
+                if np.all(done | ~np.isfinite(tau)):
                     break
             return np.where(np.isfinite(tau), tau, np.inf)
 

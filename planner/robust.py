@@ -266,8 +266,10 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         notes.insert(0, f"SLP on b = v^2: {grid.size - 1} intervals, {info['windows']} windows, "
                         f"{info['lp_solves']} LP solves")
     else:
+        ceiling = info.get("ceiling")
+        under = "" if ceiling is None else f", under {ceiling:g} x the smooth static ceiling (the backtracking stalled)"
         notes.insert(0, f"discrete greedy pass on b = v^2: {grid.size - 1} intervals, "
-                        f"{info['steps']} steps, {info['blocks']} blocked nodes")
+                        f"{info['steps']} steps, {info['blocks']} blocked nodes{under}")
     pieces = _pieces(path, timing, limits, constraints)
     return Plan(path, timing, "robust", pieces, tuple(notes))
 

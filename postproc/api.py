@@ -106,7 +106,9 @@ class JobResult:
         return self.block_index.get(id(block))
 
 
-def _read(program, name: str | None) -> Program:
+def read_program_input(program, name: str | None = None) -> Program:
+    """The :class:`Program` of ``program`` as :func:`retime` accepts it (text, a path,
+    or a Program, returned as is)."""
     from . import gcode_reader
 
     if isinstance(program, Program):
@@ -184,7 +186,7 @@ def retime(
         raise ValueError(f"period = {period!r} s must be > 0")
     if tolerance is not None and not (tolerance > 0 and np.isfinite(tolerance)):
         raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
-    prog = _read(program, name)
+    prog = read_program_input(program, name)
     segments = tuple(toolpath.build_segments(prog, tolerance))
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine)
 

@@ -157,10 +157,11 @@ def _progress_callback(enabled: bool):
     return cb, close
 
 
-def plan_job(in_path: str, settings: RunSettings):
+def plan_job(in_path: str, settings: RunSettings, stream: bool = False):
     """Read and plan one program (``-`` = stdin) as the command line does: the
-    :class:`postproc.api.JobResult`."""
-    from .api import retime
+    :class:`postproc.api.JobResult`.  With ``stream`` a program that cannot be
+    streamed is refused after reading, before any planning."""
+    from .api import read_program_input, retime
 
     limits, machine_name = _limits(settings)
     if in_path == "-":
@@ -169,6 +170,11 @@ def plan_job(in_path: str, settings: RunSettings):
         if not os.path.isfile(in_path):
             raise InputError(in_path, None, "no such file")
         program, name = Path(in_path), None
+    program = read_program_input(program, name)
+    if stream:
+        from .stream_writer import check_streamable
+
+        check_streamable(program)
     cb, close = _progress_callback(settings.progress)
     try:
         return retime(
@@ -221,11 +227,11 @@ def write_outputs(job, out_path: str, settings: RunSettings, report_path=None, p
 
 def run_one(in_path: str, out_path: str, settings: RunSettings, report_path=None, plot_path=None) -> dict:
     """Run one program and write its outputs; returns the report dict."""
-    format_for(out_path, settings.fmt)  # a usage error before any work
+    fmt = format_for(out_path, settings.fmt)  # a usage error before any work
     for p, what in ((out_path, "output"), (report_path, "report"), (plot_path, "plot")):
         if p and in_path != "-" and _same_file(in_path, p):
             raise UsageProblem(f"{what} {p!r} is the input file: refusing to overwrite it")
-    job = plan_job(in_path, settings)
+    job = plan_job(in_path, settings, stream=fmt != "gcode")
     return write_outputs(job, out_path, settings, report_path, plot_path)
 
 

@@ -64,9 +64,10 @@ def stream_dtype(columns=()) -> np.dtype:
     return np.dtype([(n, "<i8" if n == "line" else "<f8") for n in field_names(columns)])
 
 
-def check_streamable(job) -> None:
-    """Raise InputError at the first opaque block (its motion cannot be sampled)."""
-    for b in job.opaque_blocks():
+def check_streamable(program) -> None:
+    """Raise InputError at the first opaque block of ``program`` (a
+    :class:`postproc.program.Program`): its motion cannot be sampled."""
+    for b in (x for x in program.blocks if getattr(x, "kind", None) == "opaque"):
         cause = b.reason or ("canned cycles, G28/G30, G53, G10/G92 offsets and probing move "
                              "the machine by its own state")
         raise InputError(
@@ -121,7 +122,7 @@ def _csv_row_format(columns) -> str:
 
 def write_stream(job, out: BinaryIO, fmt: str = "csv", columns=(), period: float | None = None) -> int:
     """Write the stream of ``job`` to the binary file ``out``; returns the sample count."""
-    check_streamable(job)
+    check_streamable(job.program)
     period = job.options.period if period is None else period
     if fmt not in ("csv", "npy"):
         raise ValueError(f"stream format must be csv or npy, not {fmt!r}")

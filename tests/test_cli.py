@@ -213,3 +213,20 @@ def test_forced_exact_engine_without_plan_is_exit_2(prog, tmp_path):
     r = _run([prog, "-o", tmp_path / "o.ngc", *LIMITS, "--planner", "exact"])
     assert r.exit_code == 2
     assert r.stderr.startswith(f"{prog}:3: cannot plan the segment starting here: exact engine")
+
+
+def test_stream_refusal_comes_before_planning(tmp_path, monkeypatch):
+    """A program that cannot be streamed is refused after reading, without planning:
+    the refusal names the opaque line even if the planner would fail first."""
+    import planner.engines
+
+    def boom(*a, **kw):
+        raise AssertionError("the planner ran before the stream refusal")
+
+    monkeypatch.setattr(planner.engines, "plan_segment", boom)
+    src = tmp_path / "g28.ngc"
+    src.write_text("G21 G90\nG0 X0 Y0\nG1 X10 Y5 F600\nG28\nM2\n")
+    r = _run([src, "-o", tmp_path / "out.csv", *LIMITS, "-q"])
+    assert r.exit_code == 2
+    assert "g28.ngc:4: cannot write a stream" in r.output
+    assert not (tmp_path / "out.csv").exists()

@@ -168,3 +168,32 @@ def test_pass_budget_raises_as_data_not_hang():
     capmid = [[1e200] * 3] * 6
     with pytest.raises(Blocked):
         greedy_pass(h, R, J, A, cap, capmid, 1e-3, max_steps=2)
+
+
+def test_lowered_ceiling_plans_where_the_backtracking_stalls(monkeypatch):
+    """A 45 degree arc of R10 at the machine's jerk: the backtracking of the plain
+    pass runs out of steps (measured), the retry under a lowered smooth static
+    ceiling gets through, says so, and the plan holds every limit."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    import curves
+    import planner.discrete as discrete
+    from planner.errors import PlanningError
+
+    from planner.robust import HMAX, _end_piece_estimate
+
+    path = curves.arc(10.0, 45.0, start_deg=30.0)
+    lim = AxisLimits(jerk=curves.MACHINE_JERK)
+    pc = PathConstraints()
+    # the grid the robust engine builds for it
+    grid = build_grid(path.breaks, HMAX, _end_piece_estimate(path, lim, pc, False),
+                      _end_piece_estimate(path, lim, pc, True))
+    with monkeypatch.context() as m:
+        m.setattr(discrete, "RETRY_CEILING", ())
+        with pytest.raises(PlanningError, match="no progress"):
+            solve_discrete(path, lim, PathConstraints(), grid, np.ones(grid.size - 1), 2e-4)
+    b, d, info = solve_discrete(path, lim, PathConstraints(), grid, np.ones(grid.size - 1), 2e-4)
+    assert info["ceiling"] is not None and np.all(b[1:-1] > 0)
+    plan = plan_robust(path, lim, method="discrete")
+    assert_holds(plan, lim)

@@ -252,3 +252,25 @@ def test_phase_timing_representation_exact():
     assert tm.durations[i] == pytest.approx(np.sum(w / np.sqrt(bb)) * 0.05, rel=1e-13)
     # start piece: u = sigma t^3 / 6
     assert tm.durations[0] == pytest.approx((6 * 0.1 / ((2 / 9) * (b[1] / 0.1 ** (4 / 3)) ** 1.5)) ** (1 / 3))
+
+
+def test_interval_time_past_a_sharp_fall_of_b():
+    """An interval where b falls steeply (b'' < 0, the closed form near its turning
+    point): its time is the quadrature of du / sqrt(b).  The numbers are those of a
+    corpus segment on which a plain Newton iteration, started beyond the turning
+    point, diverged and the duration came out inf."""
+    from scipy.integrate import quad
+    h, b0, b1 = 0.0037934974545019706, 0.0013687487429349587, 0.0004729149665578499
+    d0, d1 = 1.3214171524073048, -1.7937168110318122
+    # a start piece and an end piece whose lengths match d0 and d1 (C1 at the nodes)
+    us, ue = 4 * b0 / (3 * d0), -4 * b1 / (3 * d1)
+    L = us + h + ue
+    # in u' = u / L: b' = b / L^2, d' = d / L
+    u = np.array([0.0, us, us + h, L]) / L
+    b = np.array([0.0, b0, b1, 0.0]) / L**2
+    d = np.array([0.0, d0, d1, 0.0]) / L
+    tm = PhaseTiming(u, b, d)
+    c = (d0 - d1) / h
+    ref, _ = quad(lambda x: 1 / np.sqrt(b0 + d0 * x - 0.5 * c * x * x), 0, h, limit=200)
+    assert np.isfinite(tm.duration)
+    assert tm.durations[1] == pytest.approx(ref, rel=1e-9)
