@@ -59,12 +59,16 @@ def _exact_engine():
 
 
 def plan_segment(path: PiecewisePolyPath, limits: AxisLimits,
-                 constraints: PathConstraints = PathConstraints(), engine: str = "auto") -> Plan:
-    """Plan one segment rest to rest with the chosen engine (see module docstring)."""
+                 constraints: PathConstraints = PathConstraints(), engine: str = "auto",
+                 polish: bool = True) -> Plan:
+    """Plan one segment rest to rest with the chosen engine (see module docstring).
+    ``polish``: the robust engine's method "auto" (the discrete pass, polished by the
+    SLP on small grids) if True, else "discrete" (the fast pass only)."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    method = "auto" if polish else "discrete"
     if engine == "robust":
-        return plan_robust(path, limits, constraints)
+        return plan_robust(path, limits, constraints, method=method)
     jerk_only = limits.jerk_only and constraints.empty
     if engine == "exact":
         if not jerk_only:
@@ -93,7 +97,7 @@ def plan_segment(path: PiecewisePolyPath, limits: AxisLimits,
                 why = "the exact plan exceeds the programmed feed"
             else:
                 why = f"exact engine: {getattr(out, 'reason', 'no plan')}"
-    plan = plan_robust(path, limits, constraints)
+    plan = plan_robust(path, limits, constraints, method=method)
     return replace(plan, notes=plan.notes + (f"auto: robust engine ({why})",))
 
 

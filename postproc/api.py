@@ -33,6 +33,10 @@ from .errors import InputError
 from .program import Motion, Program, Verbatim
 from .timeline import Timeline, build_timeline
 
+#: ``retime(polish=None)`` polishes the robust plans only in programs with at most this
+#: many feed segments (the polish costs about 5-12 s per segment of a few hundred
+#: knot spans, measured on the corpus)
+POLISH_MAX_SEGMENTS = 8
 #: Default interpolation period of the stream and of inverse-time G-code (s).
 DEFAULT_PERIOD = 0.001
 PLANNERS = ("auto", "exact", "robust")
@@ -53,6 +57,7 @@ class Options:
     planner: str = "auto"
     chord_error: float | None = None
     machine: str | None = None
+    polish: bool | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +156,7 @@ def retime(
     name: str | None = None,
     machine: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    polish: bool | None = None,
 ) -> JobResult:
     """Re-time a G-code program so that every axis stays within its limits.
 
@@ -170,6 +176,10 @@ def retime(
         interpolating linearly every ``period``; None: not constrained.
     name : file name used in messages (default: the path, or "<string>").
     progress : called as ``progress(done, total)`` after each planned segment.
+    polish : whether the robust engine polishes each small segment's plan with its
+        sequential LP (nearer the optimum, typically 2-7 % shorter on curved
+        segments, about 20-50 x the planning time); None (default): only in
+        programs with at most ``POLISH_MAX_SEGMENTS`` curved segments.
 
     Returns
     -------
@@ -188,7 +198,10 @@ def retime(
         raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
     prog = read_program_input(program, name)
     segments = tuple(toolpath.build_segments(prog, tolerance))
-    options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine)
+    curved = sum(1 for s in segments if isinstance(s, toolpath.Segment) and s.kind == "feed")
+    polish_now = curved <= POLISH_MAX_SEGMENTS if polish is None else bool(polish)
+    options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
+                      polish=polish_now)
 
     n_moves = sum(1 for s in segments if isinstance(s, toolpath.Segment))
     plans, items, warnings = [], [], []
@@ -216,7 +229,7 @@ def retime(
             else:
                 constraints = seg.constraints(chord_error, period if chord_error is not None else None)
             try:
-                plan = plan_segment(seg.path, limits, constraints, engine=planner)
+                plan = plan_segment(seg.path, limits, constraints, engine=planner, polish=polish_now)
             except (LimitError, ExactEngineError) as e:  # a missing limit; a forced engine without a plan
                 raise InputError(first.file, first.line, f"cannot plan the segment starting here: {e}") from None
             except Exception as e:  # the planner failed: a bug, reported where it happened

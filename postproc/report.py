@@ -192,6 +192,7 @@ def build_report(job) -> dict:
             "tolerance_mm": _r(opt.tolerance),
             "period_s": _r(opt.period),
             "planner": opt.planner,
+            "polish": opt.polish,
             "chord_error_mm": _r(opt.chord_error),
         },
         "cycle_time": {"planned_s": _r(job.duration), "programmed_s": _r(claimed)},
