@@ -37,9 +37,11 @@ RETRY_BISECT_TOL = (1.0 / 64, 0.25)
 #: if both fail: the ceiling is lowered to these fractions of the smooth static
 #: ceiling (:func:`smooth_ceiling`) in turn, until the pass gets through
 RETRY_CEILING = (0.6, 0.3, 0.12, 0.04, 0.01, 1e-3)
-#: largest change of log b from node to node in the smooth ceiling (the graded
-#: nodes next to the start and end pieces need log(1.05^(4/3)) = 0.065)
-CEILING_SLOPE = 0.08
+#: how fast the smooth ceiling's path speed may rise and fall along the path, as
+#: fractions of a jerk-limited (2.6 sqrt(J) per unit length in V^(3/2)) and an
+#: acceleration-limited (2 A in V^2) start from rest: see :func:`smooth_ceiling`
+CEILING_JERK = 1.0
+CEILING_ACCEL = 0.5
 #: relative margin on the upper bounds of b (the quadratic may bulge between rows)
 UPPER_MARGIN = 2e-4
 
@@ -97,11 +99,17 @@ def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
     The static bounds at each node (b' = b'' = 0 in the rows of
     :mod:`planner.constraints`: jerk |r3| b^(3/2) <= J, acceleration |r2| b <= A,
     with r2, r3 the second and third derivatives of the path, one-sided from both
-    sides, and the upper bounds on b), limited to a change of log b of at most
-    CEILING_SLOPE per node both ways, from the start and end pieces' bounds b1 and bN.
-    A low enough multiple of it is followed by the greedy pass without a block: at
-    the scale lam the jerk of (b, b', b'') scales by lam^1.5 and the acceleration by
-    lam (homogeneity), so a row that fails at lam = 1 holds once lam is small."""
+    sides, and the upper bounds on b), then limited in how fast the path speed V
+    may rise away from any node, along the path length s, both ways:
+
+        V^(3/2) <= V_j^(3/2) + CEILING_JERK sqrt(J_min) |s - s_j|
+        V^2     <= V_j^2     + CEILING_ACCEL 2 A_min |s - s_j|
+
+    (from rest under a constant path jerk J, V^(3/2) = (3^(3/2)/2) sqrt(J) s, under a
+    constant acceleration V^2 = 2 A s: so the ceiling rises and falls at a fraction
+    of what one axis can do).  A low enough multiple of it is followed by the greedy
+    pass without a block: at the scale lam the jerk of (b, b', b'') scales by
+    lam^1.5 and the acceleration by lam (homogeneity)."""
     N = h.size
     stat = np.full(N + 1, np.inf)
     with np.errstate(divide="ignore"):
@@ -113,16 +121,28 @@ def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
     stat = np.minimum(stat, cap)
     stat[1] = min(stat[1], b1)
     stat[N - 1] = min(stat[N - 1], bN)
-    inner = stat[1:N]
-    top = float(np.max(inner[np.isfinite(inner)])) if np.any(np.isfinite(inner)) else max(b1, bN)
-    ell = np.log(np.minimum(inner, top)).tolist()
-    # running minimum of ell_j + CEILING_SLOPE |i - j|: forward, then backward
-    for i in range(1, len(ell)):
-        ell[i] = min(ell[i], ell[i - 1] + CEILING_SLOPE)
-    for i in range(len(ell) - 2, -1, -1):
-        ell[i] = min(ell[i], ell[i + 1] + CEILING_SLOPE)
+    speed = np.empty(N + 1)
+    speed[:N] = np.linalg.norm(ra[0], axis=1)
+    speed[N] = np.linalg.norm(rb[0][-1])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * h * (speed[:-1] + np.linalg.norm(rb[0], axis=1)))])
+    inner = slice(1, N)
+    V = speed[inner] * np.sqrt(np.minimum(stat[inner], 1e300))
     out = np.zeros(N + 1)
-    out[1:N] = np.exp(ell)
+    Jm = float(np.min(J))
+    Am = float(np.min(A))
+    for power, k in ((1.5, CEILING_JERK * np.sqrt(Jm)), (2.0, CEILING_ACCEL * 2.0 * Am)):
+        if not np.isfinite(k):
+            continue
+        W = (V ** power).tolist()
+        ds = np.diff(s[inner]).tolist()
+        # running minimum of W_j + k |s_i - s_j|: forward, then backward
+        for i in range(1, len(W)):
+            W[i] = min(W[i], W[i - 1] + k * ds[i - 1])
+        for i in range(len(W) - 2, -1, -1):
+            W[i] = min(W[i], W[i + 1] + k * ds[i])
+        V = np.asarray(W) ** (1.0 / power)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out[inner] = np.where(speed[inner] > 0, (V / speed[inner]) ** 2, stat[inner])
     return out
 
 

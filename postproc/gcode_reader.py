@@ -616,9 +616,18 @@ class _Reader:
             return
 
         if motion_code is not None:
+            # G80 ends a canned cycle (opaque like the cycle: where the cycle leaves the
+            # tool is the machine's business); with no cycle active it only clears the
+            # motion mode, a plain mode change
+            in_cycle = self.motion in _CANNED
             self.motion = None if motion_code == 800 else motion_code
             if motion_code == 800:
-                self._emit_simple(src, "opaque", "G80 (canned cycle cancel)", rest_reasons, dwell, after)
+                if has_axes:
+                    raise _Fail("axis words with G80 (LinuxCNC: cannot use axis values with G80)")
+                if in_cycle:
+                    self._emit_simple(src, "opaque", "G80 (canned cycle cancel)", rest_reasons, dwell, after)
+                else:
+                    self._emit_simple(src, None, "", rest_reasons, dwell, after)
                 return
         if self.motion is None and has_axes:
             raise _Fail("axis words without a motion mode (none active: start, G80 or G5.3)")

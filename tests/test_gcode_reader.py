@@ -582,3 +582,16 @@ def test_every_canned_cycle_is_opaque_and_modal(cycle):
     kinds = [(b.source.line, b.kind) for b in p.blocks if isinstance(b, Verbatim)]
     assert (4, "opaque") in kinds and (5, "opaque") in kinds and (6, "opaque") in kinds
     assert not [m for m in p.motions if m.source.line >= 4]
+
+
+def test_g80_without_a_cycle_is_a_mode_change():
+    """G80 on a setup line (as CAM headers write it) clears the motion mode and is
+    not opaque: the program stays streamable.  After a cycle it stays opaque; with
+    axis words it is an error, as in LinuxCNC."""
+    p = read_program(HEAD + "G17 G90 G21 G40 G80 G64 P0.1\nG0 X0 Y0\nG1 X1 F100\n", "g.ngc")
+    assert not [b for b in p.blocks if isinstance(b, Verbatim) and b.kind == "opaque"]
+    assert [m.kind for m in p.motions] == ["rapid", "rapid", "line"]
+    p = read_program(HEAD + "G81 X1 Y1 Z-1 R1 F100\nG80\n", "g.ngc")
+    assert [b.source.line for b in p.blocks if isinstance(b, Verbatim) and b.kind == "opaque"] == [3, 4]
+    with pytest.raises(GCodeError, match=r"g\.ngc:3: axis words with G80"):
+        read_program(HEAD + "G80 X1\n", "g.ngc")
