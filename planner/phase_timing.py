@@ -146,7 +146,9 @@ class PhaseTiming:
         the bracket [0, w_target / sqrt(b_min)] (b_min the least b on [0, w_target]:
         there w' = v >= sqrt(b_min)) and halved where a step leaves it.  Where b
         sinks towards a turning point a plain Newton step can overshoot it (v < 0
-        beyond) and diverge; the bracket keeps it on the crossing branch."""
+        beyond) and diverge, or land on the closed form's second crossing after the
+        turning point; the bracket, which counts a point with v <= 0 as beyond the
+        crossing, keeps it on the first one."""
         w_target = np.asarray(w_target, dtype=float)
         b0, d0, k = self.b[i], self.d[i], self._k[i]
         bw = np.maximum(b0 + d0 * w_target + k * w_target**2, 0.0)
@@ -166,7 +168,10 @@ class PhaseTiming:
             tau = np.where(np.isfinite(hi), np.clip(tau, lo, hi), tau)
             for _ in range(60):
                 w, v, _, _ = self._interior_state(i, tau)
-                below = w < w_target
+                # before the first crossing v > 0 (b > 0 on the interval); beyond it the
+                # closed form may turn (v < 0) and come back below w_target: that is
+                # "beyond", not "before"
+                below = (w < w_target) & (v > 0)
                 lo = np.where(below, np.maximum(lo, tau), lo)
                 hi = np.where(below, hi, np.minimum(hi, tau))
                 new = tau - (w - w_target) / np.maximum(v, 1e-300)

@@ -254,14 +254,18 @@ def test_phase_timing_representation_exact():
     assert tm.durations[0] == pytest.approx((6 * 0.1 / ((2 / 9) * (b[1] / 0.1 ** (4 / 3)) ** 1.5)) ** (1 / 3))
 
 
-def test_interval_time_past_a_sharp_fall_of_b():
+@pytest.mark.parametrize("h, b0, b1, d0, d1", [
+    # CAMotics buildbotics: plain Newton diverged (duration inf)
+    (0.0037934974545019706, 0.0013687487429349587, 0.0004729149665578499, 1.3214171524073048, -1.7937168110318122),
+    # CAMotics scorpion: a bracket without the sign of v found the closed form's second
+    # crossing, after its turning point (0.3647 s instead of 0.1563 s; the stream jumped)
+    (0.004108153915315549, 0.0004926010346836974, 0.00012689390987315587, 0.5928146965397394, -0.7708543378721413),
+])
+def test_interval_time_past_a_sharp_fall_of_b(h, b0, b1, d0, d1):
     """An interval where b falls steeply (b'' < 0, the closed form near its turning
-    point): its time is the quadrature of du / sqrt(b).  The numbers are those of a
-    corpus segment on which a plain Newton iteration, started beyond the turning
-    point, diverged and the duration came out inf."""
+    point): its time is the quadrature of du / sqrt(b).  The numbers are those of
+    corpus segments on which earlier iterations went wrong."""
     from scipy.integrate import quad
-    h, b0, b1 = 0.0037934974545019706, 0.0013687487429349587, 0.0004729149665578499
-    d0, d1 = 1.3214171524073048, -1.7937168110318122
     # a start piece and an end piece whose lengths match d0 and d1 (C1 at the nodes)
     us, ue = 4 * b0 / (3 * d0), -4 * b1 / (3 * d1)
     L = us + h + ue
@@ -274,3 +278,4 @@ def test_interval_time_past_a_sharp_fall_of_b():
     ref, _ = quad(lambda x: 1 / np.sqrt(b0 + d0 * x - 0.5 * c * x * x), 0, h, limit=200)
     assert np.isfinite(tm.duration)
     assert tm.durations[1] == pytest.approx(ref, rel=1e-9)
+
