@@ -36,7 +36,7 @@ from .path import PiecewisePolyPath
 RETRY_BISECT_TOL = (1.0 / 64, 0.25)
 #: if both fail: the ceiling is lowered to these fractions of the smooth static
 #: ceiling (:func:`smooth_ceiling`) in turn, until the pass gets through
-RETRY_CEILING = (0.6, 0.3, 0.12, 0.04, 0.01, 1e-3)
+RETRY_CEILING = (0.85, 0.6, 0.3, 0.12, 0.04, 0.01, 1e-3)
 #: how fast the smooth ceiling's path speed may rise and fall along the path, as
 #: fractions of a jerk-limited (2.6 sqrt(J) per unit length in V^(3/2)) and an
 #: acceleration-limited (2 A in V^2) start from rest: see :func:`smooth_ceiling`
