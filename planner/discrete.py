@@ -147,9 +147,12 @@ def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
 
 
 def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: PathConstraints,
-                   grid: np.ndarray, factor: np.ndarray, margin: float, warm=None):
+                   grid: np.ndarray, factor: np.ndarray, margin: float, warm=None, hint=None):
     """b, d at every node of ``grid`` (b = 0 at both ends) and an info dict, as
-    :func:`planner.windowing.solve_windows` (``warm`` is accepted and unused)."""
+    :func:`planner.windowing.solve_windows` (``warm`` is accepted and unused).
+    ``hint``: the info dict of an earlier solve of the same path (the robust
+    engine's re-solves on a changed grid): if that one needed a lowered ceiling,
+    the tries start at its level, since the plain passes would stall again."""
     N = grid.size - 1
     if N < 5:
         raise PlanningError("discrete pass: the grid needs at least 5 intervals")
@@ -170,6 +173,8 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     failure = None
     ceiling = None
     tries = [(tol, None) for tol in RETRY_BISECT_TOL] + [(RETRY_BISECT_TOL[0], lam) for lam in RETRY_CEILING]
+    if hint is not None and hint.get("ceiling") is not None:
+        tries = [t for t in tries if t[1] is not None and t[1] <= hint["ceiling"]]
     for tol, lam in tries:
         capc_now = capc
         if lam is not None:

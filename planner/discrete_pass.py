@@ -48,6 +48,9 @@ LAMBDAS = (1.0, 0.999, 0.995, 0.98, 0.95, 0.9, 0.8, 0.65, 0.5, 0.3)
 
 #: b may fall by at most this factor over one interval (a sharper fall is a block)
 FLOOR = 0.05
+#: steps per node (plus 200,000) before a pass gives up (raises Blocked)
+STEP_BUDGET = 20
+STEP_BASE = 200_000
 #: bracket width at which the bisection on one node's braking amount stops
 BISECT_TOL = 1.0 / 64
 
@@ -197,7 +200,7 @@ def greedy_pass(h, R, J, A, cap, capmid, b1, target=None, max_steps=None, tail=0
     tlo = [0.0] * N
     thi = [1.0] * N
     if max_steps is None:
-        max_steps = 50 * N + 20000
+        max_steps = STEP_BUDGET * N + STEP_BASE
     b1 = min(cap[1], b1)
     b[1] = b1
     d[1] = 4.0 * b1 / (3.0 * h[0])

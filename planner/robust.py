@@ -164,7 +164,7 @@ def _first_accel_peak(timing: PhaseTiming, reverse: bool):
     return None
 
 
-def solve_windows(path, limits, constraints, grid, factor, margin, warm=None):
+def solve_windows(path, limits, constraints, grid, factor, margin, warm=None, hint=None):
     """:func:`planner.windowing.solve_windows`, retried with windows 2x and 4x as
     large if a window's LP fails (a committed state without continuation)."""
     for size in (1, 2, 4):
@@ -222,7 +222,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         if abs(np.log(us2 / us)) > 0.7 or abs(np.log(ue2 / ue)) > 0.7:
             grid = build_grid(mandatory, HMAX, us2, ue2)
             factor = np.ones(grid.size - 1)
-            b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing)
+            b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
             timing = PhaseTiming(grid, b, d)
     measured = None
     for round_ in range(MAX_TIGHTEN if name == "slp" else MAX_TIGHTEN_DISCRETE):
@@ -244,7 +244,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         new_grid = np.unique(np.concatenate([grid, mids[(mids > grid[1]) & (mids < grid[-2])]]))
         iv = np.clip(np.searchsorted(grid, 0.5 * (new_grid[:-1] + new_grid[1:])) - 1, 0, grid.size - 2)
         factor, grid = factor[iv], new_grid
-        b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing)
+        b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
         timing = PhaseTiming(grid, b, d)
         notes.append(f"tightened {int(bad.sum())} intervals (round {round_ + 1})")
     for _ in range(5):

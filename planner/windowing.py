@@ -42,7 +42,7 @@ def _interval_lengths(path: PiecewisePolyPath, grid: np.ndarray) -> np.ndarray:
 
 
 def solve_windows(path: PiecewisePolyPath, limits: AxisLimits, constraints: PathConstraints,
-                  grid: np.ndarray, factor: np.ndarray, margin: float, warm=None, size: int = 1):
+                  grid: np.ndarray, factor: np.ndarray, margin: float, warm=None, size: int = 1, hint=None):
     """b, d at every node of ``grid`` (b = 0 at both ends), and an info dict.
 
     ``warm`` (optional) is a previous :class:`planner.phase_timing.PhaseTiming` of the

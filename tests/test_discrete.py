@@ -171,24 +171,20 @@ def test_pass_budget_raises_as_data_not_hang():
 
 
 def test_lowered_ceiling_plans_where_the_backtracking_stalls(monkeypatch):
-    """A 45 degree arc of R10 at the machine's jerk: the backtracking of the plain
-    pass runs out of steps (measured), the retry under a lowered smooth static
-    ceiling gets through, says so, and the plan holds every limit."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-    import curves
+    """When the backtracking runs out of steps (forced here by a step budget of 3 per
+    node; on real programs it happens on cascades of sharp bottlenecks, e.g. 7 of the
+    17 curved segments of CAMotics' buildbotics at the old budget), the retry under a
+    lowered smooth static ceiling gets through, says so, and the plan holds every
+    limit.  Without the retry the same budget fails."""
     import planner.discrete as discrete
+    import planner.discrete_pass as discrete_pass
     from planner.errors import PlanningError
 
-    from planner.robust import HMAX, _end_piece_estimate
-
-    path = curves.arc(10.0, 45.0, start_deg=30.0)
-    lim = AxisLimits(jerk=curves.MACHINE_JERK)
-    pc = PathConstraints()
-    # the grid the robust engine builds for it
-    grid = build_grid(path.breaks, HMAX, _end_piece_estimate(path, lim, pc, False),
-                      _end_piece_estimate(path, lim, pc, True))
+    path = PiecewisePolyPath.polynomial([[0, 0], [1, 0], [0, 1]])
+    lim = AxisLimits(jerk=[1, 1, 1])
+    grid = build_grid(path.breaks, 1 / 240, 1e-3, 1e-3)
+    monkeypatch.setattr(discrete_pass, "STEP_BUDGET", 3)
+    monkeypatch.setattr(discrete_pass, "STEP_BASE", 0)
     with monkeypatch.context() as m:
         m.setattr(discrete, "RETRY_CEILING", ())
         with pytest.raises(PlanningError, match="no progress"):
@@ -196,4 +192,7 @@ def test_lowered_ceiling_plans_where_the_backtracking_stalls(monkeypatch):
     b, d, info = solve_discrete(path, lim, PathConstraints(), grid, np.ones(grid.size - 1), 2e-4)
     assert info["ceiling"] is not None and np.all(b[1:-1] > 0)
     plan = plan_robust(path, lim, method="discrete")
+    assert "smooth static ceiling" in plan.notes[0]
     assert_holds(plan, lim)
+    # slower than the unconstrained pass, never faster than the optimum
+    assert plan.duration >= T_PAPER * (1 - 1e-6)
