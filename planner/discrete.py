@@ -38,7 +38,7 @@ RETRY_BISECT_TOL = (1.0 / 64, 0.25)
 #: ceiling (:func:`smooth_ceiling`) in turn, until the pass gets through
 RETRY_CEILING = (0.85, 0.6, 0.3, 0.12, 0.04, 0.01, 1e-3)
 #: how fast the smooth ceiling's path speed may rise and fall along the path, as
-#: fractions of a jerk-limited (2.6 sqrt(J) per unit length in V^(3/2)) and an
+#: fractions of a jerk-limited (2.12 sqrt(J) per unit length in V^(3/2)) and an
 #: acceleration-limited (2 A in V^2) start from rest: see :func:`smooth_ceiling`
 CEILING_JERK = 1.0
 CEILING_ACCEL = 0.5
@@ -105,9 +105,10 @@ def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
         V^(3/2) <= V_j^(3/2) + CEILING_JERK sqrt(J_min) |s - s_j|
         V^2     <= V_j^2     + CEILING_ACCEL 2 A_min |s - s_j|
 
-    (from rest under a constant path jerk J, V^(3/2) = (3^(3/2)/2) sqrt(J) s, under a
-    constant acceleration V^2 = 2 A s: so the ceiling rises and falls at a fraction
-    of what one axis can do).  A low enough multiple of it is followed by the greedy
+    (from rest under a constant path jerk J, V = J t^2/2 and s = J t^3/6 give
+    V^(3/2) = (3/sqrt(2)) sqrt(J) s = 2.12 sqrt(J) s; under a constant acceleration
+    V^2 = 2 A s: so the ceiling rises and falls at about half of what the slowest
+    axis could do alone).  A low enough multiple of it is followed by the greedy
     pass without a block: at the scale lam the jerk of (b, b', b'') scales by
     lam^1.5 and the acceleration by lam (homogeneity)."""
     N = h.size
