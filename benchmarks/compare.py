@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from planner.limits import AxisLimits  # noqa: E402
 from postproc.machine_profile import load_profile, merge_limits, resolve_profile_path  # noqa: E402
 
-CORPUS = Path("/work/shared/corpus")
+CORPUS = ROOT.parent / "shared" / "corpus"
 PERIOD = 0.001
 #: table rows: jerkpost, the baseline cut at every block (acceleration zero at each block
 #: boundary), and the idealised baseline that runs tangent block chains as one curve
