@@ -15,12 +15,17 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from planner import AxisLimits, PiecewisePolyPath
+# run from a checkout without installing: the repository root first
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from planner import AxisLimits, PiecewisePolyPath  # noqa: E402
 from planner.greedy import plan_exact
 
 

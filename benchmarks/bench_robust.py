@@ -16,8 +16,12 @@ import resource
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+# run from a checkout without installing: the repository root first
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 DEFAULT_SIZES = (100, 1000, 5000, 20000, 100000)
 
