@@ -177,9 +177,9 @@ def retime(
     name : file name used in messages (default: the path, or "<string>").
     progress : called as ``progress(done, total)`` after each planned segment.
     polish : whether the robust engine polishes each small segment's plan with its
-        sequential LP (nearer the optimum, typically 2-7 % shorter on curved
-        segments, about 20-50 x the planning time); None (default): only in
-        programs with at most ``POLISH_MAX_SEGMENTS`` curved segments.
+        sequential LP (nearer the optimum: 2.6-7.0 % shorter on three measured CAM
+        segments, at 5-45 x the planning time); None (default): only in
+        programs with at most ``POLISH_MAX_SEGMENTS`` feed segments.
 
     Returns
     -------

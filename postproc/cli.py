@@ -331,7 +331,7 @@ def _limit_opts(f):
 @click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
 @click.option("--polish/--no-polish", default=None,
               help="polish each small robust plan with the sequential LP (slower, a few % shorter); "
-                   "default: only for programs with at most 8 curved segments")
+                   "default: only for programs with at most 8 feed segments")
 @click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
 @click.option("--report", "report_path", metavar="FILE.json", help="write the JSON report")
 @click.option("--plot", "plot_path", metavar="FILE.png", help="write the plot (needs matplotlib)")
