@@ -51,6 +51,9 @@ FLOOR = 0.05
 #: steps per node (plus 200,000) before a pass gives up (raises Blocked)
 STEP_BUDGET = 20
 STEP_BASE = 200_000
+#: ... or after this many steps without reaching a node further than before (a stall:
+#: the backtracking circles around one bottleneck)
+STALL_STEPS = 100_000
 #: bracket width at which the bisection on one node's braking amount stops
 BISECT_TOL = 1.0 / 64
 
@@ -207,10 +210,14 @@ def greedy_pass(h, R, J, A, cap, capmid, b1, target=None, max_steps=None, tail=0
     i = 1
     steps = 0
     blocks = 0
+    reached, reached_at = 1, 0  # the furthest node so far, and the step it was reached at
     while i < N - 1:
         steps += 1
-        if steps > max_steps:
-            raise Blocked(f"discrete pass: no progress after {steps} steps (node {i} of {N})")
+        if steps > max_steps or steps - reached_at > STALL_STEPS:
+            raise Blocked(f"discrete pass: no progress after {steps} steps (node {i} of {N}, "
+                          f"furthest {reached})")
+        if i > reached:
+            reached, reached_at = i, steps
         bi, di = b[i], d[i]
         cprev = cs[i - 1] if i > 1 else 0.0
         lo, hi, capped = _interval(i, bi, di, cprev, h, R, J, A, cap, capmid)
