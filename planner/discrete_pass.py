@@ -62,6 +62,20 @@ class Blocked(RuntimeError):
     """The pass did not finish within its step budget."""
 
 
+def _clip(p, q, lim, lo, hi):
+    """[lo, hi] narrowed to the c with |p c + q| <= lim (one row of an interval's
+    bounds on c); None if no c meets it (p = 0 and |q| > lim)."""
+    if p != 0.0:
+        x1 = (-lim - q) / p
+        x2 = (lim - q) / p
+        if x1 > x2:
+            x1, x2 = x2, x1
+        return (x1 if x1 > lo else lo), (x2 if x2 < hi else hi)
+    if abs(q) > lim:
+        return None
+    return lo, hi
+
+
 def _interval(i, b, d, cprev, h, R, J, A, cap, capmid):
     """(c_lo, c_hi, hi_from_cap) of interval i from the state (b, d) at node i.
 
@@ -83,27 +97,19 @@ def _interval(i, b, d, cprev, h, R, J, A, cap, capmid):
         p = 0.5 * r[k]
         q = r[6 + k] * b + 1.5 * r[3 + k] * d
         lim = Jk / sb
-        if p != 0.0:
-            x1 = (-lim - q) / p; x2 = (lim - q) / p
-            if x1 > x2:
-                x1, x2 = x2, x1
-            if x1 > lo: lo = x1
-            if x2 < hi: hi = x2
-        elif abs(q) > lim:
+        w = _clip(p, q, lim, lo, hi)
+        if w is None:
             return 1.0, -1.0, False
+        lo, hi = w
         Ak = A[3 * i + k]
         if Ak != math.inf:
             # acceleration at node i+1
             p = r[12 + k] * h2 + 0.5 * r[9 + k] * hh
             q = r[12 + k] * bl + 0.5 * r[9 + k] * d
-            if p != 0.0:
-                x1 = (-Ak - q) / p; x2 = (Ak - q) / p
-                if x1 > x2:
-                    x1, x2 = x2, x1
-                if x1 > lo: lo = x1
-                if x2 < hi: hi = x2
-            elif abs(q) > Ak:
+            w = _clip(p, q, Ak, lo, hi)
+            if w is None:
                 return 1.0, -1.0, False
+            lo, hi = w
     capped = False
     x = (cap[i + 1] - bl) / h2
     if x < hi:
@@ -135,8 +141,7 @@ def _interval(i, b, d, cprev, h, R, J, A, cap, capmid):
         # look one interval ahead: with c = 0 on interval i+1 (no braking there)
         # must keep b_{i+2} under its cap (no overshoot when riding a cap)
         h1 = h[i + 1]
-        cn = 0.0
-        x = (cap[i + 2] - bl - h1 * d - 0.5 * cn * h1 * h1) / (h2 + h1 * hh)
+        x = (cap[i + 2] - bl - h1 * d) / (h2 + h1 * hh)
         if x < hi:
             hi = x if x >= lo else lo
             capped = True
@@ -157,26 +162,18 @@ def _interval(i, b, d, cprev, h, R, J, A, cap, capmid):
             p = r[15 + k] * h2 + 1.5 * r[12 + k] * hh + 0.5 * r[9 + k]
             q = r[15 + k] * bl + 1.5 * r[12 + k] * d
             lim = Jk / sb1
-            if p != 0.0:
-                x1 = (-lim - q) / p; x2 = (lim - q) / p
-                if x1 > x2:
-                    x1, x2 = x2, x1
-                if x1 > lo2: lo2 = x1
-                if x2 < hi2: hi2 = x2
-            elif abs(q) > lim:
+            w = _clip(p, q, lim, lo2, hi2)
+            if w is None:
                 return 1.0, -1.0, False
+            lo2, hi2 = w
             # middle: b = bm + c h^2/8, b' = d + c h/2
             p = r[24 + k] * 0.25 * h2 + 0.75 * r[21 + k] * hh + 0.5 * r[18 + k]
             q = r[24 + k] * bm + 1.5 * r[21 + k] * d
             lim = Jk / sbm
-            if p != 0.0:
-                x1 = (-lim - q) / p; x2 = (lim - q) / p
-                if x1 > x2:
-                    x1, x2 = x2, x1
-                if x1 > lo2: lo2 = x1
-                if x2 < hi2: hi2 = x2
-            elif abs(q) > lim:
+            w = _clip(p, q, lim, lo2, hi2)
+            if w is None:
                 return 1.0, -1.0, False
+            lo2, hi2 = w
         if lo2 > hi2 or abs(hi2 - c) <= 1e-9 * (abs(c) + 1e-300):
             break
         c = hi2

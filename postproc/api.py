@@ -103,7 +103,7 @@ class JobResult:
         return build_report(self)
 
     def opaque_blocks(self) -> tuple[Verbatim, ...]:
-        return tuple(b for b in self.program.blocks if isinstance(b, Verbatim) and b.kind == "opaque")
+        return self.program.opaque
 
     def block_timing(self, block: Motion) -> tuple[float, float] | None:
         """Global (start, end) time of a motion block in the plan, None if it was not
@@ -282,12 +282,11 @@ def retime(
     if tail:
         items.append(("event_at", t_now, tail))
     timeline = build_timeline(items)
-    for b in prog.blocks:
-        if isinstance(b, Verbatim) and b.kind == "opaque":
-            warnings.append(
-                f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
-                "the motion after it depends on the machine's own state (G-code output only, no stream)"
-            )
+    for b in prog.opaque:
+        warnings.append(
+            f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
+            "the motion after it depends on the machine's own state (G-code output only, no stream)"
+        )
     return JobResult(
         program=prog,
         segments=segments,

@@ -363,3 +363,9 @@ class Program:
     @property
     def motions(self) -> tuple[Motion, ...]:
         return tuple(b for b in self.blocks if isinstance(b, Motion))
+
+    @property
+    def opaque(self) -> tuple[Verbatim, ...]:
+        """The blocks passed through unplanned whose motion depends on the machine's
+        own state (canned cycles, G28/G30, G53, offsets, probing, unknown starts)."""
+        return tuple(b for b in self.blocks if isinstance(b, Verbatim) and b.kind == "opaque")

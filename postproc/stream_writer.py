@@ -67,7 +67,7 @@ def stream_dtype(columns=()) -> np.dtype:
 def check_streamable(program) -> None:
     """Raise InputError at the first opaque block of ``program`` (a
     :class:`postproc.program.Program`): its motion cannot be sampled."""
-    for b in (x for x in program.blocks if getattr(x, "kind", None) == "opaque"):
+    for b in program.opaque:
         cause = b.reason or ("canned cycles, G28/G30, G53, G10/G92 offsets and probing move "
                              "the machine by its own state")
         raise InputError(

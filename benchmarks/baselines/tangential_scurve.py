@@ -389,9 +389,7 @@ class BaselineJob:
         return self.timeline.duration
 
     def opaque_blocks(self):
-        from postproc.program import Verbatim
-
-        return tuple(b for b in self.program.blocks if isinstance(b, Verbatim) and b.kind == "opaque")
+        return self.program.opaque
 
 
 @dataclass(frozen=True)
