@@ -47,7 +47,9 @@ def solve_windows(path: PiecewisePolyPath, limits: AxisLimits, constraints: Path
 
     ``warm`` (optional) is a previous :class:`planner.phase_timing.PhaseTiming` of the
     same path: its b seeds the SLP (re-solves after local tightening).  ``size``
-    multiplies the window sizes (a retry after a :class:`PlanningError`)."""
+    multiplies the window sizes (a retry after a :class:`PlanningError`).  ``hint``
+    (the previous solve's info, see :func:`planner.discrete.solve_discrete`) is
+    accepted and unused."""
     commit, min_la, single = COMMIT * size, MIN_LOOKAHEAD * size, SINGLE_WINDOW * size
     N = grid.size - 1
     jerk = limits.jerk * (1.0 - margin)
