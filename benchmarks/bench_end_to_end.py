@@ -1,7 +1,7 @@
 """End-to-end benchmarks of the command line's work (run by hand; figures in README).
 
     python3 benchmarks/bench_end_to_end.py                 # both parts
-    python3 benchmarks/bench_end_to_end.py gcode [--blocks 100000]
+    python3 benchmarks/bench_end_to_end.py gcode [--blocks 100000] [--jobs 2]
     python3 benchmarks/bench_end_to_end.py stream [--hours 1]
 
 gcode   the 100,000-block surfacing program (benchmarks/gen_surface_program.py, seed
@@ -13,7 +13,8 @@ stream  a program of about ``--hours`` hours (slow zig-zag passes, F120, reversi
         memory under 2 GB.
 
 Each part runs in a fresh subprocess so that its peak resident memory (ru_maxrss) is
-its own.  Stages are timed apart: read + fit, plan, write.
+its own (with ``--jobs``, the largest of it and its workers).  Stages are timed
+apart: read, fit, plan, write; the wall time is read + retime (fit and plan) + write.
 """
 
 from __future__ import annotations
@@ -33,7 +34,11 @@ sys.path.insert(0, str(REPO))
 
 
 def _peak_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    """Peak resident memory (MB) of this process and, separately counted, of the
+    largest worker process it waited for (``--jobs``)."""
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return max(own, child) / 1024.0
 
 
 def _limits():
@@ -42,8 +47,9 @@ def _limits():
     return merge_limits(load_profile(resolve_profile_path("linuxcnc_scurve")))
 
 
-def _timed_job(path: Path):
-    """read + segments + plans, with stage times (s)."""
+def _timed_job(path: Path, jobs: int):
+    """read, then retime (fit + plan), with stage times (s); the fit alone is timed
+    apart beforehand (not part of the wall time) to split retime's time."""
     from postproc import api, gcode_reader, toolpath
 
     t0 = time.perf_counter()
@@ -51,12 +57,14 @@ def _timed_job(path: Path):
     t1 = time.perf_counter()
     segs = toolpath.build_segments(prog, None)
     t2 = time.perf_counter()
-    job = api.retime(prog, _limits())  # builds the segments again: subtract below
+    job = api.retime(prog, _limits(), jobs=jobs)
     t3 = time.perf_counter()
-    return job, {"read_s": t1 - t0, "fit_s": t2 - t1, "plan_s": (t3 - t2) - (t2 - t1), "segments": len(segs)}
+    fit = t2 - t1
+    return job, {"read_s": t1 - t0, "fit_s": fit, "plan_s": (t3 - t2) - fit, "segments": len(segs),
+                 "jobs": jobs}, (t1 - t0) + (t3 - t2)
 
 
-def part_gcode(blocks: int) -> dict:
+def part_gcode(blocks: int, jobs: int) -> dict:
     sys.path.insert(0, str(REPO / "benchmarks"))
     import gen_surface_program
 
@@ -65,13 +73,12 @@ def part_gcode(blocks: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "surface.ngc"
         gen_surface_program.write(str(src), blocks=blocks, seed=1234)
-        start = time.perf_counter()
-        job, stages = _timed_job(src)
+        job, stages, wall = _timed_job(src, jobs)
         t = time.perf_counter()
         with open(Path(tmp) / "out.ngc", "w", newline="\n") as f:
             write_gcode(job, f, "blocks")
         stages["write_s"] = time.perf_counter() - t
-        wall = time.perf_counter() - start
+        wall += stages["write_s"]
     return {
         "part": "gcode",
         "blocks": blocks,
@@ -96,21 +103,20 @@ def _zigzag_program(hours: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def part_stream(hours: float) -> dict:
+def part_stream(hours: float, jobs: int) -> dict:
     from postproc.stream_writer import write_stream
 
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "zigzag.ngc"
         src.write_text(_zigzag_program(hours))
-        start = time.perf_counter()
-        job, stages = _timed_job(src)
+        job, stages, wall = _timed_job(src, jobs)
         t = time.perf_counter()
         out = Path(tmp) / "stream.npy"
         with open(out, "wb") as f:
             n = write_stream(job, f, "npy")
         stages["stream_s"] = time.perf_counter() - t
         size = out.stat().st_size
-        wall = time.perf_counter() - start
+        wall += stages["stream_s"]
     return {
         "part": "stream",
         "program_hours": job.duration / 3600.0,
@@ -128,18 +134,20 @@ def main(argv=None) -> int:
     ap.add_argument("part", nargs="?", choices=("gcode", "stream", "all"), default="all")
     ap.add_argument("--blocks", type=int, default=100_000)
     ap.add_argument("--hours", type=float, default=1.0)
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes for the segments (retime(jobs=...))")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.inner:
         import warnings
 
         warnings.simplefilter("ignore")
-        res = part_gcode(a.blocks) if a.part == "gcode" else part_stream(a.hours)
+        res = part_gcode(a.blocks, a.jobs) if a.part == "gcode" else part_stream(a.hours, a.jobs)
         print(json.dumps(res))
         return 0
     parts = ("gcode", "stream") if a.part == "all" else (a.part,)
     for part in parts:
-        cmd = [sys.executable, __file__, part, "--inner", "--blocks", str(a.blocks), "--hours", str(a.hours)]
+        cmd = [sys.executable, __file__, part, "--inner", "--blocks", str(a.blocks), "--hours", str(a.hours),
+               "--jobs", str(a.jobs)]
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, env={**os.environ, "PYTHONWARNINGS": "ignore"})
         if p.returncode != 0:
             print(f"{part}: FAILED\n{p.stderr[-2000:]}")

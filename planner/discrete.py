@@ -30,6 +30,7 @@ from .discrete_pass import Blocked, greedy_pass
 from .errors import PlanningError
 from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
+from .phase_timing import PhaseTiming
 
 #: bisection widths of the backtracking tried in turn (a coarser one gets through
 #: some pinches where the finer one runs out of steps)
@@ -42,6 +43,18 @@ RETRY_CEILING = (0.85, 0.6, 0.3, 0.12, 0.04, 0.01, 1e-3)
 #: acceleration-limited (2 A in V^2) start from rest: see :func:`smooth_ceiling`
 CEILING_JERK = 1.0
 CEILING_ACCEL = 0.5
+#: plain passes that stall are retried with the ceiling lowered only around each
+#: stall (:func:`_lower_around`), at most this many times, before the whole path is
+#: put under a lowered ceiling
+LOCAL_TRIES = 8
+#: a node where a successful plain pass is below this fraction of the smooth static
+#: ceiling is a dip: the pass is tried again with the ceiling lowered around it
+DIP = 0.3
+#: nodes added on both sides of a stalled stretch
+STRETCH_PAD = 4
+#: a re-run of the forward pass goes on from this many nodes before the first node
+#: whose inputs changed (:func:`_resume_point`)
+RESUME_BACK = 3
 #: relative margin on the upper bounds of b (the quadratic may bulge between rows)
 UPPER_MARGIN = 2e-4
 
@@ -100,17 +113,9 @@ def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
     :mod:`planner.constraints`: jerk |r3| b^(3/2) <= J, acceleration |r2| b <= A,
     with r2, r3 the second and third derivatives of the path, one-sided from both
     sides, and the upper bounds on b), then limited in how fast the path speed V
-    may rise away from any node, along the path length s, both ways:
-
-        V^(3/2) <= V_j^(3/2) + CEILING_JERK sqrt(J_min) |s - s_j|
-        V^2     <= V_j^2     + CEILING_ACCEL 2 A_min |s - s_j|
-
-    (from rest under a constant path jerk J, V = J t^2/2 and s = J t^3/6 give
-    V^(3/2) = (3/sqrt(2)) sqrt(J) s = 2.12 sqrt(J) s; under a constant acceleration
-    V^2 = 2 A s: so the ceiling rises and falls at about half of what the slowest
-    axis could do alone).  A low enough multiple of it is followed by the greedy
-    pass without a block: at the scale lam the jerk of (b, b', b'') scales by
-    lam^1.5 and the acceleration by lam (homogeneity)."""
+    may rise away from any node (:func:`_sweep`).  A low enough multiple of it is
+    followed by the greedy pass without a block: at the scale lam the jerk of
+    (b, b', b'') scales by lam^1.5 and the acceleration by lam (homogeneity)."""
     N = h.size
     stat = np.full(N + 1, np.inf)
     with np.errstate(divide="ignore"):
@@ -122,19 +127,47 @@ def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
     stat = np.minimum(stat, cap)
     stat[1] = min(stat[1], b1)
     stat[N - 1] = min(stat[N - 1], bN)
+    return _sweep(h, ra, rb, J, A, stat)
+
+
+def local_ceiling(h, ra, rb, J, A, ceiling, level):
+    """``level`` x ``ceiling`` at the nodes where ``level`` is finite (the stretches
+    where the pass stalled), rising away from them as fast as :func:`_sweep` allows:
+    a ceiling that lowers the speed only around those stretches."""
+    fin = np.isfinite(level)
+    top = np.full(level.size, np.inf)
+    top[fin] = level[fin] * ceiling[fin]
+    return _sweep(h, ra, rb, J, A, top)
+
+
+def _sweep(h, ra, rb, J, A, top):
+    """The largest b <= ``top`` at the nodes whose path speed V rises and falls along
+    the path length s no faster than
+
+        V^(3/2) <= V_j^(3/2) + CEILING_JERK sqrt(J_min) |s - s_j|
+        V^2     <= V_j^2     + CEILING_ACCEL 2 A_min |s - s_j|
+
+    (from rest under a constant path jerk J, V = J t^2/2 and s = J t^3/6 give
+    V^(3/2) = (3/sqrt(2)) sqrt(J) s = 2.12 sqrt(J) s; under a constant acceleration
+    V^2 = 2 A s: so the ceiling rises and falls at about half of what the slowest
+    axis could do alone).  Nodes 0 and N (rest) are 0."""
+    N = h.size
     speed = np.empty(N + 1)
     speed[:N] = np.linalg.norm(ra[0], axis=1)
     speed[N] = np.linalg.norm(rb[0][-1])
     s = np.concatenate([[0.0], np.cumsum(0.5 * h * (speed[:-1] + np.linalg.norm(rb[0], axis=1)))])
     inner = slice(1, N)
-    V = speed[inner] * np.sqrt(np.minimum(stat[inner], 1e300))
+    V = speed[inner] * np.sqrt(np.minimum(top[inner], 1e300))
     out = np.zeros(N + 1)
-    Jm = float(np.min(J))
-    Am = float(np.min(A))
+    # the slopes from the untightened limits (the largest over the intervals), so
+    # that tightening a few intervals changes the ceiling only near them
+    Jm = float(np.min(np.max(J, axis=0)))
+    Am = float(np.min(np.max(A, axis=0)))
     for power, k in ((1.5, CEILING_JERK * np.sqrt(Jm)), (2.0, CEILING_ACCEL * 2.0 * Am)):
         if not np.isfinite(k):
             continue
-        W = (V ** power).tolist()
+        with np.errstate(over="ignore"):
+            W = (V ** power).tolist()
         ds = np.diff(s[inner]).tolist()
         # running minimum of W_j + k |s_i - s_j|: forward, then backward
         for i in range(1, len(W)):
@@ -143,7 +176,7 @@ def smooth_ceiling(h, ra, rb, J, A, cap, b1, bN):
             W[i] = min(W[i], W[i + 1] + k * ds[i])
         V = np.asarray(W) ** (1.0 / power)
     with np.errstate(divide="ignore", invalid="ignore"):
-        out[inner] = np.where(speed[inner] > 0, (V / speed[inner]) ** 2, stat[inner])
+        out[inner] = np.where(speed[inner] > 0, (V / speed[inner]) ** 2, top[inner])
     return out
 
 
@@ -152,8 +185,16 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     """b, d at every node of ``grid`` (b = 0 at both ends) and an info dict, as
     :func:`planner.windowing.solve_windows` (``warm`` is accepted and unused).
     ``hint``: the info dict of an earlier solve of the same path (the robust
-    engine's re-solves on a changed grid): if that one needed a lowered ceiling,
-    the tries start at its level, since the plain passes would stall again."""
+    engine's re-solves on a changed grid): the stretches where that one lowered the
+    ceiling are lowered again from the start, and if it needed a lowered ceiling
+    everywhere the tries start at its level, since the plain passes would stall
+    again.
+
+    Tries, in turn: the plain passes; where they stall, the same with the ceiling
+    lowered around that stretch only (:func:`local_ceiling`, up to LOCAL_TRIES
+    times); then the whole path under RETRY_CEILING x :func:`smooth_ceiling`.
+    ``info["stretches"]`` lists the locally lowered stretches, ``info["ceiling"]``
+    the level of the whole-path ceiling (None if not used)."""
     N = grid.size - 1
     if N < 5:
         raise PlanningError("discrete pass: the grid needs at least 5 intervals")
@@ -164,51 +205,196 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     R = np.concatenate(ra + rb + rm, axis=1)
     # reversed path r~(w) = r(1 - w): r' and r''' change sign, ends swap
     Rr = np.concatenate([-rb[0], rb[1], -rb[2], -ra[0], ra[1], -ra[2], -rm[0], rm[1], -rm[2]], axis=1)[::-1]
-    capr = cap[::-1].copy()
     big = 1e200
-    capr = np.where(np.isfinite(capr), capr, big)
+    capc = np.where(np.isfinite(cap), cap, big)
+    capm = np.minimum(capmid, big)
     hl, Rl, Jl, Al = h.tolist(), R.tolist(), J.ravel().tolist(), A.ravel().tolist()
     hr, Rrl, Jr, Ar = h[::-1].tolist(), Rr.tolist(), J[::-1].ravel().tolist(), A[::-1].ravel().tolist()
-    capml, capmr = np.minimum(capmid, big).tolist(), np.minimum(capmid[::-1, ::-1], big).tolist()
-    capc = np.where(np.isfinite(cap), cap, big)
-    failure = None
-    ceiling = None
-    tries = [(tol, None) for tol in RETRY_BISECT_TOL] + [(RETRY_BISECT_TOL[0], lam) for lam in RETRY_CEILING]
-    if hint is not None and hint.get("ceiling") is not None:
-        tries = [t for t in tries if t[1] is not None and t[1] <= hint["ceiling"]]
-    for tol, lam in tries:
-        capc_now = capc
-        if lam is not None:
-            if ceiling is None:
-                ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
-            low = np.where(ceiling > 0, lam * ceiling, big)
+
+    # the last forward pass (of this solve, or of the hint's): its inputs and state
+    last = {"pass": hint.get("pass")} if hint else {}
+
+    def attempt(tol, top):
+        """Backward then forward pass under the caps and, if given, the ceiling
+        ``top`` on b at the nodes; Blocked (with ``reversed`` set) if either stalls.
+        The forward pass goes on from the last forward pass's state a few nodes
+        before the first node where their inputs differ (:func:`_resume_point`)."""
+        capc_now, cm = capc, capm
+        if top is not None:
+            low = np.where(top > 0, top, big)
             capc_now = np.minimum(capc, low)
-            capr = capc_now[::-1].copy()
-            cm = np.minimum(np.minimum(capmid, big), np.minimum(low[:-1], low[1:])[:, None])
-            capml, capmr = cm.tolist(), cm[::-1, ::-1].tolist()
+            cm = np.minimum(capm, np.minimum(low[:-1], low[1:])[:, None])
         try:
-            bR, dR, st_b, bl_b = greedy_pass(hr, Rrl, Jr, Ar, capr.tolist(), capmr, bN, stop_at_cap=True,
-                                             bisect_tol=tol)
-            B = np.asarray(bR[::-1])
-            D = -np.asarray(dR[::-1])
-            # the backward profile is the ceiling only on the final stop: from the last
-            # node where it rides the static ceiling on (the forward pass brakes into
-            # interior bottlenecks itself, where its own cascade is the better brake)
-            riding = np.nonzero((B[1:-1] >= capc_now[1:-1] * (1 - 1e-3)))[0]
-            tail = int(riding[-1]) + 1 if riding.size else 0
-            capf = capc_now.copy()
-            capf[tail:] = np.minimum(capc_now[tail:], np.where(B[tail:] > 0, B[tail:], big))
-            b, d, st_f, bl_f = greedy_pass(hl, Rl, Jl, Al, capf.tolist(), capml, b1,
-                                           target=(B.tolist(), D.tolist()), tail=tail, bisect_tol=tol)
-            break
+            bR, dR, st_b, bl_b = greedy_pass(hr, Rrl, Jr, Ar, capc_now[::-1].tolist(), cm[::-1, ::-1].tolist(),
+                                             bN, stop_at_cap=True, bisect_tol=tol)
         except Blocked as e:
-            failure = e
-    else:
-        raise PlanningError(str(failure)) from None
+            e.reversed = True
+            raise
+        B = np.asarray(bR[::-1])
+        D = -np.asarray(dR[::-1])
+        # the backward profile is the ceiling only on the final stop: from the last
+        # node where it rides the static ceiling on (the forward pass brakes into
+        # interior bottlenecks itself, where its own cascade is the better brake)
+        riding = np.nonzero((B[1:-1] >= capc_now[1:-1] * (1 - 1e-3)))[0]
+        tail = int(riding[-1]) + 1 if riding.size else 0
+        capf = capc_now.copy()
+        capf[tail:] = np.minimum(capc_now[tail:], np.where(B[tail:] > 0, B[tail:], big))
+        inputs = {"grid": grid, "h": h, "R": R, "J": J, "A": A, "capf": capf, "cm": cm, "tail": tail,
+                  "tol": tol, "b1": b1}
+        resume = _resume_point(last.get("pass"), inputs)
+        out = {}
+        try:
+            b, d, st_f, bl_f = greedy_pass(hl, Rl, Jl, Al, capf.tolist(), cm.tolist(), b1,
+                                           target=(B.tolist(), D.tolist()), tail=tail, bisect_tol=tol,
+                                           resume=resume, state_out=out)
+        except Blocked as e:
+            e.reversed = False
+            raise
+        finally:
+            last["pass"] = {**inputs, **out}
+        return b, d, st_b + st_f, bl_b + bl_f
+
+    ceiling = None
+    failure = None
+    result = None
+    lam = None
+    level = _level_from_stretches(grid, hint.get("stretches", ()) if hint else ())
+    if hint is None or hint.get("ceiling") is None:
+        # plain, then lowered only around each stretch where the pass stalls
+        for _ in range(LOCAL_TRIES + 1):
+            top = None
+            if np.any(np.isfinite(level)):
+                if ceiling is None:
+                    ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
+                top = local_ceiling(h, ra, rb, J, A, ceiling, level)
+            try:
+                result = attempt(RETRY_BISECT_TOL[0], top)
+                break
+            except Blocked as e:
+                failure = e
+                if not _lower_around(level, e, N):
+                    break
+    if result is None:
+        # the whole path under a lowered ceiling
+        level[:] = np.inf
+        tries = [(tol, None) for tol in RETRY_BISECT_TOL[1:]] + [(RETRY_BISECT_TOL[0], x) for x in RETRY_CEILING]
+        if hint is not None and hint.get("ceiling") is not None:
+            tries = [t for t in tries if t[1] is not None and t[1] <= hint["ceiling"]]
+        for tol, lam in tries:
+            top = None
+            if lam is not None:
+                if ceiling is None:
+                    ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
+                top = lam * ceiling
+            try:
+                result = attempt(tol, top)
+                break
+            except Blocked as e:
+                failure = e
+        else:
+            raise PlanningError(str(failure)) from None
+    if lam is None:
+        # dips: a pass that over-braked into a pinch (its cascade falls far below
+        # what the ceiling allows) is run again with the ceiling lowered around each
+        # dip, so that it arrives slower and brakes less; the shorter plan is kept
+        if ceiling is None:
+            ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
+        dips = _dip_level(level, np.asarray(result[0]), ceiling)
+        if dips is not None:
+            try:
+                again = attempt(RETRY_BISECT_TOL[0], local_ceiling(h, ra, rb, J, A, ceiling, dips))
+            except Blocked:
+                again = None
+            if again is not None and _duration(grid, again) < _duration(grid, result):
+                result, level = again, dips
+    b, d, steps, blocks = result
     b = np.asarray(b)
     d = np.asarray(d)
     if not (np.all(np.isfinite(b)) and np.all(np.isfinite(d)) and np.all(b[1:-1] > 0)):
         raise PlanningError("discrete pass: a node came out at rest or not finite")
-    info = {"windows": 1, "lp_solves": 0, "converged": True, "steps": st_b + st_f,
-            "blocks": bl_b + bl_f, "ceiling": lam}
+    info = {"windows": 1, "lp_solves": 0, "converged": True, "steps": steps,
+            "blocks": blocks, "ceiling": lam, "stretches": _stretches(grid, level), "pass": last["pass"]}
     return b, d, info
+
+
+def _resume_point(rec, now):
+    """(state, i0) for ``greedy_pass(resume=...)``: the earlier forward pass ``rec``
+    (its inputs and ``state_out``) taken up to RESUME_BACK nodes before the first
+    node where its inputs and ``now``'s differ (grid, interval rows, limits, caps,
+    the landing range from ``tail``), and no further than where it ended; None when
+    that is too near the start or the pass differs in its start state or bisection."""
+    if rec is None or "state" not in rec or rec["tol"] != now["tol"] or rec["b1"] != now["b1"]:
+        return None
+    n = min(rec["h"].size, now["h"].size)
+    differ = ((rec["grid"][1:n + 1] != now["grid"][1:n + 1]) | (rec["h"][:n] != now["h"][:n])
+              | np.any(rec["R"][:n] != now["R"][:n], axis=1) | np.any(rec["J"][:n] != now["J"][:n], axis=1)
+              | np.any(rec["A"][:n] != now["A"][:n], axis=1) | (rec["capf"][:n] != now["capf"][:n])
+              | np.any(rec["cm"][:n] != now["cm"][:n], axis=1))
+    first = int(np.argmax(differ)) if np.any(differ) else n
+    i0 = min(first, rec["tail"] - 2, now["tail"] - 2, rec["i"]) - RESUME_BACK
+    return (rec["state"], i0) if i0 >= 2 else None
+
+
+def _lower_around(level, e: Blocked, N: int) -> bool:
+    """Lower ``level`` (per node, inf = no ceiling) around the stretch where the pass
+    ``e`` stalled (its nodes ``low`` .. ``furthest``, mapped from the reversed frame
+    if needed), widened upstream by its own length (where the speed that cannot be
+    braked in time builds up): to the next RETRY_CEILING value below the lowest
+    level there.  False when there is no lower value."""
+    lo, hi = (N - e.furthest, N - e.low) if e.reversed else (e.low, e.furthest)
+    width = hi - lo
+    a, z = max(1, lo - width - STRETCH_PAD), min(N - 1, hi + width // 2 + STRETCH_PAD)
+    now = float(np.min(level[a:z + 1]))
+    lower = [x for x in RETRY_CEILING if x < now]
+    if not lower:
+        return False
+    level[a:z + 1] = np.minimum(level[a:z + 1], lower[0])
+    return True
+
+
+def _dip_level(level, b, ceiling):
+    """``level`` lowered to RETRY_CEILING[0] around each run of nodes where ``b``
+    is below DIP x ``ceiling`` (widened upstream by the run's length and
+    STRETCH_PAD, as :func:`_lower_around`), or None if there is no dip."""
+    N = b.size - 1
+    dip = np.zeros(N + 1, dtype=bool)
+    dip[1:-1] = b[1:-1] < DIP * ceiling[1:-1]
+    if not np.any(dip):
+        return None
+    out = level.copy()
+    edges = np.flatnonzero(np.diff(dip.astype(np.int8)))
+    for lo, hi in zip(edges[::2] + 1, edges[1::2]):
+        a, z = max(1, lo - (hi - lo) - STRETCH_PAD), min(N - 1, hi + STRETCH_PAD)
+        out[a:z + 1] = np.minimum(out[a:z + 1], RETRY_CEILING[0])
+    return out
+
+
+def _duration(grid, result):
+    """Duration of a pass's result (b, d, ...) on ``grid``."""
+    return PhaseTiming(grid, result[0], result[1]).duration
+
+
+def _stretches(grid, level):
+    """Runs of equal finite ``level`` as ``(u_start, u_end, level)`` tuples."""
+    out = []
+    fin = np.isfinite(level)
+    k = 0
+    while k < level.size:
+        if not fin[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < level.size and level[j + 1] == level[k]:
+            j += 1
+        out.append((float(grid[k]), float(grid[j]), float(level[k])))
+        k = j + 1
+    return out
+
+
+def _level_from_stretches(grid, stretches):
+    """Per-node level on ``grid`` from :func:`_stretches` of an earlier grid."""
+    level = np.full(grid.size, np.inf)
+    for u0, u1, x in stretches:
+        on = (grid >= u0) & (grid <= u1)
+        level[on] = np.minimum(level[on], x)
+    return level

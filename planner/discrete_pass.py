@@ -9,8 +9,10 @@ Every row of :mod:`planner.constraints` is, at fixed (b_i, d_i), a bound on c_i
 (:func:`_interval`):
 
 * axis jerk  sqrt(b) (r3 b + 1.5 r2 b' + 0.5 r1 b'')  at node i (exact), at the
-  interval's middle and at node i+1 (sqrt(b) there taken at a first guess of c, then
-  once more at the c found: the only linearisation; the dense check catches the rest);
+  interval's middle and at node i+1 (sqrt(b) there taken at a linearisation point
+  c_lin, moved to the fixed point in up to three evaluations; b there grows with c,
+  so the rows hold exactly or conservatively for every c <= c_lin, and only those
+  c are admitted);
 * axis acceleration  r2 b + r1 b' / 2  at node i+1;
 * b <= its ceiling (velocity, feed, chord error) at node i+1 and at 1/4, 1/2, 3/4 of
   the interval, and b_{i+2} <= ceiling with c_{i+1} = 0 (one interval of look-ahead:
@@ -48,18 +50,25 @@ LAMBDAS = (1.0, 0.999, 0.995, 0.98, 0.95, 0.9, 0.8, 0.65, 0.5, 0.3)
 
 #: b may fall by at most this factor over one interval (a sharper fall is a block)
 FLOOR = 0.05
-#: steps per node (plus 200,000) before a pass gives up (raises Blocked)
+#: steps per node (plus STEP_BASE) before a pass gives up (raises Blocked)
 STEP_BUDGET = 20
-STEP_BASE = 200_000
+STEP_BASE = 50_000
 #: ... or after this many steps without reaching a node further than before (a stall:
 #: the backtracking circles around one bottleneck)
-STALL_STEPS = 100_000
+STALL_STEPS = 20_000
 #: bracket width at which the bisection on one node's braking amount stops
 BISECT_TOL = 1.0 / 64
 
 
 class Blocked(RuntimeError):
-    """The pass did not finish within its step budget."""
+    """The pass did not finish within its step budget.  ``low`` .. ``furthest``: the
+    nodes (in the pass's own frame) it went back and forth over since it last got
+    further: where it is stuck."""
+
+    def __init__(self, message, low=None, furthest=None):
+        super().__init__(message)
+        self.low = low
+        self.furthest = furthest
 
 
 def _clip(p, q, lim, lo, hi):
@@ -81,7 +90,7 @@ def _interval(i, b, d, cprev, h, R, J, A, cap, capmid):
 
     R[i] holds the first, second and third derivative of r (3 axes each) at the
     interval's start, end and middle.  The sqrt(b) factor of the jerk rows at the
-    middle and the end is taken at c = cprev first, then once more at the c_hi found."""
+    middle and the end is linearised as described at :func:`_jerk_rows`' call."""
     if not b > 0.0:
         return 1.0, -1.0, False
     r = R[i]
@@ -147,41 +156,69 @@ def _interval(i, b, d, cprev, h, R, J, A, cap, capmid):
             capped = True
     if lo > hi:
         return lo, hi, capped
-    # jerk at the end and the middle: sqrt(b) there from c = cprev, then from c_hi
+    # jerk at the end and the middle, with sqrt(b) there taken at a linearisation
+    # point c_lin.  b at the end and the middle grows with c, so rows taken at c_lin
+    # hold (conservatively) for every c <= c_lin: only that part of the [lo2, hi2]
+    # they give is kept.  hi2 = g(c_lin) falls as c_lin rises; c_lin goes to g's
+    # fixed point: cprev, then g(cprev), then the fixed point of the secant of g
     c = cprev if lo <= cprev <= hi else hi
-    lo2, hi2 = lo, hi
-    for _ in range(2):
-        lo2, hi2 = lo, hi
-        be = bl + c * h2
-        bme = bm + 0.25 * c * h2
-        sb1 = math.sqrt(be) if be > 0.0 else 0.5 * sb
-        sbm = math.sqrt(bme) if bme > 0.0 else 0.5 * sb
-        for k in range(3):
-            Jk = J[3 * i + k]
-            # end: b = bl + c h^2/2, b' = d + c h
-            p = r[15 + k] * h2 + 1.5 * r[12 + k] * hh + 0.5 * r[9 + k]
-            q = r[15 + k] * bl + 1.5 * r[12 + k] * d
-            lim = Jk / sb1
-            w = _clip(p, q, lim, lo2, hi2)
-            if w is None:
-                return 1.0, -1.0, False
-            lo2, hi2 = w
-            # middle: b = bm + c h^2/8, b' = d + c h/2
-            p = r[24 + k] * 0.25 * h2 + 0.75 * r[21 + k] * hh + 0.5 * r[18 + k]
-            q = r[24 + k] * bm + 1.5 * r[21 + k] * d
-            lim = Jk / sbm
-            w = _clip(p, q, lim, lo2, hi2)
-            if w is None:
-                return 1.0, -1.0, False
-            lo2, hi2 = w
-        if lo2 > hi2 or abs(hi2 - c) <= 1e-9 * (abs(c) + 1e-300):
+    best = None
+    c_prev = g_prev = None
+    for _ in range(3):
+        w = _jerk_rows(i, c, b, d, bl, bm, sb, hh, h2, r, J, lo, hi)
+        if w is None:
             break
-        c = hi2
-    return lo2, hi2, capped
+        lo2, hi2 = w
+        if lo2 > hi2:
+            break
+        top = hi2 if hi2 < c else c
+        if lo2 <= top and (best is None or top > best[1]):
+            best = (lo2, top)
+        if abs(hi2 - c) <= 1e-9 * (abs(c) + 1e-300):
+            break
+        nxt = hi2
+        if c_prev is not None and c != c_prev:
+            slope = (hi2 - g_prev) / (c - c_prev)
+            if slope < 1.0:
+                nxt = c + (hi2 - c) / (1.0 - slope)
+        c_prev, g_prev = c, hi2
+        c = lo if nxt < lo else (hi if nxt > hi else nxt)
+    if best is None:
+        return 1.0, -1.0, capped
+    return best[0], best[1], capped
+
+
+def _jerk_rows(i, c, b, d, bl, bm, sb, hh, h2, r, J, lo, hi):
+    """[lo, hi] narrowed by the axis jerk at the end and the middle of interval i,
+    with sqrt(b) there taken at b'' = c (None: no c meets a row, or b there is not
+    positive at c)."""
+    be = bl + c * h2
+    bme = bm + 0.25 * c * h2
+    if not (be > 0.0 and bme > 0.0):
+        return None
+    sb1 = math.sqrt(be)
+    sbm = math.sqrt(bme)
+    for k in range(3):
+        Jk = J[3 * i + k]
+        # end: b = bl + c h^2/2, b' = d + c h
+        p = r[15 + k] * h2 + 1.5 * r[12 + k] * hh + 0.5 * r[9 + k]
+        q = r[15 + k] * bl + 1.5 * r[12 + k] * d
+        w = _clip(p, q, Jk / sb1, lo, hi)
+        if w is None:
+            return None
+        lo, hi = w
+        # middle: b = bm + c h^2/8, b' = d + c h/2
+        p = r[24 + k] * 0.25 * h2 + 0.75 * r[21 + k] * hh + 0.5 * r[18 + k]
+        q = r[24 + k] * bm + 1.5 * r[21 + k] * d
+        w = _clip(p, q, Jk / sbm, lo, hi)
+        if w is None:
+            return None
+        lo, hi = w
+    return lo, hi
 
 
 def greedy_pass(h, R, J, A, cap, capmid, b1, target=None, max_steps=None, tail=0,
-                stop_at_cap=False, bisect_tol=BISECT_TOL):
+                stop_at_cap=False, bisect_tol=BISECT_TOL, resume=None, state_out=None):
     """Nodes 0..N (N = len(h)) of b and d: rest at node 0 (interval 0 is the start
     piece, b_1 <= b1), greedy on intervals 1..N-2 with the backtracking of the
     module docstring.
@@ -191,105 +228,128 @@ def greedy_pass(h, R, J, A, cap, capmid, b1, target=None, max_steps=None, tail=0
     first reaches its ceiling (later nodes stay 0).  With ``target = (B, D)`` (node lists,
     B[N-1], D[N-1] consistent with the end piece) it lands on lam (B, D) and copies
     it; ``cap`` should then be <= B from node ``tail`` on, where landing is tried.
+    ``state_out`` (a dict), if given, receives the pass's node lists as "state" and
+    the node where it ended as "i".  ``resume = (state, i0)``: go on from node i0
+    with the nodes before it as in ``state`` (of a pass that ended at or after i0,
+    whose inputs were the same up to node i0 + 2: a retry with changes further on).
     Returns (b, d, steps, blocks)."""
     N = len(h)
-    b = [0.0] * (N + 1)
-    d = [0.0] * (N + 1)
-    cs = [0.0] * N
-    theta = [1.0] * N
-    tlo = [0.0] * N
-    thi = [1.0] * N
     if max_steps is None:
         max_steps = STEP_BUDGET * N + STEP_BASE
-    b1 = min(cap[1], b1)
-    b[1] = b1
-    d[1] = 4.0 * b1 / (3.0 * h[0])
-    i = 1
+    if resume is None:
+        b = [0.0] * (N + 1)
+        d = [0.0] * (N + 1)
+        cs = [0.0] * N
+        theta = [1.0] * N
+        tlo = [0.0] * N
+        thi = [1.0] * N
+        b1 = min(cap[1], b1)
+        b[1] = b1
+        d[1] = 4.0 * b1 / (3.0 * h[0])
+        i = 1
+    else:
+        (b0, d0, cs0, th0, tl0, tu0, b1), i = resume
+        # the nodes before i as they were (copies), the rest fresh (N may differ)
+        b = b0[:i + 1] + [0.0] * (N - i)
+        d = d0[:i + 1] + [0.0] * (N - i)
+        cs = cs0[:i] + [0.0] * (N - i)
+        theta = th0[:i] + [1.0] * (N - i)
+        tlo = tl0[:i] + [0.0] * (N - i)
+        thi = tu0[:i] + [1.0] * (N - i)
     steps = 0
     blocks = 0
-    reached, reached_at = 1, 0  # the furthest node so far, and the step it was reached at
-    while i < N - 1:
-        steps += 1
-        if steps > max_steps or steps - reached_at > STALL_STEPS:
-            raise Blocked(f"discrete pass: no progress after {steps} steps (node {i} of {N}, "
-                          f"furthest {reached})")
-        if i > reached:
-            reached, reached_at = i, steps
-        bi, di = b[i], d[i]
-        cprev = cs[i - 1] if i > 1 else 0.0
-        lo, hi, capped = _interval(i, bi, di, cprev, h, R, J, A, cap, capmid)
-        if target is not None and lo <= hi and (capped or i >= N - 3) and tail - 2 <= i <= N - 3:
-            if _land(i, bi, di, lo, hi, h, R, J, A, cap, capmid, target, b, d, cs):
-                return b, d, steps, blocks
-        if target is not None and i == N - 2:
-            # last interior interval: c is fixed by the end piece,
-            # d_{N-1} = -4 b_{N-1} / (3 h_{N-1})
-            he = h[N - 1]; hh = h[i]
-            c = -(di + 4.0 * (bi + hh * di) / (3.0 * he)) / (hh + 4.0 * hh * hh / (6.0 * he))
-            if lo <= c <= hi:
+    # the furthest node so far, the step it was reached at, the lowest node since
+    reached, reached_at, low = i, 0, i
+    try:
+        while i < N - 1:
+            steps += 1
+            if steps > max_steps or steps - reached_at > STALL_STEPS:
+                raise Blocked(f"discrete pass: no progress after {steps} steps (node {i} of {N}, "
+                              f"furthest {reached})", low, reached)
+            if i > reached:
+                reached, reached_at, low = i, steps, i
+            elif i < low:
+                low = i
+            bi, di = b[i], d[i]
+            cprev = cs[i - 1] if i > 1 else 0.0
+            lo, hi, capped = _interval(i, bi, di, cprev, h, R, J, A, cap, capmid)
+            if target is not None and lo <= hi and (capped or i >= N - 3) and tail - 2 <= i <= N - 3:
+                if _land(i, bi, di, lo, hi, h, R, J, A, cap, capmid, target, b, d, cs):
+                    return b, d, steps, blocks
+            if target is not None and i == N - 2:
+                # last interior interval: c is fixed by the end piece,
+                # d_{N-1} = -4 b_{N-1} / (3 h_{N-1})
+                he = h[N - 1]; hh = h[i]
+                c = -(di + 4.0 * (bi + hh * di) / (3.0 * he)) / (hh + 4.0 * hh * hh / (6.0 * he))
+                if lo <= c <= hi:
+                    cs[i] = c
+                    d[i + 1] = di + c * hh
+                    b[i + 1] = bi + hh * di + 0.5 * c * hh * hh
+                    return b, d, steps, blocks
+                lo, hi = 1.0, -1.0
+            if lo <= hi:
+                c = lo + theta[i] * (hi - lo)
                 cs[i] = c
+                hh = h[i]
                 d[i + 1] = di + c * hh
                 b[i + 1] = bi + hh * di + 0.5 * c * hh * hh
-                return b, d, steps, blocks
-            lo, hi = 1.0, -1.0
-        if lo <= hi:
-            c = lo + theta[i] * (hi - lo)
-            cs[i] = c
-            hh = h[i]
-            d[i + 1] = di + c * hh
-            b[i + 1] = bi + hh * di + 0.5 * c * hh * hh
-            i += 1
-            if stop_at_cap and b[i] >= cap[i] * (1.0 - 1e-3):
-                # a backward profile is needed only up to where it meets the ceiling
-                return b, d, steps, blocks
-            continue
-        # blocked at node i.  Over-braked (falling, braking just upstream, a larger
-        # d_i shrinks the gap) or too fast (otherwise)?
-        blocks += 1
-        lower_side = False
-        if i > 1 and di < 0.0 and theta[i - 1] < 1.0:
-            eps = 1e-6 * (abs(di) + 1e-3 * abs(bi) / h[i] + 1e-300)
-            l1, h1, _ = _interval(i, bi, di + eps, cs[i - 1] + eps / h[i - 1], h, R, J, A, cap, capmid)
-            lower_side = (l1 - h1) < (lo - hi)
-        j = -1
-        if lower_side:
-            # braked too hard: bisect the latest braking node's amount upwards
-            j = i - 1
-            while j >= 1 and theta[j] >= 1.0:
-                j -= 1
-            if j >= 1 and thi[j] - theta[j] > bisect_tol:
-                tlo[j] = theta[j]
-                theta[j] = 0.5 * (tlo[j] + thi[j])
-                i = j
+                i += 1
+                if stop_at_cap and b[i] >= cap[i] * (1.0 - 1e-3):
+                    # a backward profile is needed only up to where it meets the ceiling
+                    return b, d, steps, blocks
                 continue
-            if j >= 1:
-                # no braking amount at j works: stop braking there, brake earlier
-                theta[j] = 1.0; tlo[j] = 0.0; thi[j] = 1.0
+            # blocked at node i.  Over-braked (falling, braking just upstream, a larger
+            # d_i shrinks the gap) or too fast (otherwise)?
+            blocks += 1
+            lower_side = False
+            if i > 1 and di < 0.0 and theta[i - 1] < 1.0:
+                eps = 1e-6 * (abs(di) + 1e-3 * abs(bi) / h[i] + 1e-300)
+                l1, h1, _ = _interval(i, bi, di + eps, cs[i - 1] + eps / h[i - 1], h, R, J, A, cap, capmid)
+                lower_side = (l1 - h1) < (lo - hi)
+            j = -1
+            if lower_side:
+                # braked too hard: bisect the latest braking node's amount upwards
+                j = i - 1
+                while j >= 1 and theta[j] >= 1.0:
+                    j -= 1
+                if j >= 1 and thi[j] - theta[j] > bisect_tol:
+                    tlo[j] = theta[j]
+                    theta[j] = 0.5 * (tlo[j] + thi[j])
+                    i = j
+                    continue
+                if j >= 1:
+                    # no braking amount at j works: stop braking there, brake earlier
+                    theta[j] = 1.0; tlo[j] = 0.0; thi[j] = 1.0
+                else:
+                    j = i
             else:
                 j = i
-        else:
-            j = i
-        # too fast: bisect the latest node that can still brake more
-        j -= 1
-        while j >= 1 and theta[j] - tlo[j] <= bisect_tol:
+            # too fast: bisect the latest node that can still brake more
             j -= 1
-        if j < 1:
-            # braking everywhere upstream is not enough: start slower, greedy again
-            b1 *= 0.9
-            b[1] = b1
-            d[1] = 4.0 * b1 / (3.0 * h[0])
-            for k in range(1, i + 1):
-                theta[k] = 1.0; tlo[k] = 0.0; thi[k] = 1.0
-            i = 1
-            continue
-        thi[j] = theta[j]
-        theta[j] = 0.5 * (tlo[j] + thi[j])
-        if theta[j] - tlo[j] <= bisect_tol:
-            theta[j] = tlo[j]
-        i = j
-    if target is None:
-        return b, d, steps, blocks
-    raise Blocked("discrete pass: reached the end without landing")
+            while j >= 1 and theta[j] - tlo[j] <= bisect_tol:
+                j -= 1
+            if j < 1:
+                # braking everywhere upstream is not enough: start slower, greedy again
+                b1 *= 0.9
+                b[1] = b1
+                d[1] = 4.0 * b1 / (3.0 * h[0])
+                for k in range(1, i + 1):
+                    theta[k] = 1.0; tlo[k] = 0.0; thi[k] = 1.0
+                i = 1
+                continue
+            thi[j] = theta[j]
+            theta[j] = 0.5 * (tlo[j] + thi[j])
+            if theta[j] - tlo[j] <= bisect_tol:
+                theta[j] = tlo[j]
+            i = j
+        if target is None:
+            return b, d, steps, blocks
+        raise Blocked("discrete pass: reached the end without landing", max(1, tail - 2), N - 1)
+    finally:
+        if state_out is not None:
+            # where the pass ended (stalled, landed or at the end) and its node lists
+            state_out["state"] = (b, d, cs, theta, tlo, thi, b1)
+            state_out["i"] = i
 
 
 def _land(i, bi, di, lo0, hi0, h, R, J, A, cap, capmid, target, b, d, cs):

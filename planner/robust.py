@@ -224,11 +224,12 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
             factor = np.ones(grid.size - 1)
             b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
             timing = PhaseTiming(grid, b, d)
-    measured = None
+    measured = checked = None
     for round_ in range(MAX_TIGHTEN if name == "slp" else MAX_TIGHTEN_DISCRETE):
         if not np.isfinite(timing.duration):
             raise PlanningError(f"robust planner ({name}): the timing law is not finite")
-        measured = measure(path, timing, limits, constraints)
+        measured = measure(path, timing, limits, constraints, checked)
+        checked = (timing,) + measured
         ratio = measured[0]
         bad = ratio > 1.0
         if not np.any(bad):
@@ -250,7 +251,8 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
     for _ in range(5):
         if not np.isfinite(timing.duration):
             raise PlanningError(f"robust planner ({name}): the timing law is not finite")
-        ratio, exponent = measured if measured is not None else measure(path, timing, limits, constraints)
+        ratio, exponent = measured if measured is not None else measure(path, timing, limits, constraints, checked)
+        checked = (timing, ratio, exponent)
         measured = None
         worst = float(np.max(ratio))
         if worst <= 1.0:
@@ -266,8 +268,13 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         notes.insert(0, f"SLP on b = v^2: {grid.size - 1} intervals, {info['windows']} windows, "
                         f"{info['lp_solves']} LP solves")
     else:
-        ceiling = info.get("ceiling")
+        ceiling, stretches = info.get("ceiling"), info.get("stretches", ())
         under = "" if ceiling is None else f", under {ceiling:g} x the smooth static ceiling (the backtracking stalled)"
+        if stretches:
+            share = sum(u1 - u0 for u0, u1, _ in stretches)
+            under += (f", ceiling lowered on {len(stretches)} stretches where the backtracking stalled or over-braked "
+                      f"(to {min(x for _, _, x in stretches):g} x the smooth static ceiling at the lowest, "
+                      f"{100 * share:.2g} % of u)")
         notes.insert(0, f"discrete greedy pass on b = v^2: {grid.size - 1} intervals, "
                         f"{info['steps']} steps, {info['blocks']} blocked nodes{under}")
     pieces = _pieces(path, timing, limits, constraints)
@@ -308,16 +315,44 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
 _SCALE_POWER = np.array([1.5, 1.0, 0.5, 0.5, 1.0])
 
 
-def measure(path, timing, limits, constraints):
+def measure(path, timing, limits, constraints, previous=None):
     """Worst ratio per interval, over CHECK_POINTS points per interval, every axis and
     every limit (plus the exponent 1/p that undoes it by scaling b: see
-    :meth:`PhaseTiming.scaled`)."""
-    out = [_measure_chunk(path, timing, limits, constraints, np.arange(i, min(i + CHUNK, timing.n)))
-           for i in range(0, timing.n, CHUNK)]
-    per_kind = np.concatenate(out)
-    kind = np.argmax(per_kind * 1.0, axis=1)
-    ratio = per_kind[np.arange(per_kind.shape[0]), kind]
-    return ratio, 1.0 / _SCALE_POWER[kind]
+    :meth:`PhaseTiming.scaled`).
+
+    ``previous``: ``(timing, ratio, exponent)`` of an earlier check of the same path and
+    constraints; its figures are reused for the interior intervals that are unchanged
+    (:func:`_unchanged`), so a re-solve that moved b only near a few tightened
+    intervals is re-checked only there."""
+    todo = np.arange(timing.n)
+    ratio = np.empty(timing.n)
+    exponent = np.empty(timing.n)
+    if previous is not None:
+        old, same = _unchanged(previous[0], timing)
+        ratio[same], exponent[same] = previous[1][old[same]], previous[2][old[same]]
+        todo = np.nonzero(~same)[0]
+    if todo.size:
+        per_kind = np.concatenate([_measure_chunk(path, timing, limits, constraints, todo[i:i + CHUNK])
+                                   for i in range(0, todo.size, CHUNK)])
+        kind = np.argmax(per_kind, axis=1)
+        ratio[todo] = per_kind[np.arange(todo.size), kind]
+        exponent[todo] = 1.0 / _SCALE_POWER[kind]
+    return ratio, exponent
+
+
+def _unchanged(old: PhaseTiming, new: PhaseTiming):
+    """(index into ``old``, mask over ``new``'s intervals): the interior intervals of
+    ``new`` whose nodes (u, b, d at both ends) equal those of an interior interval of
+    ``old`` exactly.  An interior interval's motion in u depends on nothing else
+    (:mod:`planner.phase_timing`), so its dense check gives the same figures; the
+    start and end pieces (which depend on their neighbours' nodes) never match."""
+    j = np.clip(np.searchsorted(old.u, new.u[:-1]), 0, old.n - 1)
+    same = ((old.u[j] == new.u[:-1]) & (old.u[j + 1] == new.u[1:])
+            & (old.b[j] == new.b[:-1]) & (old.b[j + 1] == new.b[1:])
+            & (old.d[j] == new.d[:-1]) & (old.d[j + 1] == new.d[1:])
+            & (j > 0) & (j < old.n - 1))
+    same[0] = same[-1] = False
+    return j, same
 
 
 def _measure_chunk(path, timing, limits, constraints, ivs):

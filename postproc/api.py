@@ -18,6 +18,7 @@ only input.  Units inside: mm, s.
 from __future__ import annotations
 
 import os
+import traceback
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable
@@ -145,6 +146,55 @@ def _moving_axes(path, tiny: float = 1e-9) -> np.ndarray:
     return (pts.max(axis=0) - pts.min(axis=0)) > tiny
 
 
+#: with ``jobs`` > 1, segments of fewer knot spans than this are planned in this
+#: process (sending them to a worker costs more than planning them)
+POOL_MIN_PIECES = 64
+
+
+def _plan_one(task):
+    """Plan one segment: ``(plan, None)``, or ``(None, (kind, message, traceback))``
+    with kind "input" (a missing limit; a forced engine without a plan) or "bug".
+    Plain data either way, so that it crosses a process boundary unchanged."""
+    from planner.engines import ExactEngineError, plan_segment
+
+    path, limits, constraints, planner, polish = task
+    try:
+        return plan_segment(path, limits, constraints, engine=planner, polish=polish), None
+    except (LimitError, ExactEngineError) as e:
+        return None, ("input", str(e), None)
+    except Exception as e:  # noqa: BLE001  the planner failed: a bug, reported where it happened
+        return None, ("bug", f"{type(e).__name__}: {e}", traceback.format_exc())
+
+
+def _plan_segments(tasks, jobs, progress):
+    """The results of :func:`_plan_one` for ``tasks``, in order, up to the first
+    failure (a list).  With ``jobs`` > 1 the segments of at least POOL_MIN_PIECES
+    knot spans go to a pool of worker processes, largest first, while this process
+    plans the small ones; ``progress(done, total)`` is called after each segment, in
+    order."""
+    heavy = [k for k, t in enumerate(tasks) if t[0].n_pieces >= POOL_MIN_PIECES]
+    pool = None
+    futures = {}
+    if jobs > 1 and len(heavy) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(heavy)))
+        for k in sorted(heavy, key=lambda k: -tasks[k][0].n_pieces):
+            futures[k] = pool.submit(_plan_one, tasks[k])
+    out = []
+    try:
+        for k, task in enumerate(tasks):
+            out.append(futures[k].result() if k in futures else _plan_one(task))
+            if out[-1][1] is not None:
+                break
+            if progress is not None:
+                progress(k + 1, len(tasks))
+        return out
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+
+
 def retime(
     program,
     limits: AxisLimits,
@@ -157,6 +207,7 @@ def retime(
     machine: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     polish: bool | None = None,
+    jobs: int = 1,
 ) -> JobResult:
     """Re-time a G-code program so that every axis stays within its limits.
 
@@ -180,14 +231,15 @@ def retime(
         sequential LP (nearer the optimum: 2.6-7.0 % shorter on three measured CAM
         segments, at 5-45 x the planning time); None (default): only in
         programs with at most ``POLISH_MAX_SEGMENTS`` feed segments.
+    jobs : worker processes that plan the segments (they are independent: each one
+        runs rest to rest); 1 (default) plans them in this process.  The result does
+        not depend on it.
 
     Returns
     -------
     JobResult.  Raises :class:`postproc.errors.InputError` (``FILE:LINE: message``) for
     bad input or missing limits.
     """
-    from planner.engines import ExactEngineError, plan_segment
-
     from . import toolpath
 
     if planner not in PLANNERS:
@@ -203,16 +255,10 @@ def retime(
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       polish=polish_now)
 
-    n_moves = sum(1 for s in segments if isinstance(s, toolpath.Segment))
-    plans, items, warnings = [], [], []
-    block_index: dict = {}
-    motion_pos = {id(b): i for i, b in enumerate(prog.blocks)}
-    done = 0
-    t_now = 0.0
-    placed_upto = -1  # index in prog.blocks of the last block placed on the clock
-    starts = []
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs = {jobs!r} must be an integer >= 1")
+    tasks = []
     for seg in segments:
-        starts.append(t_now)
         if isinstance(seg, toolpath.Segment):
             first = seg.blocks[0].source
             moving = _moving_axes(seg.path)
@@ -228,14 +274,27 @@ def retime(
                 constraints = PathConstraints()
             else:
                 constraints = seg.constraints(chord_error, period if chord_error is not None else None)
-            try:
-                plan = plan_segment(seg.path, limits, constraints, engine=planner, polish=polish_now)
-            except (LimitError, ExactEngineError) as e:  # a missing limit; a forced engine without a plan
-                raise InputError(first.file, first.line, f"cannot plan the segment starting here: {e}") from None
-            except Exception as e:  # the planner failed: a bug, reported where it happened
+            tasks.append((seg.path, limits, constraints, planner, polish_now))
+    planned = iter(_plan_segments(tasks, jobs, progress))
+
+    plans, items, warnings = [], [], []
+    block_index: dict = {}
+    motion_pos = {id(b): i for i, b in enumerate(prog.blocks)}
+    t_now = 0.0
+    placed_upto = -1  # index in prog.blocks of the last block placed on the clock
+    starts = []
+    for seg in segments:
+        starts.append(t_now)
+        if isinstance(seg, toolpath.Segment):
+            first = seg.blocks[0].source
+            plan, failure = next(planned)
+            if failure is not None:
+                kind, text, where = failure
+                if kind == "input":  # a missing limit; a forced engine without a plan
+                    raise InputError(first.file, first.line, f"cannot plan the segment starting here: {text}")
                 raise PlanningFailure(
-                    f"planning the {seg.kind} segment at {first.file}:{first.line} failed: {type(e).__name__}: {e}"
-                ) from e
+                    f"planning the {seg.kind} segment at {first.file}:{first.line} failed: {text}"
+                ) from RuntimeError(f"in the planner:\n{where}")
             if not isinstance(plan, Plan):
                 raise PlanningFailure(f"planner returned {plan!r} for the segment at {first.file}:{first.line}")
             if not (np.isfinite(plan.duration) and plan.duration > 0):
@@ -261,9 +320,6 @@ def retime(
                 block_index[id(b)] = (t_now + float(span_t[j]), t_now + float(span_t[j + 1]))
             items.append(("move", plan, u_blocks, lines, seg.kind))
             t_now += plan.duration
-            done += 1
-            if progress is not None:
-                progress(done, n_moves)
         else:
             plans.append(None)
             blocks = tuple(seg.blocks)

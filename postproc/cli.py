@@ -1,6 +1,6 @@
 """The ``jerkpost`` command line: a thin layer over :func:`postproc.api.retime`.
 
-    jerkpost IN -o OUT [limits] [--machine PROFILE] [--report R.json] [--plot P.png] ...
+    jerkpost IN -o OUT [limits] [--machine PROFILE] [--report R.json] [--plot P.png] [--jobs N] ...
     jerkpost IN... --out-dir DIR [--jobs N] ...
     jerkpost verify STREAM ...          (when postproc.verify is installed)
 
@@ -61,6 +61,8 @@ class RunSettings:
     quiet: bool
     progress: bool
     polish: bool | None = None
+    #: worker processes for one input's segments (batch mode: 1, the files run in parallel)
+    jobs: int = 1
 
 
 def format_for(out: str, fmt: str | None) -> str:
@@ -189,6 +191,7 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False):
             machine=machine_name,
             progress=cb,
             polish=settings.polish,
+            jobs=settings.jobs,
         )
     finally:
         close()
@@ -320,7 +323,8 @@ def _limit_opts(f):
 @click.argument("inputs", nargs=-1, metavar="IN...")
 @click.option("-o", "--output", "output", metavar="OUT", help="output file ('-' = stdout)")
 @click.option("--out-dir", metavar="DIR", help="batch: write each input's outputs into DIR")
-@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="batch: worker processes")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="worker processes: one input's segments are planned in parallel; with several inputs, one file per worker")
 @_limit_opts
 @click.option("--machine", metavar="PROFILE", help="machine profile (TOML file, or a bundled name)")
 @click.option("--tolerance", type=float, callback=_positive, help="path tolerance of the fitted curves (mm)")
@@ -357,7 +361,7 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
     settings = RunSettings(
         overrides=overrides, machine=machine, tolerance=tolerance, period=period, planner=planner,
         chord_error=chord_error, fmt=fmt, mode=mode, columns=cols, quiet=quiet,
-        progress=(not quiet) and sys.stderr.isatty(), polish=polish,
+        progress=(not quiet) and sys.stderr.isatty(), polish=polish, jobs=jobs,
     )
     batch = out_dir is not None or len(inputs) > 1
     if batch:
@@ -411,7 +415,8 @@ def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
             raise click.UsageError(f"{p} and {seen[out_path]} would both write {out_path}")
         seen[out_path] = p
         tasks.append((p, out_path, rep, settings, debug))
-    batch_settings = [t[:3] + (RunSettings(**{**settings.__dict__, "progress": False}),) + t[4:] for t in tasks]
+    one = RunSettings(**{**settings.__dict__, "progress": False, "jobs": 1})
+    batch_settings = [t[:3] + (one,) + t[4:] for t in tasks]
     if jobs == 1:
         results = map(_batch_one, batch_settings)
     else:
