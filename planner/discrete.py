@@ -190,8 +190,8 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     everywhere the tries start at its level, since the plain passes would stall
     again.
 
-    Tries, in turn: the plain passes; where they stall, the same with the ceiling
-    lowered around that stretch only (:func:`local_ceiling`, up to LOCAL_TRIES
+    Tries, in turn: the plain passes (bisection widths RETRY_BISECT_TOL); where the
+    finest one stalls, the same with the ceiling lowered around that stretch only (:func:`local_ceiling`, up to LOCAL_TRIES
     times); then the whole path under RETRY_CEILING x :func:`smooth_ceiling`.
     ``info["stretches"]`` lists the locally lowered stretches, ``info["ceiling"]``
     the level of the whole-path ceiling (None if not used)."""
@@ -257,13 +257,16 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     ceiling = None
     failure = None
     result = None
+    coarse = None  # the plain passes with the coarser bisections, once tried
     lam = None
     level = _level_from_stretches(grid, hint.get("stretches", ()) if hint else ())
     if hint is None or hint.get("ceiling") is None:
-        # plain, then lowered only around each stretch where the pass stalls
+        # plain (the fine bisection, then the coarser ones), then lowered only around
+        # each stretch where the fine pass stalls
         for _ in range(LOCAL_TRIES + 1):
             top = None
-            if np.any(np.isfinite(level)):
+            plain = not np.any(np.isfinite(level))
+            if not plain:
                 if ceiling is None:
                     ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
                 top = local_ceiling(h, ra, rb, J, A, ceiling, level)
@@ -272,12 +275,23 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
                 break
             except Blocked as e:
                 failure = e
-                if not _lower_around(level, e, N):
+            if plain and coarse is None:
+                coarse = []
+                for tol in RETRY_BISECT_TOL[1:]:
+                    try:
+                        result = attempt(tol, None)
+                        break
+                    except Blocked as e:
+                        coarse.append(e)
+                if result is not None:
                     break
+            if not _lower_around(level, failure, N):
+                break
     if result is None:
         # the whole path under a lowered ceiling
         level[:] = np.inf
-        tries = [(tol, None) for tol in RETRY_BISECT_TOL[1:]] + [(RETRY_BISECT_TOL[0], x) for x in RETRY_CEILING]
+        tries = [(tol, None) for tol in RETRY_BISECT_TOL[1:] if coarse is None]
+        tries += [(RETRY_BISECT_TOL[0], x) for x in RETRY_CEILING]
         if hint is not None and hint.get("ceiling") is not None:
             tries = [t for t in tries if t[1] is not None and t[1] <= hint["ceiling"]]
         for tol, lam in tries:

@@ -208,8 +208,8 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
     notes = []
     if warm is not None:
         ps, pe = _first_accel_peak(warm, False), _first_accel_peak(warm, True)
-        us = START_FRACTION * ps if ps else us
-        ue = START_FRACTION * pe if pe else ue
+        us = min(START_FRACTION * ps, us) if ps else us
+        ue = min(START_FRACTION * pe, ue) if pe else ue
     grid = build_grid(mandatory, HMAX, us, ue)
     factor = np.ones(grid.size - 1)
     b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, warm)
@@ -217,8 +217,11 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
     if info["windows"] == 1 and warm is None:
         # second pass: start/end pieces sized from the first jerk phase just planned
         ps, pe = _first_accel_peak(timing, False), _first_accel_peak(timing, True)
-        us2 = START_FRACTION * ps if ps else us
-        ue2 = START_FRACTION * pe if pe else ue
+        # never longer than the S-curve estimate: where the acceleration limit binds,
+        # the first jerk phase ends where the axis acceleration reaches it, well before
+        # the parametric acceleration peaks
+        us2 = min(START_FRACTION * ps, us) if ps else us
+        ue2 = min(START_FRACTION * pe, ue) if pe else ue
         if abs(np.log(us2 / us)) > 0.7 or abs(np.log(ue2 / ue)) > 0.7:
             grid = build_grid(mandatory, HMAX, us2, ue2)
             factor = np.ones(grid.size - 1)

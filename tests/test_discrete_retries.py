@@ -82,12 +82,14 @@ def test_local_ceiling_lowers_only_around_its_stretch():
 
 
 def test_a_stalled_pass_is_retried_with_the_ceiling_lowered_around_the_stall(monkeypatch):
-    """With a stall limit small enough that the plain pass stalls on the pinch case,
-    the retry lowers the ceiling only on stretches (no whole-path ceiling), says so,
+    """With a stall limit small enough that the plain pass stalls on the pinch case
+    (and only the fine bisection width), the retry lowers the ceiling only on stretches (no whole-path ceiling), says so,
     and the plan holds every limit."""
     path, lim, pc = _random_case(3)
     grid = build_grid(np.unique(np.concatenate([path.breaks, pc.feed_breaks])), 1 / 240, 1e-3, 1e-3)
     monkeypatch.setattr(discrete_pass, "STALL_STEPS", 400)
+    # only the fine bisection (the coarser plain pass would get through here)
+    monkeypatch.setattr(discrete, "RETRY_BISECT_TOL", (1.0 / 64,))
     stalls = []
 
     def counting(*a, **kw):
@@ -195,3 +197,23 @@ def test_jobs_must_be_a_positive_integer():
 
     with pytest.raises(ValueError, match="jobs"):
         api.retime("G0 X1\n", AxisLimits(jerk=[1, 1, 1]), jobs=0)
+
+
+#: the reference optimum of the paper example with V, A and F (README "Reference
+#: optimum", benchmarks/reference_optimum.py, 2026-12-13): 5.0255552 +- 5.7e-06 s
+T_REF_PAPER_VAF = 5.0255552
+
+
+def test_paper_example_with_v_a_f_near_the_reference():
+    """The start and end pieces are sized from the first jerk phase.  Where the
+    acceleration limit binds, that phase ends long before the parametric
+    acceleration peaks; sizing from the peak made both pieces about 40 x too long
+    (constant parametric jerk at 57 % and 38 % of the limit for about 0.5 s each):
+    5.3132 s, 1.0572 x the reference, for both methods.  Now within 0.1 %."""
+    path = PiecewisePolyPath.polynomial([[0, 0], [1, 0], [0, 1]])
+    lim = AxisLimits(jerk=[1, 1, np.inf], acceleration=[0.25, 0.25, np.inf], velocity=[0.45, 0.45, np.inf])
+    pc = PathConstraints(feed_breaks=[0, 1], feed=[0.55])
+    for method in ("discrete", "slp"):
+        plan = plan_robust(path, lim, pc, method=method)
+        assert_holds(plan, lim, pc)
+        assert T_REF_PAPER_VAF * (1 - 1e-5) <= plan.duration <= T_REF_PAPER_VAF * 1.001, method
