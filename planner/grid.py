@@ -15,14 +15,27 @@ import numpy as np
 
 #: growth ratio of the graded intervals next to the start and end pieces
 GRADE = 1.05
+#: a span between mandatory nodes is split (``build_grid(split=...)``) only if at
+#: least this long in u
+MIN_SPLIT_SPAN = 1e-9
 
 
-def build_grid(mandatory: np.ndarray, hmax: float, u_start: float, u_end: float) -> np.ndarray:
+def build_grid(mandatory: np.ndarray, hmax: float, u_start: float, u_end: float, split: int = 1,
+               grade_neighbours: bool = False) -> np.ndarray:
     """Nodes from 0 to 1: ``mandatory`` (sorted, 0 and 1 included), a start piece of
     length ``u_start`` and an end piece of length ``u_end`` (each clipped to the
-    first/last mandatory interval), graded spacing next to them, ``hmax`` elsewhere.
+    first/last mandatory interval), graded spacing next to them, ``hmax`` elsewhere,
+    and every interval between mandatory nodes split into at least ``split`` equal
+    parts; with ``grade_neighbours``, no interior interval more than NEIGHBOUR_RATIO
+    times as long as a neighbour (:func:`_graded_neighbours`).
     """
     m = np.unique(np.clip(np.asarray(mandatory, dtype=float), 0.0, 1.0))
+    if split > 1:
+        # (spans shorter than MIN_SPLIT_SPAN stay whole: near-coincident knots and
+        # block boundaries would give intervals of a few ulp)
+        k = np.arange(1, split) / split
+        wide = np.diff(m) >= MIN_SPLIT_SPAN
+        m = np.unique(np.concatenate([m, (m[:-1][wide, None] + np.diff(m)[wide, None] * k[None, :]).ravel()]))
     us = min(u_start, 0.5 * (m[1] - m[0]) if m.size == 2 else m[1] - m[0], 0.3)
     ue = min(u_end, 0.5 * (m[-1] - m[-2]) if m.size == 2 else m[-1] - m[-2], 0.3)
     if m.size == 2:
@@ -53,10 +66,51 @@ def build_grid(mandatory: np.ndarray, hmax: float, u_start: float, u_end: float)
     n_sub = np.maximum(1, np.ceil((hi - lo) / target - 1e-6)).astype(int)
     n_sub[0] = n_sub[-1] = 1  # the start and end pieces stay whole
     many = np.nonzero(n_sub > 1)[0]
-    if many.size == 0:
-        return nodes
-    reps = n_sub[many] - 1
-    which = np.repeat(many, reps)
-    step = np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps) + 1
-    extra = lo[which] + (hi[which] - lo[which]) * step / n_sub[which]
-    return np.unique(np.concatenate([nodes, extra]))
+    if many.size:
+        reps = n_sub[many] - 1
+        which = np.repeat(many, reps)
+        step = np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps) + 1
+        extra = lo[which] + (hi[which] - lo[which]) * step / n_sub[which]
+        nodes = np.unique(np.concatenate([nodes, extra]))
+    return _graded_neighbours(nodes) if grade_neighbours else nodes
+
+
+#: with ``grade_neighbours``, an interior interval more than NEIGHBOUR_TRIGGER times
+#: as long as a neighbour has a piece NEIGHBOUR_RATIO times that neighbour split off
+#: next to it, until none is
+NEIGHBOUR_TRIGGER = 20.0
+NEIGHBOUR_RATIO = 2.5
+#: ... and no node is added closer than this (in u) to another one
+MIN_GAP = 1e-12
+
+
+def _graded_neighbours(nodes: np.ndarray) -> np.ndarray:
+    """Split intervals that are more than NEIGHBOUR_TRIGGER times as long as a
+    neighbour, next to that neighbour (a piece NEIGHBOUR_RATIO times as long), until
+    none is (a tiny knot span, e.g. the
+    fitted rounding of a corner, then sits in a geometric ladder rather than next to
+    an interval thousands of times its length, which the discrete pass cannot brake
+    over: FLOOR bounds the fall of b per interval).  The start and end pieces are
+    not split."""
+    for _ in range(200):
+        h = np.diff(nodes)
+        if h.size < 4:
+            return nodes
+        i = np.arange(1, h.size - 1)  # interior intervals
+        grow_l = h[i] > NEIGHBOUR_TRIGGER * h[i - 1]
+        grow_r = h[i] > NEIGHBOUR_TRIGGER * h[i + 1]
+        new = np.concatenate([nodes[i[grow_l]] + NEIGHBOUR_RATIO * h[i[grow_l] - 1],
+                              nodes[i[grow_r] + 1] - NEIGHBOUR_RATIO * h[i[grow_r] + 1]])
+        # a new node within MIN_GAP of another one (or a tiny fraction of the interval
+        # it falls in) is dropped: it would leave an interval of a few ulp
+        if new.size == 0:
+            return nodes
+        new = np.unique(new)
+        new = new[np.concatenate([[True], np.diff(new) > MIN_GAP])]
+        j = np.clip(np.searchsorted(nodes, new), 1, nodes.size - 1)
+        gap = np.minimum(new - nodes[j - 1], nodes[j] - new)
+        new = new[gap > np.maximum(1e-9 * (nodes[j] - nodes[j - 1]), MIN_GAP)]
+        if new.size == 0:
+            return nodes
+        nodes = np.unique(np.concatenate([nodes, new]))
+    return nodes

@@ -115,6 +115,15 @@ class PathConstraints:
     def empty(self) -> bool:
         return self.feed is None and self.chord_error is None
 
+    @property
+    def feed_changes(self) -> np.ndarray:
+        """The u where the feed changes (block boundaries between equal feeds left
+        out), with 0 and 1; an empty array without a feed cap."""
+        if self.feed is None:
+            return np.zeros(0)
+        inner = self.feed_breaks[1:-1][self.feed[1:] != self.feed[:-1]]
+        return np.concatenate([[0.0], inner, [1.0]])
+
     def feed_at(self, u, side: str = "right") -> np.ndarray:
         """Feed cap (mm/s) at u; inf where there is none.  At a block boundary
         ``side='right'`` gives the next block's feed."""

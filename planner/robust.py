@@ -47,6 +47,11 @@ from .windowing import solve_windows as _solve_windows
 PLAN_MARGIN = 2e-4
 #: intervals of a path with few knots are subdivided to at most this width in u
 HMAX = 1.0 / 240.0
+#: the discrete pass splits every knot span into at least this many intervals.
+#: Measured on the 100,000-block program's two big segments (session 3): 1 per span
+#: gives 516.3 + 288.1 s of cycle time, 4 gives 287.6 + 264.7 s in 9.3 + 7.0 s of
+#: planning, 8 gives 285.9 + 262.2 s in 26 + 14 s, 16 stalls more (296.1 + 282.7 s)
+SPAN_SPLIT = 4
 #: start/end piece length as a fraction of the first jerk phase's distance
 START_FRACTION = 0.05
 #: dense check: points per interval
@@ -183,7 +188,7 @@ def _plan_curve(path, limits, constraints, method="auto"):
     except PlanningError as e:
         plan = _plan_curve_with(path, limits, constraints, solve_windows, "slp")
         return _with_notes(plan, (f"discrete pass failed ({e}); SLP used",))
-    if method == "auto" and plan.timing.n <= POLISH_MAX_INTERVALS:
+    if method == "auto" and _slp_intervals(path, limits, constraints) <= POLISH_MAX_INTERVALS:
         try:
             polished = _plan_curve_with(path, limits, constraints, solve_windows, "slp")
         except PlanningError:
@@ -198,11 +203,31 @@ def _with_notes(plan, notes):
     return Plan(plan.path, plan.timing, plan.engine, plan.pieces, tuple(plan.notes) + tuple(notes))
 
 
+def _mandatory(path, constraints, name):
+    """Grid nodes: the knots and the block boundaries; for the discrete pass only the
+    block boundaries where the feed changes (a long run of equal-feed micro-blocks
+    would otherwise put a node at every block: 10,000 on LinuxCNC's 10,000-segment
+    circle, where the pass then took 45 s), which SPAN_SPLIT makes up for.  The SLP
+    keeps every block boundary (its plans were measured with that grid)."""
+    if constraints.feed is None:
+        return path.breaks
+    feed = constraints.feed_changes if name == "discrete" else constraints.feed_breaks
+    return np.unique(np.concatenate([path.breaks, feed]))
+
+
+def _slp_intervals(path, limits, constraints) -> int:
+    """Intervals of the grid the SLP starts from."""
+    us = _end_piece_estimate(path, limits, constraints, False)
+    ue = _end_piece_estimate(path, limits, constraints, True)
+    return build_grid(_mandatory(path, constraints, "slp"), HMAX, us, ue).size - 1
+
+
 def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
     """Grid, solve (:func:`solve_windows` or :func:`planner.discrete.solve_discrete`),
-    dense check, local tightening, uniform scaling."""
-    mandatory = np.unique(np.concatenate([path.breaks, constraints.feed_breaks
-                                          if constraints.feed_breaks is not None else []]))
+    dense check, local tightening, uniform scaling.  The discrete pass's grid differs
+    from the SLP's (:func:`_mandatory`, SPAN_SPLIT, graded neighbours)."""
+    mandatory = _mandatory(path, constraints, name)
+    split = SPAN_SPLIT if name == "discrete" else 1
     us = _end_piece_estimate(path, limits, constraints, False)
     ue = _end_piece_estimate(path, limits, constraints, True)
     notes = []
@@ -210,7 +235,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         ps, pe = _first_accel_peak(warm, False), _first_accel_peak(warm, True)
         us = min(START_FRACTION * ps, us) if ps else us
         ue = min(START_FRACTION * pe, ue) if pe else ue
-    grid = build_grid(mandatory, HMAX, us, ue)
+    grid = build_grid(mandatory, HMAX, us, ue, split, grade_neighbours=name == "discrete")
     factor = np.ones(grid.size - 1)
     b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, warm)
     timing = PhaseTiming(grid, b, d)
@@ -223,7 +248,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         us2 = min(START_FRACTION * ps, us) if ps else us
         ue2 = min(START_FRACTION * pe, ue) if pe else ue
         if abs(np.log(us2 / us)) > 0.7 or abs(np.log(ue2 / ue)) > 0.7:
-            grid = build_grid(mandatory, HMAX, us2, ue2)
+            grid = build_grid(mandatory, HMAX, us2, ue2, split, grade_neighbours=name == "discrete")
             factor = np.ones(grid.size - 1)
             b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
             timing = PhaseTiming(grid, b, d)

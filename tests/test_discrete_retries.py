@@ -217,3 +217,45 @@ def test_paper_example_with_v_a_f_near_the_reference():
         plan = plan_robust(path, lim, pc, method=method)
         assert_holds(plan, lim, pc)
         assert T_REF_PAPER_VAF * (1 - 1e-5) <= plan.duration <= T_REF_PAPER_VAF * 1.001, method
+
+
+def test_grid_grades_towards_a_tiny_knot_span():
+    """A knot span 10^-6 long (the fitted rounding of a corner; CAMotics' buildbotics
+    has one at u = 0.565 of its first segment, 3500 x shorter than its neighbours,
+    where the discrete pass could not get through at any ceiling) sits in a geometric
+    ladder: no interior interval is more than NEIGHBOUR_TRIGGER x a neighbour, and
+    every mandatory node and the whole-span split stay."""
+    from planner.grid import NEIGHBOUR_TRIGGER
+
+    mandatory = np.array([0.0, 0.25, 0.5, 0.5 + 1e-6, 0.75, 1.0])
+    g = build_grid(mandatory, 1 / 240, 1e-3, 1e-3, split=4, grade_neighbours=True)
+    h = np.diff(g)
+    inner = h[1:-1]
+    assert np.all(inner[1:] <= NEIGHBOUR_TRIGGER * inner[:-1] * (1 + 1e-9))
+    assert np.all(inner[:-1] <= NEIGHBOUR_TRIGGER * inner[1:] * (1 + 1e-9))
+    assert np.all(np.isin(mandatory, g))
+    for x in 0.5 + np.arange(4) * 0.25e-6:
+        assert np.min(np.abs(g - x)) < 1e-15
+    # the start and end pieces are whole, and no interval is degenerate
+    assert h[0] == pytest.approx(1e-3) and h[-1] == pytest.approx(1e-3)
+    assert np.min(h) > 1e-12
+    # without the grading the jump stays
+    plain = np.diff(build_grid(mandatory, 1 / 240, 1e-3, 1e-3, split=4))
+    assert np.max(plain[1:-1][1:] / plain[1:-1][:-1]) > 1000
+
+
+def test_equal_feed_blocks_add_no_grid_nodes():
+    """A run of micro-blocks at one feed (the 10,000-segment circle of LinuxCNC's
+    tests) gives the discrete pass the grid of a single block: the block boundaries
+    where the feed does not change are not grid nodes (there, they made 10,235
+    intervals and a 45 s plan).  A boundary where it changes still is one."""
+    path = PiecewisePolyPath.polynomial([[0, 0], [10, 0], [0, 3]])
+    lim = AxisLimits(jerk=[1e4, 1e4, 1e4], acceleration=[1e3, 1e3, 1e3], velocity=[300, 300, 300])
+    one = PathConstraints(feed_breaks=[0, 1], feed=[50.0])
+    many = PathConstraints(feed_breaks=np.linspace(0, 1, 1001), feed=np.full(1000, 50.0))
+    np.testing.assert_array_equal(many.feed_changes, [0.0, 1.0])
+    p1, p2 = plan_robust(path, lim, one, method="discrete"), plan_robust(path, lim, many, method="discrete")
+    assert p1.timing.n == p2.timing.n and p1.duration == p2.duration
+    two = PathConstraints(feed_breaks=[0, 0.25, 0.5, 1], feed=[50.0, 50.0, 20.0])
+    np.testing.assert_array_equal(two.feed_changes, [0.0, 0.5, 1.0])
+    assert 0.5 in plan_robust(path, lim, two, method="discrete").timing.u
