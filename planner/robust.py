@@ -34,7 +34,7 @@ import numpy as np
 from .constraints import eval_on_piece
 from .discrete import solve_discrete
 from .errors import LimitError, PlanningError
-from .grid import build_grid
+from .grid import MIN_SPLIT_SPAN, build_grid
 from .limits import AxisLimits, PathConstraints
 from .path import AXES, PiecewisePolyPath
 from .phase_timing import PhaseTiming
@@ -47,8 +47,9 @@ from .windowing import solve_windows as _solve_windows
 PLAN_MARGIN = 2e-4
 #: intervals of a path with few knots are subdivided to at most this width in u
 HMAX = 1.0 / 240.0
-#: the discrete pass splits every knot span into at least this many intervals.
-#: Measured on the 100,000-block program's two big segments (session 3): 1 per span
+#: the discrete pass splits a knot span that held block boundaries into at most
+#: this many intervals (:func:`_mandatory`).  Measured on the 100,000-block
+#: program's two big segments (session 3, about 16 blocks per span): 1 per span
 #: gives 516.3 + 288.1 s of cycle time, 4 gives 287.6 + 264.7 s in 9.3 + 7.0 s of
 #: planning, 8 gives 285.9 + 262.2 s in 26 + 14 s, 16 stalls more (296.1 + 282.7 s)
 SPAN_SPLIT = 4
@@ -204,15 +205,30 @@ def _with_notes(plan, notes):
 
 
 def _mandatory(path, constraints, name):
-    """Grid nodes: the knots and the block boundaries; for the discrete pass only the
-    block boundaries where the feed changes (a long run of equal-feed micro-blocks
-    would otherwise put a node at every block: 10,000 on LinuxCNC's 10,000-segment
-    circle, where the pass then took 45 s), which SPAN_SPLIT makes up for.  The SLP
-    keeps every block boundary (its plans were measured with that grid)."""
+    """Grid nodes: the knots and the block boundaries.
+
+    The SLP keeps every block boundary (its plans were measured that way).  The
+    discrete pass keeps only those where the feed changes (a long run of equal-feed
+    micro-blocks put a node at every block: 10,000 on LinuxCNC's 10,000-segment
+    circle, where the pass then took 45 s), and instead splits each knot span that
+    held block boundaries into as many equal parts as it held blocks, at most
+    SPAN_SPLIT.  Spans without block boundaries stay whole (splitting every span
+    cost 5 x the planning time on a curve of 20,000 1 mm spans, for 0.006 %)."""
     if constraints.feed is None:
         return path.breaks
-    feed = constraints.feed_changes if name == "discrete" else constraints.feed_breaks
-    return np.unique(np.concatenate([path.breaks, feed]))
+    if name != "discrete":
+        return np.unique(np.concatenate([path.breaks, constraints.feed_breaks]))
+    knots = path.breaks
+    inner = constraints.feed_breaks[1:-1]
+    span = np.clip(np.searchsorted(knots, inner, side="right") - 1, 0, knots.size - 2)
+    parts = np.minimum(SPAN_SPLIT, np.bincount(span, minlength=knots.size - 1) + 1)
+    parts[np.diff(knots) < MIN_SPLIT_SPAN] = 1
+    many = np.nonzero(parts > 1)[0]
+    reps = parts[many] - 1
+    which = np.repeat(many, reps)
+    step = np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps) + 1
+    extra = knots[which] + (knots[which + 1] - knots[which]) * step / parts[which]
+    return np.unique(np.concatenate([knots, constraints.feed_changes, extra]))
 
 
 def _slp_intervals(path, limits, constraints) -> int:
@@ -227,7 +243,6 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
     dense check, local tightening, uniform scaling.  The discrete pass's grid differs
     from the SLP's (:func:`_mandatory`, SPAN_SPLIT, graded neighbours)."""
     mandatory = _mandatory(path, constraints, name)
-    split = SPAN_SPLIT if name == "discrete" else 1
     us = _end_piece_estimate(path, limits, constraints, False)
     ue = _end_piece_estimate(path, limits, constraints, True)
     notes = []
@@ -235,7 +250,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         ps, pe = _first_accel_peak(warm, False), _first_accel_peak(warm, True)
         us = min(START_FRACTION * ps, us) if ps else us
         ue = min(START_FRACTION * pe, ue) if pe else ue
-    grid = build_grid(mandatory, HMAX, us, ue, split, grade_neighbours=name == "discrete")
+    grid = build_grid(mandatory, HMAX, us, ue, grade_neighbours=name == "discrete")
     factor = np.ones(grid.size - 1)
     b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, warm)
     timing = PhaseTiming(grid, b, d)
@@ -248,7 +263,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         us2 = min(START_FRACTION * ps, us) if ps else us
         ue2 = min(START_FRACTION * pe, ue) if pe else ue
         if abs(np.log(us2 / us)) > 0.7 or abs(np.log(ue2 / ue)) > 0.7:
-            grid = build_grid(mandatory, HMAX, us2, ue2, split, grade_neighbours=name == "discrete")
+            grid = build_grid(mandatory, HMAX, us2, ue2, grade_neighbours=name == "discrete")
             factor = np.ones(grid.size - 1)
             b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
             timing = PhaseTiming(grid, b, d)

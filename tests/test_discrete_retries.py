@@ -246,16 +246,24 @@ def test_grid_grades_towards_a_tiny_knot_span():
 
 def test_equal_feed_blocks_add_no_grid_nodes():
     """A run of micro-blocks at one feed (the 10,000-segment circle of LinuxCNC's
-    tests) gives the discrete pass the grid of a single block: the block boundaries
-    where the feed does not change are not grid nodes (there, they made 10,235
-    intervals and a 45 s plan).  A boundary where it changes still is one."""
+    tests) does not put a grid node at every block (there, that made 10,235
+    intervals and a 45 s plan): 1000 and 100 equal-feed blocks give the discrete pass
+    the same grid (each knot span split in SPAN_SPLIT), smaller than 1000 intervals;
+    a single block leaves the spans whole.  A boundary where the feed changes is
+    still a node."""
+    from planner.robust import SPAN_SPLIT, _mandatory
+
     path = PiecewisePolyPath.polynomial([[0, 0], [10, 0], [0, 3]])
     lim = AxisLimits(jerk=[1e4, 1e4, 1e4], acceleration=[1e3, 1e3, 1e3], velocity=[300, 300, 300])
-    one = PathConstraints(feed_breaks=[0, 1], feed=[50.0])
     many = PathConstraints(feed_breaks=np.linspace(0, 1, 1001), feed=np.full(1000, 50.0))
+    some = PathConstraints(feed_breaks=np.linspace(0, 1, 101), feed=np.full(100, 50.0))
+    one = PathConstraints(feed_breaks=[0, 1], feed=[50.0])
     np.testing.assert_array_equal(many.feed_changes, [0.0, 1.0])
-    p1, p2 = plan_robust(path, lim, one, method="discrete"), plan_robust(path, lim, many, method="discrete")
-    assert p1.timing.n == p2.timing.n and p1.duration == p2.duration
+    p1, p2 = plan_robust(path, lim, many, method="discrete"), plan_robust(path, lim, some, method="discrete")
+    assert p1.timing.n == p2.timing.n < 1000 and p1.duration == p2.duration
+    assert _mandatory(path, many, "discrete").size == path.n_pieces * SPAN_SPLIT + 1
+    np.testing.assert_array_equal(_mandatory(path, one, "discrete"), path.breaks)
+    assert _mandatory(path, many, "slp").size == 1001
     two = PathConstraints(feed_breaks=[0, 0.25, 0.5, 1], feed=[50.0, 50.0, 20.0])
     np.testing.assert_array_equal(two.feed_changes, [0.0, 0.5, 1.0])
     assert 0.5 in plan_robust(path, lim, two, method="discrete").timing.u
