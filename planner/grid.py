@@ -15,27 +15,26 @@ import numpy as np
 
 #: growth ratio of the graded intervals next to the start and end pieces
 GRADE = 1.05
-#: a span between mandatory nodes is split (``build_grid(split=...)``) only if at
-#: least this long in u
-MIN_SPLIT_SPAN = 1e-9
 
 
-def build_grid(mandatory: np.ndarray, hmax: float, u_start: float, u_end: float, split: int = 1,
+def even_points(lo: np.ndarray, hi: np.ndarray, parts: np.ndarray) -> np.ndarray:
+    """The interior points that split each [lo_i, hi_i] into parts_i equal pieces."""
+    many = np.nonzero(parts > 1)[0]
+    reps = parts[many] - 1
+    which = np.repeat(many, reps)
+    step = np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps) + 1
+    return lo[which] + (hi[which] - lo[which]) * step / parts[which]
+
+
+def build_grid(mandatory: np.ndarray, hmax: float, u_start: float, u_end: float,
                grade_neighbours: bool = False) -> np.ndarray:
     """Nodes from 0 to 1: ``mandatory`` (sorted, 0 and 1 included), a start piece of
     length ``u_start`` and an end piece of length ``u_end`` (each clipped to the
-    first/last mandatory interval), graded spacing next to them, ``hmax`` elsewhere,
-    and every interval between mandatory nodes split into at least ``split`` equal
-    parts; with ``grade_neighbours``, no interior interval more than NEIGHBOUR_RATIO
-    times as long as a neighbour (:func:`_graded_neighbours`).
+    first/last mandatory interval), graded spacing next to them, ``hmax`` elsewhere;
+    with ``grade_neighbours``, no interior interval more than NEIGHBOUR_TRIGGER times
+    as long as a neighbour (:func:`_graded_neighbours`).
     """
     m = np.unique(np.clip(np.asarray(mandatory, dtype=float), 0.0, 1.0))
-    if split > 1:
-        # (spans shorter than MIN_SPLIT_SPAN stay whole: near-coincident knots and
-        # block boundaries would give intervals of a few ulp)
-        k = np.arange(1, split) / split
-        wide = np.diff(m) >= MIN_SPLIT_SPAN
-        m = np.unique(np.concatenate([m, (m[:-1][wide, None] + np.diff(m)[wide, None] * k[None, :]).ravel()]))
     us = min(u_start, 0.5 * (m[1] - m[0]) if m.size == 2 else m[1] - m[0], 0.3)
     ue = min(u_end, 0.5 * (m[-1] - m[-2]) if m.size == 2 else m[-1] - m[-2], 0.3)
     if m.size == 2:
@@ -65,13 +64,8 @@ def build_grid(mandatory: np.ndarray, hmax: float, u_start: float, u_end: float,
     # (1e-6: near u = 1 the widths carry rounding of order 1e-16 / width)
     n_sub = np.maximum(1, np.ceil((hi - lo) / target - 1e-6)).astype(int)
     n_sub[0] = n_sub[-1] = 1  # the start and end pieces stay whole
-    many = np.nonzero(n_sub > 1)[0]
-    if many.size:
-        reps = n_sub[many] - 1
-        which = np.repeat(many, reps)
-        step = np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps) + 1
-        extra = lo[which] + (hi[which] - lo[which]) * step / n_sub[which]
-        nodes = np.unique(np.concatenate([nodes, extra]))
+    if np.any(n_sub > 1):
+        nodes = np.unique(np.concatenate([nodes, even_points(lo, hi, n_sub)]))
     return _graded_neighbours(nodes) if grade_neighbours else nodes
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from .constraints import eval_on_piece
 from .discrete import solve_discrete
 from .errors import LimitError, PlanningError
-from .grid import MIN_SPLIT_SPAN, build_grid
+from .grid import build_grid, even_points
 from .limits import AxisLimits, PathConstraints
 from .path import AXES, PiecewisePolyPath
 from .phase_timing import PhaseTiming
@@ -53,6 +53,8 @@ HMAX = 1.0 / 240.0
 #: gives 516.3 + 288.1 s of cycle time, 4 gives 287.6 + 264.7 s in 9.3 + 7.0 s of
 #: planning, 8 gives 285.9 + 262.2 s in 26 + 14 s, 16 stalls more (296.1 + 282.7 s)
 SPAN_SPLIT = 4
+#: knot spans shorter than this (in u) are not split
+MIN_SPLIT_SPAN = 1e-9
 #: start/end piece length as a fraction of the first jerk phase's distance
 START_FRACTION = 0.05
 #: dense check: points per interval
@@ -222,12 +224,9 @@ def _mandatory(path, constraints, name):
     inner = constraints.feed_breaks[1:-1]
     span = np.clip(np.searchsorted(knots, inner, side="right") - 1, 0, knots.size - 2)
     parts = np.minimum(SPAN_SPLIT, np.bincount(span, minlength=knots.size - 1) + 1)
+    # (near-coincident knots stay whole: they would give intervals of a few ulp)
     parts[np.diff(knots) < MIN_SPLIT_SPAN] = 1
-    many = np.nonzero(parts > 1)[0]
-    reps = parts[many] - 1
-    which = np.repeat(many, reps)
-    step = np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps) + 1
-    extra = knots[which] + (knots[which + 1] - knots[which]) * step / parts[which]
+    extra = even_points(knots[:-1], knots[1:], parts)
     return np.unique(np.concatenate([knots, constraints.feed_changes, extra]))
 
 

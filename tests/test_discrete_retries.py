@@ -114,7 +114,7 @@ def test_a_stalled_pass_is_retried_with_the_ceiling_lowered_around_the_stall(mon
 def test_dips_are_retried_and_the_shorter_plan_kept(monkeypatch):
     """The pinch case's plain pass over-brakes into deep dips (measured 1.659 s
     against the SLP's 0.988 s); the retry with the ceiling lowered around the dips
-    is kept because it is shorter (measured 1.035 s).  Without the dip retry (DIP =
+    is kept because it is shorter (measured 1.015 s).  Without the dip retry (DIP =
     0) the plan is the plain pass's."""
     path, lim, pc = _random_case(3)
     with_dips = plan_robust(path, lim, pc, method="discrete")
@@ -227,8 +227,9 @@ def test_grid_grades_towards_a_tiny_knot_span():
     every mandatory node and the whole-span split stay."""
     from planner.grid import NEIGHBOUR_TRIGGER
 
-    mandatory = np.array([0.0, 0.25, 0.5, 0.5 + 1e-6, 0.75, 1.0])
-    g = build_grid(mandatory, 1 / 240, 1e-3, 1e-3, split=4, grade_neighbours=True)
+    mandatory = np.unique(np.concatenate([[0.0, 0.25, 0.5, 0.5 + 1e-6, 0.75, 1.0],
+                                          0.5 + np.arange(1, 4) * 0.25e-6]))
+    g = build_grid(mandatory, 1 / 240, 1e-3, 1e-3, grade_neighbours=True)
     h = np.diff(g)
     inner = h[1:-1]
     assert np.all(inner[1:] <= NEIGHBOUR_TRIGGER * inner[:-1] * (1 + 1e-9))
@@ -240,7 +241,7 @@ def test_grid_grades_towards_a_tiny_knot_span():
     assert h[0] == pytest.approx(1e-3) and h[-1] == pytest.approx(1e-3)
     assert np.min(h) > 1e-12
     # without the grading the jump stays
-    plain = np.diff(build_grid(mandatory, 1 / 240, 1e-3, 1e-3, split=4))
+    plain = np.diff(build_grid(mandatory, 1 / 240, 1e-3, 1e-3))
     assert np.max(plain[1:-1][1:] / plain[1:-1][:-1]) > 1000
 
 
