@@ -4,14 +4,18 @@ On the grid of :mod:`planner.grid`, with the PhaseTiming representation of
 :mod:`planner.phase_timing` (b piecewise quadratic, C1; constant-s start and end
 pieces), the scalar loop of :mod:`planner.discrete_pass` picks for each interval the
 largest admissible b'' (greedy, as Dong and Stori 2007 / TOPP-RA reachability, with
-the jerk row exact at the interval's start node and linearised in sqrt(b) at its end):
+the jerk rows exact at the interval's start node and, conservatively linearised in
+sqrt(b), at its middle and end):
 
 1. backward pass: the pass run on the reversed path from rest at u = 1, until it first
    reaches the static ceiling (velocity, feed, chord error): the final stop;
 2. forward pass from rest at u = 0 with its own backtracking at every interior
    bottleneck, under the ceiling min(static, backward profile) on that final stop,
    where it lands exactly (two intervals, b and b' matched) on lam x the backward
-   profile, lam <= 1, and follows it to rest at u = 1.
+   profile, lam <= 1, and follows it to rest at u = 1;
+3. where the backtracking stalls or over-brakes into a dip, the same passes again
+   under a ceiling lowered around that stretch only (:func:`local_ceiling`), and
+   only as a last resort under a lowered ceiling everywhere (:func:`solve_discrete`).
 
 This module prepares the per-interval arrays (path derivatives one-sided into each
 interval at both of its ends, limits with the planning margin and the per-interval
@@ -191,8 +195,11 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     again.
 
     Tries, in turn: the plain passes (bisection widths RETRY_BISECT_TOL); where the
-    finest one stalls, the same with the ceiling lowered around that stretch only (:func:`local_ceiling`, up to LOCAL_TRIES
-    times); then the whole path under RETRY_CEILING x :func:`smooth_ceiling`.
+    finest one stalls, the same with the ceiling lowered around that stretch only
+    (:func:`local_ceiling`, up to LOCAL_TRIES times); then the whole path under
+    RETRY_CEILING x :func:`smooth_ceiling`.  A plain pass that gets through but dips
+    far below the ceiling is tried once more with the ceiling lowered around its
+    dips (:func:`_dip_level`), and the shorter result kept.
     ``info["stretches"]`` lists the locally lowered stretches, ``info["ceiling"]``
     the level of the whole-path ceiling (None if not used)."""
     N = grid.size - 1
@@ -257,7 +264,7 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     ceiling = None
     failure = None
     result = None
-    coarse = None  # the plain passes with the coarser bisections, once tried
+    coarse_tried = False  # the plain passes with the coarser bisections
     lam = None
     level = _level_from_stretches(grid, hint.get("stretches", ()) if hint else ())
     if hint is None or hint.get("ceiling") is None:
@@ -275,14 +282,14 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
                 break
             except Blocked as e:
                 failure = e
-            if plain and coarse is None:
-                coarse = []
+            if plain and not coarse_tried:
+                coarse_tried = True
                 for tol in RETRY_BISECT_TOL[1:]:
                     try:
                         result = attempt(tol, None)
                         break
-                    except Blocked as e:
-                        coarse.append(e)
+                    except Blocked:
+                        pass
                 if result is not None:
                     break
             if not _lower_around(level, failure, N):
@@ -290,7 +297,7 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     if result is None:
         # the whole path under a lowered ceiling
         level[:] = np.inf
-        tries = [(tol, None) for tol in RETRY_BISECT_TOL[1:] if coarse is None]
+        tries = [(tol, None) for tol in RETRY_BISECT_TOL[1:] if not coarse_tried]
         tries += [(RETRY_BISECT_TOL[0], x) for x in RETRY_CEILING]
         if hint is not None and hint.get("ceiling") is not None:
             tries = [t for t in tries if t[1] is not None and t[1] <= hint["ceiling"]]
