@@ -191,14 +191,23 @@ def _plan_curve(path, limits, constraints, method="auto"):
     except PlanningError as e:
         plan = _plan_curve_with(path, limits, constraints, solve_windows, "slp")
         return _with_notes(plan, (f"discrete pass failed ({e}); SLP used",))
-    if method == "auto" and _slp_intervals(path, limits, constraints) <= POLISH_MAX_INTERVALS:
-        try:
-            polished = _plan_curve_with(path, limits, constraints, solve_windows, "slp")
-        except PlanningError:
-            return plan
-        if polished.duration < plan.duration:
-            # the SLP plan exactly as method "slp" returns it
-            return polished
+    if method != "auto":
+        return plan
+    if _slp_intervals(path, limits, constraints) <= POLISH_MAX_INTERVALS:
+        grid_of = "slp"
+    elif plan.timing.n <= POLISH_MAX_INTERVALS:
+        # many equal-feed blocks: the SLP on the discrete pass's grid (10,000 block
+        # boundaries on LinuxCNC's 10,000-segment circle, 550 intervals on this one)
+        grid_of = "discrete"
+    else:
+        return plan
+    try:
+        polished = _plan_curve_with(path, limits, constraints, solve_windows, "slp", grid_of=grid_of)
+    except PlanningError:
+        return plan
+    if polished.duration < plan.duration:
+        # the SLP plan exactly as method "slp" returns it (on grid_of's grid)
+        return polished
     return plan
 
 
@@ -237,11 +246,12 @@ def _slp_intervals(path, limits, constraints) -> int:
     return build_grid(_mandatory(path, constraints, "slp"), HMAX, us, ue).size - 1
 
 
-def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
+def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=None):
     """Grid, solve (:func:`solve_windows` or :func:`planner.discrete.solve_discrete`),
     dense check, local tightening, uniform scaling.  The discrete pass's grid differs
     from the SLP's (:func:`_mandatory`, SPAN_SPLIT, graded neighbours)."""
-    mandatory = _mandatory(path, constraints, name)
+    grid_of = grid_of or name
+    mandatory = _mandatory(path, constraints, grid_of)
     us = _end_piece_estimate(path, limits, constraints, False)
     ue = _end_piece_estimate(path, limits, constraints, True)
     notes = []
@@ -249,7 +259,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         ps, pe = _first_accel_peak(warm, False), _first_accel_peak(warm, True)
         us = min(START_FRACTION * ps, us) if ps else us
         ue = min(START_FRACTION * pe, ue) if pe else ue
-    grid = build_grid(mandatory, HMAX, us, ue, grade_neighbours=name == "discrete")
+    grid = build_grid(mandatory, HMAX, us, ue, grade_neighbours=grid_of == "discrete")
     factor = np.ones(grid.size - 1)
     b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, warm)
     timing = PhaseTiming(grid, b, d)
@@ -262,7 +272,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None):
         us2 = min(START_FRACTION * ps, us) if ps else us
         ue2 = min(START_FRACTION * pe, ue) if pe else ue
         if abs(np.log(us2 / us)) > 0.7 or abs(np.log(ue2 / ue)) > 0.7:
-            grid = build_grid(mandatory, HMAX, us2, ue2, grade_neighbours=name == "discrete")
+            grid = build_grid(mandatory, HMAX, us2, ue2, grade_neighbours=grid_of == "discrete")
             factor = np.ones(grid.size - 1)
             b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
             timing = PhaseTiming(grid, b, d)

@@ -268,3 +268,24 @@ def test_equal_feed_blocks_add_no_grid_nodes():
     two = PathConstraints(feed_breaks=[0, 0.25, 0.5, 1], feed=[50.0, 50.0, 20.0])
     np.testing.assert_array_equal(two.feed_changes, [0.0, 0.5, 1.0])
     assert 0.5 in plan_robust(path, lim, two, method="discrete").timing.u
+
+
+def test_auto_polishes_on_the_discrete_grid_when_blocks_are_many(monkeypatch):
+    """With 1000 equal-feed blocks the SLP's own grid (every block boundary a node)
+    is over POLISH_MAX_INTERVALS, so "auto" runs the SLP on the discrete pass's grid
+    instead (on LinuxCNC's short-segment program that took the plan from 3.437 s to
+    1.418 s), and keeps the shorter verified plan."""
+    import planner.robust as rb
+
+    path = PiecewisePolyPath.polynomial([[0, 0], [10, 0], [0, 3]])
+    lim = AxisLimits(jerk=[1e4, 1e4, 1e4], acceleration=[1e3, 1e3, 1e3], velocity=[300, 300, 300])
+    many = PathConstraints(feed_breaks=np.linspace(0, 1, 1001), feed=np.full(1000, 50.0))
+    assert rb._slp_intervals(path, lim, many) > rb.POLISH_MAX_INTERVALS
+    grids = []
+    orig = rb.solve_windows
+    monkeypatch.setattr(rb, "solve_windows", lambda *a, **kw: grids.append(a[3].size - 1) or orig(*a, **kw))
+    auto = plan_robust(path, lim, many)
+    fast = plan_robust(path, lim, many, method="discrete")
+    assert grids and grids[0] <= rb.POLISH_MAX_INTERVALS
+    assert auto.duration <= fast.duration
+    assert_holds(auto, lim, many)
