@@ -262,6 +262,14 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
         return b, d, st_b + st_f, bl_b + bl_f
 
     ceiling = None
+
+    def smooth():
+        """:func:`smooth_ceiling` of this grid, computed once when first needed."""
+        nonlocal ceiling
+        if ceiling is None:
+            ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
+        return ceiling
+
     failure = None
     result = None
     coarse_tried = False  # the plain passes with the coarser bisections
@@ -274,9 +282,7 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
             top = None
             plain = not np.any(np.isfinite(level))
             if not plain:
-                if ceiling is None:
-                    ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
-                top = local_ceiling(h, ra, rb, J, A, ceiling, level)
+                top = local_ceiling(h, ra, rb, J, A, smooth(), level)
             try:
                 result = attempt(RETRY_BISECT_TOL[0], top)
                 break
@@ -302,11 +308,7 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
         if hint is not None and hint.get("ceiling") is not None:
             tries = [t for t in tries if t[1] is not None and t[1] <= hint["ceiling"]]
         for tol, lam in tries:
-            top = None
-            if lam is not None:
-                if ceiling is None:
-                    ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
-                top = lam * ceiling
+            top = None if lam is None else lam * smooth()
             try:
                 result = attempt(tol, top)
                 break
@@ -318,12 +320,10 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
         # dips: a pass that over-braked into a pinch (its cascade falls far below
         # what the ceiling allows) is run again with the ceiling lowered around each
         # dip, so that it arrives slower and brakes less; the shorter plan is kept
-        if ceiling is None:
-            ceiling = smooth_ceiling(h, ra, rb, J, A, cap, b1, bN)
-        dips = _dip_level(level, np.asarray(result[0]), ceiling)
+        dips = _dip_level(level, np.asarray(result[0]), smooth())
         if dips is not None:
             try:
-                again = attempt(RETRY_BISECT_TOL[0], local_ceiling(h, ra, rb, J, A, ceiling, dips))
+                again = attempt(RETRY_BISECT_TOL[0], local_ceiling(h, ra, rb, J, A, smooth(), dips))
             except Blocked:
                 again = None
             if again is not None and _duration(grid, again) < _duration(grid, result):
@@ -363,8 +363,7 @@ def _lower_around(level, e: Blocked, N: int) -> bool:
     braked in time builds up): to the next RETRY_CEILING value below the lowest
     level there.  False when there is no lower value."""
     lo, hi = (N - e.furthest, N - e.low) if e.reversed else (e.low, e.furthest)
-    width = hi - lo
-    a, z = max(1, lo - width - STRETCH_PAD), min(N - 1, hi + width // 2 + STRETCH_PAD)
+    a, z = _widened(lo, hi, N, (hi - lo) // 2)
     now = float(np.min(level[a:z + 1]))
     lower = [x for x in RETRY_CEILING if x < now]
     if not lower:
@@ -383,11 +382,25 @@ def _dip_level(level, b, ceiling):
     if not np.any(dip):
         return None
     out = level.copy()
-    edges = np.flatnonzero(np.diff(dip.astype(np.int8)))
-    for lo, hi in zip(edges[::2] + 1, edges[1::2]):
-        a, z = max(1, lo - (hi - lo) - STRETCH_PAD), min(N - 1, hi + STRETCH_PAD)
+    for lo, hi in zip(*_runs(dip, dip)):
+        a, z = _widened(lo, hi, N, 0)
         out[a:z + 1] = np.minimum(out[a:z + 1], RETRY_CEILING[0])
     return out
+
+
+def _widened(lo, hi, N, after):
+    """Nodes ``lo`` .. ``hi`` widened upstream by their own length and downstream by
+    ``after``, plus STRETCH_PAD both ways, within the interior nodes 1 .. N-1."""
+    return max(1, lo - (hi - lo) - STRETCH_PAD), min(N - 1, hi + after + STRETCH_PAD)
+
+
+def _runs(values, on):
+    """(starts, ends), inclusive: the maximal runs of equal ``values`` over the
+    nodes where ``on``."""
+    same = values[1:] == values[:-1]
+    same_prev = np.concatenate([[False], same & on[:-1]])
+    same_next = np.concatenate([same & on[1:], [False]])
+    return np.flatnonzero(on & ~same_prev), np.flatnonzero(on & ~same_next)
 
 
 def _duration(grid, result):
@@ -397,19 +410,8 @@ def _duration(grid, result):
 
 def _stretches(grid, level):
     """Runs of equal finite ``level`` as ``(u_start, u_end, level)`` tuples."""
-    out = []
-    fin = np.isfinite(level)
-    k = 0
-    while k < level.size:
-        if not fin[k]:
-            k += 1
-            continue
-        j = k
-        while j + 1 < level.size and level[j + 1] == level[k]:
-            j += 1
-        out.append((float(grid[k]), float(grid[j]), float(level[k])))
-        k = j + 1
-    return out
+    starts, ends = _runs(level, np.isfinite(level))
+    return [(float(grid[k]), float(grid[j]), float(level[k])) for k, j in zip(starts, ends)]
 
 
 def _level_from_stretches(grid, stretches):

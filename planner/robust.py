@@ -172,9 +172,22 @@ def _first_accel_peak(timing: PhaseTiming, reverse: bool):
     return None
 
 
+def _end_pieces_from(timing: PhaseTiming, us: float, ue: float):
+    """Start and end piece lengths from the first jerk phase of ``timing``
+    (START_FRACTION of where the parametric acceleration first peaks), never longer
+    than the S-curve estimates ``us``, ``ue``: where the acceleration limit binds,
+    the first jerk phase ends where the axis acceleration reaches it, well before
+    the parametric acceleration peaks."""
+    ps, pe = _first_accel_peak(timing, False), _first_accel_peak(timing, True)
+    return (min(START_FRACTION * ps, us) if ps else us,
+            min(START_FRACTION * pe, ue) if pe else ue)
+
+
 def solve_windows(path, limits, constraints, grid, factor, margin, warm=None, hint=None):
     """:func:`planner.windowing.solve_windows`, retried with windows 2x and 4x as
-    large if a window's LP fails (a committed state without continuation)."""
+    large if a window's LP fails (a committed state without continuation).  ``hint``
+    (the previous solve's info, see :func:`planner.discrete.solve_discrete`) is
+    accepted for the common interface and unused."""
     for size in (1, 2, 4):
         try:
             return _solve_windows(path, limits, constraints, grid, factor, margin, warm, size)
@@ -254,25 +267,19 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=
     mandatory = _mandatory(path, constraints, grid_of)
     us = _end_piece_estimate(path, limits, constraints, False)
     ue = _end_piece_estimate(path, limits, constraints, True)
+    grade = grid_of == "discrete"
     notes = []
     if warm is not None:
-        ps, pe = _first_accel_peak(warm, False), _first_accel_peak(warm, True)
-        us = min(START_FRACTION * ps, us) if ps else us
-        ue = min(START_FRACTION * pe, ue) if pe else ue
-    grid = build_grid(mandatory, HMAX, us, ue, grade_neighbours=grid_of == "discrete")
+        us, ue = _end_pieces_from(warm, us, ue)
+    grid = build_grid(mandatory, HMAX, us, ue, grade_neighbours=grade)
     factor = np.ones(grid.size - 1)
     b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, warm)
     timing = PhaseTiming(grid, b, d)
     if info["windows"] == 1 and warm is None:
         # second pass: start/end pieces sized from the first jerk phase just planned
-        ps, pe = _first_accel_peak(timing, False), _first_accel_peak(timing, True)
-        # never longer than the S-curve estimate: where the acceleration limit binds,
-        # the first jerk phase ends where the axis acceleration reaches it, well before
-        # the parametric acceleration peaks
-        us2 = min(START_FRACTION * ps, us) if ps else us
-        ue2 = min(START_FRACTION * pe, ue) if pe else ue
+        us2, ue2 = _end_pieces_from(timing, us, ue)
         if abs(np.log(us2 / us)) > 0.7 or abs(np.log(ue2 / ue)) > 0.7:
-            grid = build_grid(mandatory, HMAX, us2, ue2, grade_neighbours=grid_of == "discrete")
+            grid = build_grid(mandatory, HMAX, us2, ue2, grade_neighbours=grade)
             factor = np.ones(grid.size - 1)
             b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
             timing = PhaseTiming(grid, b, d)

@@ -42,14 +42,12 @@ def _interval_lengths(path: PiecewisePolyPath, grid: np.ndarray) -> np.ndarray:
 
 
 def solve_windows(path: PiecewisePolyPath, limits: AxisLimits, constraints: PathConstraints,
-                  grid: np.ndarray, factor: np.ndarray, margin: float, warm=None, size: int = 1, hint=None):
+                  grid: np.ndarray, factor: np.ndarray, margin: float, warm=None, size: int = 1):
     """b, d at every node of ``grid`` (b = 0 at both ends), and an info dict.
 
     ``warm`` (optional) is a previous :class:`planner.phase_timing.PhaseTiming` of the
     same path: its b seeds the SLP (re-solves after local tightening).  ``size``
-    multiplies the window sizes (a retry after a :class:`PlanningError`).  ``hint``
-    (the previous solve's info, see :func:`planner.discrete.solve_discrete`) is
-    accepted and unused."""
+    multiplies the window sizes (a retry after a :class:`PlanningError`)."""
     commit, min_la, single = COMMIT * size, MIN_LOOKAHEAD * size, SINGLE_WINDOW * size
     N = grid.size - 1
     jerk = limits.jerk * (1.0 - margin)

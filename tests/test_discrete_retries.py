@@ -114,7 +114,7 @@ def test_a_stalled_pass_is_retried_with_the_ceiling_lowered_around_the_stall(mon
 def test_dips_are_retried_and_the_shorter_plan_kept(monkeypatch):
     """The pinch case's plain pass over-brakes into deep dips (measured 1.659 s
     against the SLP's 0.988 s); the retry with the ceiling lowered around the dips
-    is kept because it is shorter (measured 1.015 s).  Without the dip retry (DIP =
+    is kept because it is shorter (measured 1.034 s).  Without the dip retry (DIP =
     0) the plan is the plain pass's."""
     path, lim, pc = _random_case(3)
     with_dips = plan_robust(path, lim, pc, method="discrete")
