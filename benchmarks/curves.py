@@ -212,3 +212,32 @@ def cases() -> list[Case]:
             lim, con = limits_for(c, full)
             out.append(Case(c, name, lim, con))
     return out
+
+
+#: (curve name, limits name) -> (T_reference, its error estimate) in s: README's
+#: "Reference optimum" table, measured by ``python3 benchmarks/reference_optimum.py``
+#: on 2026-12-13 (direct transcription, independent of both engines)
+REFERENCE = {
+    ("paper (u, u^2)", "J"): (3.6808807, 1.7e-06),
+    ("paper (u, u^2)", "J+V+A+F"): (5.0255552, 5.7e-06),
+    ("line 50 mm diagonal", "J"): (0.5039684, 2.9e-08),
+    ("line 50 mm diagonal", "J+V+A+F"): (0.5217777, 1.5e-07),
+    ("circle R2 quarter", "J"): (0.2381217, 5.2e-07),
+    ("circle R2 half", "J"): (0.3476237, 1.0e-06),
+    ("circle R2 full", "J"): (0.5359269, 9.8e-06),
+    ("circle R10 quarter", "J"): (0.4071823, 8.9e-07),
+    ("circle R10 full", "J"): (0.9164221, 1.7e-05),
+    ("circle R10 full", "J+V+A+F"): (0.9325602, 7.3e-06),
+    ("circle R50 quarter", "J"): (0.6962720, 1.5e-06),
+    ("circle R50 full", "J"): (1.5670597, 2.9e-05),
+    ("circle R50 full", "J+V+A+F"): (2.1201200, 5.7e-05),
+    ("arc R10 sweep 45 (from 30)", "J"): (0.3011819, 1.5e-08),
+    ("arc R10 sweep 270 (from 45)", "J"): (0.7352094, 2.2e-05),
+    ("helix R10 pitch 5, 2 turns", "J"): (1.5549619, 4.1e-05),
+    ("helix R10 pitch 5, 2 turns", "J+V+A+F"): (1.6070909, 6.9e-05),
+    ("ellipse 20x5 full", "J"): (1.0580383, 2.1e-05),
+    ("wave 60x5, 3 periods", "J"): (1.7050802, 9.7e-05),
+    ("wave 60x5, 3 periods", "J+V+A+F"): (1.7931649, 2.0e-04),
+    ("S cubic 30x10", "J"): (0.4800277, 3.0e-06),
+    ("S two arcs R10", "J"): (0.6552764, 1.1e-05),
+}

@@ -19,7 +19,8 @@ iterate (the "scale"); every other row is linear as it stands.
 On an interval the values (b, b', b'') at a point are linear in at most three
 unknowns (b_i, d_i, d_{i+1}) -- the "slots" -- with the basis given by
 :func:`point_basis`.  A window of the grid has unknowns b_0..b_{M-1}, d_0..d_{M-1}
-(columns 0..M-1 and M..2M-1); b_M = 0 (the window ends at rest).
+(columns 0..M-1 and M..2M-1); b_M = 0 (the window ends at rest), or, for a window
+between two given states, d_M and b_M in columns 2M and 2M + 1.
 """
 
 from __future__ import annotations
@@ -103,18 +104,22 @@ def upper_bound_b(path: PiecewisePolyPath, limits: AxisLimits, constraints: Path
 
 
 def eval_points(path: PiecewisePolyPath, limits: AxisLimits, constraints: PathConstraints,
-                unodes: np.ndarray, start_at_rest: bool, rhos=tuple(np.linspace(0.0, 1.0, 9))) -> EvalPoints:
+                unodes: np.ndarray, start_at_rest: bool, rhos=tuple(np.linspace(0.0, 1.0, 9)),
+                end_at_rest: bool = True) -> EvalPoints:
     """Evaluation points of a window with nodes ``unodes`` (M + 1 values).
 
-    Interval 0 is a start piece when ``start_at_rest``; interval M - 1 is always an end
-    piece (the window ends at rest).  Path derivatives are one-sided towards the
-    interval, so at a knot each side's r''' is used (VSC2)."""
+    Interval 0 is a start piece when ``start_at_rest``; interval M - 1 is an end piece
+    when ``end_at_rest`` (the window ends at rest), else an interior interval whose
+    third slot d_M is column 2M (and b_M column 2M + 1: a window between two given
+    states, :func:`planner.slp.solve_window`'s ``end_state``).  Path derivatives are
+    one-sided towards the interval, so at a knot each side's r''' is used (VSC2)."""
     M = unodes.size - 1
     h = np.diff(unodes)
     kind_iv = np.full(M, INTERIOR)
     if start_at_rest:
         kind_iv[0] = START
-    kind_iv[-1] = END
+    if end_at_rest:
+        kind_iv[-1] = END
     rho1 = np.asarray(rhos, dtype=float)
     iv = np.repeat(np.arange(M), rho1.size)
     rho = np.tile(rho1, M)

@@ -201,7 +201,8 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
     far below the ceiling is tried once more with the ceiling lowered around its
     dips (:func:`_dip_level`), and the shorter result kept.
     ``info["stretches"]`` lists the locally lowered stretches, ``info["ceiling"]``
-    the level of the whole-path ceiling (None if not used)."""
+    the level of the whole-path ceiling (None if not used), ``info["hits"]`` the
+    blocks of the final passes at each node (forward and backward)."""
     N = grid.size - 1
     if N < 5:
         raise PlanningError("discrete pass: the grid needs at least 5 intervals")
@@ -231,9 +232,10 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
             low = np.where(top > 0, top, big)
             capc_now = np.minimum(capc, low)
             cm = np.minimum(capm, np.minimum(low[:-1], low[1:])[:, None])
+        hits_b, hits_f = [0] * (N + 1), [0] * (N + 1)
         try:
             bR, dR, st_b, bl_b = greedy_pass(hr, Rrl, Jr, Ar, capc_now[::-1].tolist(), cm[::-1, ::-1].tolist(),
-                                             bN, stop_at_cap=True, bisect_tol=tol)
+                                             bN, stop_at_cap=True, bisect_tol=tol, hits=hits_b)
         except Blocked as e:
             e.reversed = True
             raise
@@ -253,13 +255,13 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
         try:
             b, d, st_f, bl_f = greedy_pass(hl, Rl, Jl, Al, capf.tolist(), cm.tolist(), b1,
                                            target=(B.tolist(), D.tolist()), tail=tail, bisect_tol=tol,
-                                           resume=resume, state_out=out)
+                                           resume=resume, state_out=out, hits=hits_f)
         except Blocked as e:
             e.reversed = False
             raise
         finally:
             last["pass"] = {**inputs, **out}
-        return b, d, st_b + st_f, bl_b + bl_f
+        return b, d, st_b + st_f, bl_b + bl_f, np.asarray(hits_f) + np.asarray(hits_b[::-1])
 
     ceiling = None
 
@@ -328,13 +330,14 @@ def solve_discrete(path: PiecewisePolyPath, limits: AxisLimits, constraints: Pat
                 again = None
             if again is not None and _duration(grid, again) < _duration(grid, result):
                 result, level = again, dips
-    b, d, steps, blocks = result
+    b, d, steps, blocks, hits = result
     b = np.asarray(b)
     d = np.asarray(d)
     if not (np.all(np.isfinite(b)) and np.all(np.isfinite(d)) and np.all(b[1:-1] > 0)):
         raise PlanningError("discrete pass: a node came out at rest or not finite")
     info = {"windows": 1, "lp_solves": 0, "converged": True, "steps": steps,
-            "blocks": blocks, "ceiling": lam, "stretches": _stretches(grid, level), "pass": last["pass"]}
+            "blocks": blocks, "ceiling": lam, "stretches": _stretches(grid, level), "pass": last["pass"],
+            "hits": hits}
     return b, d, info
 
 

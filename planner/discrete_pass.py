@@ -218,7 +218,7 @@ def _jerk_rows(i, c, b, d, bl, bm, sb, hh, h2, r, J, lo, hi):
 
 
 def greedy_pass(h, R, J, A, cap, capmid, b1, target=None, max_steps=None, tail=0,
-                stop_at_cap=False, bisect_tol=BISECT_TOL, resume=None, state_out=None):
+                stop_at_cap=False, bisect_tol=BISECT_TOL, resume=None, state_out=None, hits=None):
     """Nodes 0..N (N = len(h)) of b and d: rest at node 0 (interval 0 is the start
     piece, b_1 <= b1), greedy on intervals 1..N-2 with the backtracking of the
     module docstring.
@@ -232,6 +232,7 @@ def greedy_pass(h, R, J, A, cap, capmid, b1, target=None, max_steps=None, tail=0
     the node where it ended as "i".  ``resume = (state, i0)``: go on from node i0
     with the nodes before it as in ``state`` (of a pass that ended at or after i0,
     whose inputs were the same up to node i0 + 2: a retry with changes further on).
+    ``hits`` (a list of N + 1 counts), if given, counts the blocks at each node.
     Returns (b, d, steps, blocks)."""
     N = len(h)
     if max_steps is None:
@@ -301,6 +302,8 @@ def greedy_pass(h, R, J, A, cap, capmid, b1, target=None, max_steps=None, tail=0
             # blocked at node i.  Over-braked (falling, braking just upstream, a larger
             # d_i shrinks the gap) or too fast (otherwise)?
             blocks += 1
+            if hits is not None:
+                hits[i] += 1
             lower_side = False
             if i > 1 and di < 0.0 and theta[i - 1] < 1.0:
                 eps = 1e-6 * (abs(di) + 1e-3 * abs(bi) / h[i] + 1e-300)

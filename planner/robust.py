@@ -36,6 +36,7 @@ from .discrete import solve_discrete
 from .errors import LimitError, PlanningError
 from .grid import build_grid, even_points
 from .limits import AxisLimits, PathConstraints
+from .local_polish import polish_timing
 from .path import AXES, PiecewisePolyPath
 from .phase_timing import PhaseTiming
 from .plan import Plan, PlanPiece
@@ -68,6 +69,17 @@ MAX_TIGHTEN = 3
 #: the same for the discrete pass (a re-run costs about one pass)
 MAX_TIGHTEN_DISCRETE = 8
 
+#: rounds of refinement where the plan falls below every limit (:func:`_slack`)
+REFINE_ROUNDS = 3
+#: intervals whose samples all stay below this ratio are halved in a refinement round
+SLACK_SPLIT = 0.95
+#: ... as long as the grid stays within this many intervals, and the round shortens
+#: the plan by at least this fraction (else it is undone and the refinement stops:
+#: measured on LinuxCNC's leto-xy NURBS program, where each round made the plan
+#: longer, 28.350 -> 28.371 -> 28.390 -> 28.448 s)
+REFINE_MAX_INTERVALS = 2000
+REFINE_MIN_GAIN = 2e-4
+
 LIMIT_KINDS = ("jerk", "acceleration", "velocity", "feed", "chord")
 
 
@@ -75,6 +87,14 @@ LIMIT_KINDS = ("jerk", "acceleration", "velocity", "feed", "chord")
 METHODS = ("auto", "discrete", "slp")
 #: "auto" polishes the discrete plan with the SLP on grids of at most this many intervals
 POLISH_MAX_INTERVALS = 700
+#: ... giving up once it has taken this many LP solves (measured: on LinuxCNC's
+#: leto-xy NURBS program the SLP took over 200 LPs, up to 4 s each, for a plan no
+#: faster than the discrete pass's; the reference curves take 10-40, LinuxCNC's
+#: short-segment program 63)
+POLISH_LP_BUDGET = 100
+#: ... and with the SLP between the discrete plan's own states
+#: (:mod:`planner.local_polish`) on grids of at most this many
+LOCAL_POLISH_MAX_INTERVALS = 3000
 
 
 def plan_robust(path: PiecewisePolyPath, limits: AxisLimits,
@@ -199,13 +219,18 @@ def solve_windows(path, limits, constraints, grid, factor, margin, warm=None, hi
 def _plan_curve(path, limits, constraints, method="auto"):
     if method == "slp":
         return _plan_curve_with(path, limits, constraints, solve_windows, "slp")
+    kept = {}
     try:
-        plan = _plan_curve_with(path, limits, constraints, solve_discrete, "discrete")
+        plan = _plan_curve_with(path, limits, constraints, solve_discrete, "discrete", kept=kept)
     except PlanningError as e:
         plan = _plan_curve_with(path, limits, constraints, solve_windows, "slp")
         return _with_notes(plan, (f"discrete pass failed ({e}); SLP used",))
     if method != "auto":
         return plan
+    if plan.timing.n <= LOCAL_POLISH_MAX_INTERVALS:
+        polished = _polished(path, limits, constraints, plan, kept)
+        if polished is not None and polished.duration < plan.duration:
+            plan = polished
     if _slp_intervals(path, limits, constraints) <= POLISH_MAX_INTERVALS:
         grid_of = "slp"
     elif plan.timing.n <= POLISH_MAX_INTERVALS:
@@ -215,13 +240,37 @@ def _plan_curve(path, limits, constraints, method="auto"):
     else:
         return plan
     try:
-        polished = _plan_curve_with(path, limits, constraints, solve_windows, "slp", grid_of=grid_of)
+        polished = _plan_curve_with(path, limits, constraints, solve_windows, "slp", grid_of=grid_of,
+                                    lp_budget=POLISH_LP_BUDGET, beat=plan.duration)
     except PlanningError:
         return plan
     if polished.duration < plan.duration:
         # the SLP plan exactly as method "slp" returns it (on grid_of's grid)
         return polished
     return plan
+
+
+def _split(grid, factor, mask):
+    """The grid with the intervals in ``mask`` halved (not the start and end pieces),
+    and ``factor`` carried over to the halves."""
+    mids = 0.5 * (grid[:-1] + grid[1:])[mask]
+    new_grid = np.unique(np.concatenate([grid, mids[(mids > grid[1]) & (mids < grid[-2])]]))
+    iv = np.clip(np.searchsorted(grid, 0.5 * (new_grid[:-1] + new_grid[1:])) - 1, 0, grid.size - 2)
+    return new_grid, factor[iv]
+
+
+def _slack(path, timing, limits, constraints):
+    """Per interval, the lowest over CHECK_POINTS samples of the largest ratio to a
+    limit.  The time-optimal motion is bang-bang: everywhere some limit is active, so an
+    interval whose samples drop well below every limit is where the piecewise-quadratic
+    b (constant b'' per interval) cannot follow a switch of the active constraint."""
+    rho = np.linspace(0.0, 1.0, CHECK_POINTS)
+    out = np.empty(timing.n)
+    for i in range(0, timing.n, CHUNK):
+        ivs = np.arange(i, min(i + CHUNK, timing.n))
+        r, _ = _ratios(path, timing, limits, constraints, rho, ivs)
+        out[ivs] = r.max(axis=(2, 3)).min(axis=1)
+    return out
 
 
 def _with_notes(plan, notes):
@@ -259,10 +308,24 @@ def _slp_intervals(path, limits, constraints) -> int:
     return build_grid(_mandatory(path, constraints, "slp"), HMAX, us, ue).size - 1
 
 
-def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=None):
+def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=None, kept=None,
+                     lp_budget=None, beat=None):
     """Grid, solve (:func:`solve_windows` or :func:`planner.discrete.solve_discrete`),
     dense check, local tightening, uniform scaling.  The discrete pass's grid differs
-    from the SLP's (:func:`_mandatory`, SPAN_SPLIT, graded neighbours)."""
+    from the SLP's (:func:`_mandatory`, SPAN_SPLIT, graded neighbours).  For an
+    optional polish: ``lp_budget``, PlanningError once the solves have taken more LPs
+    than this; ``beat``, PlanningError if the plan before the dense check is not
+    shorter than this duration (the checks and re-solves after it only lengthen it)."""
+    spent = [0]
+    _solve = solve
+
+    def solve(*args, **kw):
+        out = _solve(*args, **kw)
+        spent[0] += out[2]["lp_solves"]
+        if lp_budget is not None and spent[0] > lp_budget:
+            raise PlanningError(f"robust planner ({name}): over its budget of {lp_budget} LP solves")
+        return out
+
     grid_of = grid_of or name
     mandatory = _mandatory(path, constraints, grid_of)
     us = _end_piece_estimate(path, limits, constraints, False)
@@ -283,6 +346,24 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=
             factor = np.ones(grid.size - 1)
             b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
             timing = PhaseTiming(grid, b, d)
+    for round_ in range(REFINE_ROUNDS if name == "slp" else 0):
+        # refinement where the constraints are active and switch: the intervals
+        # where the plan falls below every limit are halved and the SLP solved again;
+        # a round that does not shorten the plan by REFINE_MIN_GAIN is undone
+        slack = _slack(path, timing, limits, constraints) < SLACK_SPLIT
+        slack[0] = slack[-1] = False
+        if not np.any(slack) or grid.size + slack.sum() > REFINE_MAX_INTERVALS:
+            break
+        grid2, factor2 = _split(grid, factor, slack)
+        b2, d2, info2 = solve(path, limits, constraints, grid2, factor2, PLAN_MARGIN, timing, hint=info)
+        refined = PhaseTiming(grid2, b2, d2)
+        if not refined.duration < timing.duration * (1.0 - REFINE_MIN_GAIN):
+            break
+        grid, factor, info, timing = grid2, factor2, info2, refined
+        notes.append(f"refined {int(slack.sum())} intervals below every limit (round {round_ + 1})")
+    if beat is not None and not timing.duration < beat:
+        raise PlanningError(f"robust planner ({name}): {timing.duration:.6g} s before the checks, "
+                            f"no shorter than {beat:.6g} s")
     measured = checked = None
     for round_ in range(MAX_TIGHTEN if name == "slp" else MAX_TIGHTEN_DISCRETE):
         if not np.isfinite(timing.duration):
@@ -300,27 +381,11 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=
         # trimmed just below the limit, a larger one with the planning margin
         shrink = np.where(ratio[bad] - 1.0 < PLAN_MARGIN, 1.0 - 1e-7, 1.0 - PLAN_MARGIN)
         factor[bad] *= shrink / ratio[bad]
-        mids = 0.5 * (grid[:-1] + grid[1:])[bad]
-        new_grid = np.unique(np.concatenate([grid, mids[(mids > grid[1]) & (mids < grid[-2])]]))
-        iv = np.clip(np.searchsorted(grid, 0.5 * (new_grid[:-1] + new_grid[1:])) - 1, 0, grid.size - 2)
-        factor, grid = factor[iv], new_grid
+        grid, factor = _split(grid, factor, bad)
         b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
         timing = PhaseTiming(grid, b, d)
         notes.append(f"tightened {int(bad.sum())} intervals (round {round_ + 1})")
-    for _ in range(5):
-        if not np.isfinite(timing.duration):
-            raise PlanningError(f"robust planner ({name}): the timing law is not finite")
-        ratio, exponent = measured if measured is not None else measure(path, timing, limits, constraints, checked)
-        checked = (timing, ratio, exponent)
-        measured = None
-        worst = float(np.max(ratio))
-        if worst <= 1.0:
-            break
-        lam = float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0))) * (1.0 - 1e-7)
-        timing = timing.scaled(lam)
-        notes.append(f"scaled b by {lam:.9f} to hold every limit (worst ratio {worst:.9f})")
-    else:
-        raise PlanningError("robust planner: a limit still fails after uniform scaling")
+    timing = _scaled_to_limits(path, timing, limits, constraints, measured, checked, notes, name)
     if name == "slp":
         if not info["converged"]:
             notes.append("SLP did not converge to tolerance in every window (plan verified)")
@@ -336,8 +401,51 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=
                       f"{100 * share:.2g} % of u)")
         notes.insert(0, f"discrete greedy pass on b = v^2: {grid.size - 1} intervals, "
                         f"{info['steps']} steps, {info['blocks']} blocked nodes{under}")
+    if kept is not None:
+        # (the final tightening factors and solve info, for :func:`_polished`)
+        kept.update(factor=factor, info=info)
     pieces = _pieces(path, timing, limits, constraints)
     return Plan(path, timing, "robust", pieces, tuple(notes))
+
+
+def _scaled_to_limits(path, timing, limits, constraints, measured, checked, notes, name):
+    """``timing``, scaled down uniformly until the dense check passes (at most five
+    times: velocity x sqrt(lam), acceleration x lam, jerk x lam^1.5 exactly); a note
+    per scaling.  ``measured``: its check if already done; ``checked``: an earlier
+    check to reuse (:func:`measure`)."""
+    for _ in range(5):
+        if not np.isfinite(timing.duration):
+            raise PlanningError(f"robust planner ({name}): the timing law is not finite")
+        ratio, exponent = measured if measured is not None else measure(path, timing, limits, constraints, checked)
+        checked = (timing, ratio, exponent)
+        measured = None
+        worst = float(np.max(ratio))
+        if worst <= 1.0:
+            return timing
+        lam = float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0))) * (1.0 - 1e-7)
+        timing = timing.scaled(lam)
+        notes.append(f"scaled b by {lam:.9f} to hold every limit (worst ratio {worst:.9f})")
+    raise PlanningError("robust planner: a limit still fails after uniform scaling")
+
+
+def _polished(path, limits, constraints, plan, kept):
+    """``plan`` (the discrete pass's, verified) polished by the SLP between its own
+    states where the pass struggled (:func:`planner.local_polish.polish_timing`),
+    checked like every plan; None if the polish fails or breaks a limit it cannot
+    be held to."""
+    def check(timing, previous=None):
+        return measure(path, timing, limits, constraints, previous)
+    try:
+        out = polish_timing(path, limits, constraints, plan.timing, kept["factor"], kept["info"],
+                            PLAN_MARGIN, check)
+        if out is None:
+            return None
+        timing, measured, notes = out
+        timing = _scaled_to_limits(path, timing, limits, constraints, measured, None, notes, "polish")
+    except PlanningError:
+        return None
+    pieces = _pieces(path, timing, limits, constraints)
+    return Plan(path, timing, "robust", pieces, tuple(plan.notes) + tuple(notes))
 
 
 # -- dense check ----------------------------------------------------------------------
@@ -367,6 +475,8 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
             kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / speed2**1.5
             out[:, 4, 0] = speed2 * b * constraints.period**2 * kappa / 8 / constraints.chord_error
     out = np.nan_to_num(out, nan=0.0, posinf=np.inf)
+    # b < 0 between the nodes (no motion there: sqrt(b) is not real) is never a plan
+    out[~(timing.b_form(u, iv)[0] >= 0)] = np.inf
     return out.reshape(n, m, 5, 3), (r1, v, a, s, iv)
 
 

@@ -36,6 +36,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .constraints import EvalPoints
+from .discrete_pass import FLOOR
 
 B_FLOOR = 1e-300
 TAYLOR = True
@@ -48,6 +49,8 @@ PLAN_TOL_FIXED = 2e-4
 #: relative margin on the upper bounds of b (velocity, feed, chord): b between the
 #: rows may bulge above them by a few 1e-7
 UPPER_MARGIN = 1e-6
+#: the HiGHS solver tried when the default one fails on an LP
+FALLBACK_METHOD = "highs-ipm"
 
 
 @dataclass
@@ -65,7 +68,9 @@ def _rows(cols, coef, bound, keep):
     bound = np.broadcast_to(bound, keep.shape)[keep]
     # row scaling by the right-hand side: HiGHS's feasibility tolerance (1e-7,
     # absolute) then reads as relative to each limit
-    scale = np.maximum(np.abs(bound), 1e-12 * np.max(np.abs(coef), axis=1))
+    # (rows with a zero right-hand side, by their largest coefficient)
+    big = np.max(np.abs(coef), axis=1)
+    scale = np.where(np.abs(bound) > 1e-12 * big, np.abs(bound), big)
     scale = np.where(scale > 0, scale, 1.0)
     coef, bound = coef / scale[:, None], bound / scale
     n = cols.shape[0]
@@ -74,9 +79,33 @@ def _rows(cols, coef, bound, keep):
     return r[use], cols[use], coef[use], bound, n
 
 
+def _column_scale(bb_node, h, end_state, per_node):
+    """Scale of each column (b_0..b_{M-1}, d_0..d_{M-1}, then d_M, b_M).
+
+    ``per_node`` (a window between two given states, linearised at a motion within
+    the limits): b_i -> bbar_i and d_i -> bbar_i / h_i, so that HiGHS's absolute
+    tolerances (1e-7) act relative to each node's own b.  One scale for all nodes
+    left the slow nodes of such a window to rounding (measured: an LP "optimum" with
+    b = 0 at 30 nodes next to a corner of the 100,000-block program).  Otherwise the
+    largest bbar for every column: from a rough first estimate the per-node scales
+    made HiGHS return b = 0 as the optimum (measured on the reference curves)."""
+    fin = np.isfinite(bb_node) & (bb_node > 0)
+    top = float(np.max(bb_node[fin])) if np.any(fin) else 1.0
+    n = 2 * h.size + (0 if end_state is None else 2)
+    if not per_node:
+        return np.full(n, top)
+    sb = np.where(fin, np.maximum(bb_node, 1e-9 * top), top)
+    parts = [sb, sb / h]
+    if end_state is not None:
+        bM = max(float(end_state[0]), 1e-9 * top)
+        parts.append(np.array([bM / h[-1], bM]))
+    return np.concatenate(parts)
+
+
 def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarray,
                  factor: np.ndarray, bbar: np.ndarray, start_state=None,
-                 tol: float = 3e-3, max_iter: int = 12, method: str = "highs") -> WindowResult:
+                 tol: float = 3e-3, max_iter: int = 12, method: str = "highs",
+                 end_state=None, x0=None) -> WindowResult:
     """Run the SLP on one window.
 
     Convergence: the largest relative change of b at the eval points is below
@@ -88,10 +117,16 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
     (inf = none), already reduced by the planning margin; factor : (M,) per-interval
     tightening factors (1 = none) applied to every limit in that interval; bbar : (P,)
     initial b estimate at the eval points (the scale^2); start_state : (b0, d0) fixed
-    at node 0, or None to start at rest (node 0 at rest, interval 0 a start piece).
+    at node 0, or None to start at rest (node 0 at rest, interval 0 a start piece);
+    end_state : (b_M, d_M) fixed at node M (``ep`` from ``eval_points(...,
+    end_at_rest=False)``: columns 2M, 2M + 1 hold d_M, b_M), or None to end at rest;
+    x0 : optional column vector of a motion that meets every limit, at which the
+    first LP's jerk rows are taken to first order (Taylor) rather than with a fixed
+    sqrt(bbar): with fixed states at both ends the fixed-sqrt rows at a point other
+    than the solution can leave no feasible c next to them.
     """
     M = h.size
-    n = 2 * M
+    n = 2 * M if end_state is None else 2 * M + 2
     P = ep.u.size
     f = factor[ep.interval]
     # ---- equality rows -------------------------------------------------------------
@@ -108,8 +143,14 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
         er.append(np.array([row, row])); ec.append(np.array([M + 1, 1]))
         ev.append(np.array([1.0, -4.0 / (3.0 * h[0])]))
         row += 1
-    er.append(np.array([row, row])); ec.append(np.array([n - 1, M - 1]))
-    ev.append(np.array([1.0, 4.0 / (3.0 * h[M - 1])]))
+    if end_state is None:
+        # end piece: d_{M-1} = -4 b_{M-1} / (3 h_{M-1})
+        er.append(np.array([row, row])); ec.append(np.array([2 * M - 1, M - 1]))
+        ev.append(np.array([1.0, 4.0 / (3.0 * h[M - 1])]))
+    else:
+        # interval M-1 interior: b_M - b_{M-1} - h (d_{M-1} + d_M) / 2 = 0
+        er.append(np.full(4, row)); ec.append(np.array([2 * M + 1, M - 1, 2 * M - 1, 2 * M]))
+        ev.append(np.array([1.0, -1.0, -h[M - 1] / 2, -h[M - 1] / 2]))
     row += 1
     A_eq = sp.csr_matrix((np.concatenate(ev), (np.concatenate(er), np.concatenate(ec))), shape=(row, n))
     b_eq = np.zeros(row)
@@ -134,6 +175,10 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
         bounds[0] = (b0, b0)
         bounds[M] = (d0, d0)
     bounds[:M, 1] = np.maximum(bounds[:M, 1], bounds[:M, 0])
+    if end_state is not None:
+        bM, dM = end_state
+        bounds[2 * M] = (dM, dM)
+        bounds[2 * M + 1] = (bM, bM)
     bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None) for lo, hi in bounds]
     # ---- static rows: acceleration and mid-interval upper bounds on b -------------
     s_r, s_c, s_v, s_b = [], [], [], []
@@ -155,6 +200,14 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
             add(ep.cols, -coef, acc[ax] * f, keep)
     mid = (ep.rho > 0) & (ep.rho < 1) & np.isfinite(ep.upper)
     add(ep.cols, ep.B, ep.upper * f**2 * (1.0 - UPPER_MARGIN), mid)
+    # b falls by at most the factor FLOOR over an interval and inside it (the discrete
+    # pass's rule): b >= FLOOR b_i at its points and at its end node, so that b stays
+    # positive from the start piece on.  Without, the LP stopped at an interior node
+    # (b = 0: the time there diverges) or crossed b = 0 next to it (measured on a
+    # 0.001 mm zigzag, whose timing law then jumped)
+    own = np.zeros((ep.rho.size, 3))
+    own[:, 0] = FLOOR
+    add(ep.cols, own - ep.B, np.zeros(ep.rho.size), ~ep.scale_node & (ep.rho > 0))
     static_nrow = nrow
     # ---- objective weights ----------------------------------------------------------
     hw = np.zeros(M)
@@ -169,6 +222,12 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
     status = "ok"
     converged = False
     taylor = False
+    if x0 is not None:
+        # a motion that meets every limit (the discrete pass's): the Taylor rows at it
+        # from the first LP on, which it meets, so that the first LP is feasible
+        x = np.asarray(x0, dtype=float)
+        xv = np.where(ep.cols >= 0, x[np.maximum(ep.cols, 0)], 0.0)
+        taylor = True
     prev_sign = np.zeros(P)
     it = 0
     for it in range(1, max_iter + 1):
@@ -206,15 +265,30 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
             wgt = wgt / np.max(wgt[np.isfinite(wgt)])
         c = np.zeros(n)
         c[:M] = -np.where(np.isfinite(wgt), wgt, 0.0)
-        # column scaling x = beta * xhat so that b is O(1): the bound tolerances on b
-        # are relative too (the row scaling above is by the right-hand side)
-        beta = float(np.max(bb_node[np.isfinite(bb_node)])) if np.any(np.isfinite(bb_node)) else 1.0
-        beta = beta if beta > 0 else 1.0
-        sb = [(None if lo is None else lo / beta, None if hi is None else hi / beta) for lo, hi in bounds]
-        res = linprog(c, A_ub=A_ub * beta, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=sb, method=method)
+        # column scaling x = scale * xhat (the row scaling above is by the right-hand side)
+        col = _column_scale(bb_node, h, end_state, x0 is not None)
+        A_ub_s, A_eq_s = A_ub @ sp.diags(col), A_eq @ sp.diags(col)
+        # (the equality rows, all with a zero right-hand side, each by its largest
+        # coefficient: HiGHS's absolute tolerance on them then stays that of the
+        # unscaled rows; scaled with the columns, the C1 rows loosened by the scale of
+        # b, and a circle's feed held to 1.4e-6 instead of 5.6e-7)
+        A_eq_s = sp.diags(1.0 / abs(A_eq_s).max(axis=1).toarray().ravel()) @ A_eq_s
+        sb = [(None if lo is None else lo / sc, None if hi is None else hi / sc) for (lo, hi), sc in zip(bounds, col)]
+        res = linprog(c * col, A_ub=A_ub_s, b_ub=b_ub, A_eq=A_eq_s, b_eq=b_eq, bounds=sb, method=method)
+        if res.status != 0 and method == "highs":
+            # HiGHS's simplex can end with model status "unknown" (primal infeasible)
+            # on an LP that is feasible (b = 0 meets every row): measured on the
+            # ellipse of the reference set, where its interior-point solver succeeds
+            res = linprog(c * col, A_ub=A_ub_s, b_ub=b_ub, A_eq=A_eq_s, b_eq=b_eq, bounds=sb,
+                          method=FALLBACK_METHOD)
         if res.status == 0:
-            res.x = res.x * beta
+            res.x = res.x * col
         if res.status != 0:
+            if x0 is not None and it > 1:
+                # between two given states a later LP, linearised at the last
+                # solution rather than at a motion within the limits, can leave no
+                # feasible point: the last solution stands (the caller checks it)
+                break
             status = f"LP status {res.status}: {res.message}"
             break
         x = res.x
@@ -249,4 +323,4 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
             break
     if x is None:
         return WindowResult(np.zeros(M), np.zeros(M), it, False, status)
-    return WindowResult(x[:M].copy(), x[M:].copy(), it, converged, status)
+    return WindowResult(x[:M].copy(), x[M:2 * M].copy(), it, converged, status)
