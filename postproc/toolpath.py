@@ -238,8 +238,29 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
         if not np.any(lengths[a:b] > ZERO_LENGTH):
             continue
         sel = (prev >= a) & (nxt < b)
+        out.extend(_fit_or_split(blocks, geo, a, b, prev[sel], nxt[sel], theta[sel], exact[sel], override))
+    return out
+
+
+def _fit_or_split(blocks, geo, a, b, prev, nxt, theta, exact, override) -> list[Segment]:
+    """The fit of blocks a..b-1, or, if it misses the tolerance and the run has
+    blended corners, one fit per piece between those corners (each corner then an
+    exact stop).  Measured: a 1 mm line along Z, a 344 degree XY arc of radius 0.81 mm
+    and a line along Z, at tolerance 0.05 mm, fitted 0.062 mm off the program with its
+    two right-angle corners blended."""
+    def fit(a, b, sel):
         sub_geo = type(geo)(*(getattr(geo, f)[a:b] for f in ("is_line", "start", "end", "lengths", "t0", "t1")))
-        out.append(_fit_run(sub, sub_geo, prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel], override))
+        return _fit_run(blocks[a:b], sub_geo, prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel], override)
+
+    seg = fit(a, b, np.ones(prev.size, dtype=bool))
+    blended = nxt[(theta > corners.BLEND_MIN_ANGLE) & ~exact]
+    if seg.deviation <= seg.tolerance * (1.0 + 1e-9) or blended.size == 0:
+        return [seg]
+    lengths = geo.lengths
+    out = []
+    for lo, hi in zip(np.concatenate([[a], blended]), np.concatenate([blended, [b]])):
+        if np.any(lengths[lo:hi] > ZERO_LENGTH):
+            out.append(fit(lo, hi, (prev >= lo) & (nxt < hi)))
     return out
 
 

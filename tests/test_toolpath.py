@@ -475,3 +475,20 @@ def test_random_chains_stay_within_tolerance_and_c2(blocks, tol):
         # 0.05 and 2.97 times the length); no zero-speed point anywhere.
         check_speed(seg, band=(0.02, 4.0))
         assert np.all(np.diff(seg.block_u) >= 0)
+
+
+def test_run_whose_blends_miss_the_tolerance_is_split_at_its_corners():
+    """A 1 mm line along Z, a 344 degree XY arc of radius 0.8125 mm and a line along Z,
+    at 0.05 mm (found by test_random_chains_stay_within_tolerance_and_c2): fitted as one
+    curve with both right-angle corners blended it strayed 0.0616 mm from the program.
+    It is now one segment per piece between the corners, each within the tolerance."""
+    p1 = np.array([0.0, 0.0, 1.0])
+    blocks = [line(np.zeros(3), p1, n=1)]
+    blocks.append(arc(p1, np.array([-0.8125, 0.0, 1.0]), 6.0, dz=0.0, plane=17, n=2))
+    blocks.append(line(blocks[-1].end, blocks[-1].end + np.array([0.0, 0.0, 1.0]), n=3))
+    segs = segments_of(build_segments(program(blocks), tolerance=0.05))
+    assert len(segs) == 3
+    for seg in segs:
+        check_within(seg)
+        check_c2(seg)
+    assert [b.source.line for s in segs for b in s.blocks] == [1, 2, 3]
