@@ -242,19 +242,33 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
     return out
 
 
+#: a fitted curve's path speed |r'(u)| must stay within these multiples of its length
+#: (u roughly proportional to arc length: the planner's grid is spaced in u)
+SPEED_BAND = (0.02, 4.0)
+
+
+def _even(path) -> bool:
+    """|r'(u)| within SPEED_BAND x the length, sampled at 2001 points."""
+    speed = np.linalg.norm(path(np.linspace(0.0, 1.0, 2001), 1), axis=1)
+    length = path.length()
+    return bool(np.all(speed > SPEED_BAND[0] * length) and np.all(speed < SPEED_BAND[1] * length))
+
+
 def _fit_or_split(blocks, geo, a, b, prev, nxt, theta, exact, override) -> list[Segment]:
-    """The fit of blocks a..b-1, or, if it misses the tolerance and the run has
-    blended corners, one fit per piece between those corners (each corner then an
-    exact stop).  Measured: a 1 mm line along Z, a 344 degree XY arc of radius 0.81 mm
-    and a line along Z, at tolerance 0.05 mm, fitted 0.062 mm off the program with its
-    two right-angle corners blended."""
+    """The fit of blocks a..b-1, or, if it misses the tolerance or its parameter is
+    far from proportional to arc length (:func:`_even`) and the run has blended
+    corners, one fit per piece between those corners (each corner then an exact
+    stop).  Measured: a 1 mm line along Z, a 344 degree XY arc of radius 0.81 mm and a
+    line along Z, at tolerance 0.05 mm, fitted 0.062 mm off the program with its two
+    right-angle corners blended; an XZ arc into an XY arc at a right angle, fitted with
+    a path speed 4.2 x its mean at the blend."""
     def fit(a, b, sel):
         sub_geo = type(geo)(*(getattr(geo, f)[a:b] for f in ("is_line", "start", "end", "lengths", "t0", "t1")))
         return _fit_run(blocks[a:b], sub_geo, prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel], override)
 
     seg = fit(a, b, np.ones(prev.size, dtype=bool))
     blended = nxt[(theta > corners.BLEND_MIN_ANGLE) & ~exact]
-    if seg.deviation <= seg.tolerance * (1.0 + 1e-9) or blended.size == 0:
+    if blended.size == 0 or (seg.deviation <= seg.tolerance * (1.0 + 1e-9) and _even(seg.path)):
         return [seg]
     lengths = geo.lengths
     out = []

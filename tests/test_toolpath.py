@@ -492,3 +492,4 @@ def test_run_whose_blends_miss_the_tolerance_is_split_at_its_corners():
         check_within(seg)
         check_c2(seg)
     assert [b.source.line for s in segs for b in s.blocks] == [1, 2, 3]
+
