@@ -247,9 +247,14 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
 SPEED_BAND = (0.02, 4.0)
 
 
+#: samples of :func:`_even` (a spike of |r'| at a blend can be narrower than 1/2000 of
+#: the parameter: measured, 4.9 x the mean seen at 20,001 points and missed at 2,001)
+EVEN_SAMPLES = 20_001
+
+
 def _even(path) -> bool:
-    """|r'(u)| within SPEED_BAND x the length, sampled at 2001 points."""
-    speed = np.linalg.norm(path(np.linspace(0.0, 1.0, 2001), 1), axis=1)
+    """|r'(u)| within SPEED_BAND x the length, sampled at EVEN_SAMPLES points."""
+    speed = np.linalg.norm(path(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
     length = path.length()
     return bool(np.all(speed > SPEED_BAND[0] * length) and np.all(speed < SPEED_BAND[1] * length))
 

@@ -493,3 +493,18 @@ def test_run_whose_blends_miss_the_tolerance_is_split_at_its_corners():
         check_c2(seg)
     assert [b.source.line for s in segs for b in s.blocks] == [1, 2, 3]
 
+
+
+def test_run_whose_fit_is_uneven_in_u_is_split_at_its_corners():
+    """A line, three arcs (XZ, helical XZ, helical XY) and a zero-length line at 0.05 mm
+    (found by test_random_chains_stay_within_tolerance_and_c2): fitted as one curve its
+    path speed reached 4.9 x its mean in a spike that 2,001 samples missed.  Split at
+    its corners, each piece keeps u roughly proportional to arc length."""
+    b = [line(np.zeros(3), np.array([0.0, 0.0, 1.25]), n=1)]
+    b.append(arc(b[-1].end, np.array([0.0, 0.0, -3.75]), 2.0, dz=0.0, plane=18, n=2))
+    b.append(arc(b[-1].end, np.array([4.12575164, 0.0, -6.10088534]), 1.0, dz=0.375, plane=18, n=3))
+    b.append(arc(b[-1].end, np.array([0.89290036, 0.375, -6.30895875]), 2.359375, dz=0.8125, plane=17, n=4))
+    b.append(line(b[-1].end, b[-1].end, n=5))
+    for seg in segments_of(build_segments(program(b), tolerance=0.05)):
+        check_within(seg)
+        check_speed(seg, band=(0.02, 4.0))
