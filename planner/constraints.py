@@ -150,6 +150,17 @@ def eval_points(path: PiecewisePolyPath, limits: AxisLimits, constraints: PathCo
     return EvalPoints(iv, rho, u, cols, B, D, Js, Acc, kind != INTERIOR, upper, ukind)
 
 
+def tightened(factor: np.ndarray, ratio: np.ndarray, margin: float) -> np.ndarray:
+    """Per-interval limit factors after a dense check found ``ratio`` > 1 (the
+    intervals' worst |quantity| / limit): those intervals' factors divided by their
+    ratio, with the planning ``margin`` below it, or just below the limit where the
+    excess is smaller than the margin (a bound met at the rows and crossed between)."""
+    bad = ratio > 1.0
+    out = np.array(factor, dtype=float)
+    out[bad] *= np.where(ratio[bad] - 1.0 < margin, 1.0 - 1e-7, 1.0 - margin) / ratio[bad]
+    return out
+
+
 def eval_on_piece(path: PiecewisePolyPath, u, piece, nu):
     """d^nu r / du^nu at u evaluated with the polynomial of ``piece`` (one-sided)."""
     return path(u, nu, piece=piece)

@@ -385,7 +385,7 @@ def _dip_level(level, b, ceiling):
     if not np.any(dip):
         return None
     out = level.copy()
-    for lo, hi in zip(*_runs(dip, dip)):
+    for lo, hi in zip(*runs(dip, dip)):
         a, z = _widened(lo, hi, N, 0)
         out[a:z + 1] = np.minimum(out[a:z + 1], RETRY_CEILING[0])
     return out
@@ -397,7 +397,7 @@ def _widened(lo, hi, N, after):
     return max(1, lo - (hi - lo) - STRETCH_PAD), min(N - 1, hi + after + STRETCH_PAD)
 
 
-def _runs(values, on):
+def runs(values, on):
     """(starts, ends), inclusive: the maximal runs of equal ``values`` over the
     nodes where ``on``."""
     same = values[1:] == values[:-1]
@@ -413,7 +413,7 @@ def _duration(grid, result):
 
 def _stretches(grid, level):
     """Runs of equal finite ``level`` as ``(u_start, u_end, level)`` tuples."""
-    starts, ends = _runs(level, np.isfinite(level))
+    starts, ends = runs(level, np.isfinite(level))
     return [(float(grid[k]), float(grid[j]), float(level[k])) for k, j in zip(starts, ends)]
 
 

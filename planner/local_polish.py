@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constraints import eval_points
+from .constraints import eval_points, tightened
+from .discrete import runs
 from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
 from .phase_timing import PhaseTiming
@@ -53,9 +54,7 @@ def polish(path: PiecewisePolyPath, limits: AxisLimits, constraints: PathConstra
             # the rows are linearised at the current nodes: the last window's solution
             # up to its end, ``timing`` from there on (one C1 motion within the limits)
             x = np.concatenate([b[s:e], d[s:e + 1], [b[e]]])
-            bbar = np.sum(ep.B * np.where(ep.cols >= 0, x[np.maximum(ep.cols, 0)], 0.0), axis=1)
-            bbar = np.maximum(bbar, 1e-12 * float(np.max(b)))
-            res = solve_window(ep, h[s:e], jerk, acc, factor[s:e], bbar, start_state=(b[s], d[s]),
+            res = solve_window(ep, h[s:e], jerk, acc, factor[s:e], None, start_state=(b[s], d[s]),
                                end_state=(b[e], d[e]), x0=x)
             info["windows"] += 1
             info["lp_solves"] += res.iterations
@@ -87,19 +86,10 @@ def busy_runs(grid: np.ndarray, info: dict):
     want = density >= BUSY
     for u0, u1, _ in info.get("stretches", ()):
         want |= (grid >= u0) & (grid <= u1)
-    if not np.any(want):
-        return []
-    # pad, then the runs of wanted nodes within 1 .. N-1
-    idx = np.flatnonzero(want)
-    lo = np.maximum(idx - PAD, 1)
-    hi = np.minimum(idx + PAD, N - 1)
-    runs = []
-    for a, z in zip(lo, hi):
-        if runs and a <= runs[-1][1]:
-            runs[-1][1] = max(runs[-1][1], z)
-        else:
-            runs.append([a, z])
-    return [(int(a), int(z)) for a, z in runs if z - a >= 4]
+    # padded by PAD nodes, then the runs of wanted nodes within 1 .. N-1
+    want = np.convolve(want, np.ones(2 * PAD + 1))[PAD:PAD + want.size] > 0
+    want[0] = want[-1] = False
+    return [(int(a), int(z)) for a, z in zip(*runs(want, want)) if z - a >= 4]
 
 
 #: polishing sweeps (each anchored on the previous one's plan)
@@ -142,7 +132,7 @@ def polish_timing(path: PiecewisePolyPath, limits: AxisLimits, constraints: Path
         bad = ratio > 1.0
         if not np.any(bad):
             break
-        f[bad] *= np.where(ratio[bad] - 1.0 < margin, 1.0 - 1e-7, 1.0 - margin) / ratio[bad]
+        f = tightened(f, ratio, margin)
         redo = [(s, e) for s, e in runs if np.any(bad[s:e])]
         # those runs from ``timing`` again (the runs' end nodes are ``timing``'s)
         b, d = best.b.copy(), best.d.copy()

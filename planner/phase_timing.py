@@ -121,12 +121,13 @@ class PhaseTiming:
 
     def param_state_u(self, u, interval=None):
         """(v, a, s) at u from the b-form: v = sqrt(b), a = b'/2, s = sqrt(b) b''/2
-        (start/end pieces: s = sigma exactly, finite at the ends)."""
+        (start/end pieces: s = sigma exactly, finite at the ends); v is NaN where
+        b < 0 (no motion there)."""
         b, db, ddb = self.b_form(u, interval)
         u = np.asarray(u, dtype=float)
         i = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, self.n - 1) if interval is None \
             else np.asarray(interval)
-        v = np.sqrt(np.maximum(b, 0))
+        v = np.where(b >= 0, np.sqrt(np.abs(b)), np.nan)
         s = 0.5 * v * np.where(np.isfinite(ddb), ddb, 0.0)
         s = np.where(i == 0, self._sigma0, np.where(i == self.n - 1, self._sigma1, s))
         return v, 0.5 * db, s

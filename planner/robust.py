@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constraints import eval_on_piece
+from .constraints import eval_on_piece, tightened
 from .discrete import solve_discrete
 from .errors import LimitError, PlanningError
 from .grid import build_grid, even_points
@@ -376,12 +376,7 @@ def _plan_curve_with(path, limits, constraints, solve, name, warm=None, grid_of=
             break
         measured = None
         # tighten the offending intervals and split them in two
-        factor = factor.copy()
-        # a small excess (a bound met at the rows and crossed between them) is
-        # trimmed just below the limit, a larger one with the planning margin
-        shrink = np.where(ratio[bad] - 1.0 < PLAN_MARGIN, 1.0 - 1e-7, 1.0 - PLAN_MARGIN)
-        factor[bad] *= shrink / ratio[bad]
-        grid, factor = _split(grid, factor, bad)
+        grid, factor = _split(grid, tightened(factor, ratio, PLAN_MARGIN), bad)
         b, d, info = solve(path, limits, constraints, grid, factor, PLAN_MARGIN, timing, hint=info)
         timing = PhaseTiming(grid, b, d)
         notes.append(f"tightened {int(bad.sum())} intervals (round {round_ + 1})")
@@ -475,8 +470,8 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
             kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / speed2**1.5
             out[:, 4, 0] = speed2 * b * constraints.period**2 * kappa / 8 / constraints.chord_error
     out = np.nan_to_num(out, nan=0.0, posinf=np.inf)
-    # b < 0 between the nodes (no motion there: sqrt(b) is not real) is never a plan
-    out[~(timing.b_form(u, iv)[0] >= 0)] = np.inf
+    # b < 0 between the nodes (v is NaN: no motion there) is never a plan
+    out[np.isnan(v)] = np.inf
     return out.reshape(n, m, 5, 3), (r1, v, a, s, iv)
 
 

@@ -79,6 +79,14 @@ def _rows(cols, coef, bound, keep):
     return r[use], cols[use], coef[use], bound, n
 
 
+def _at_points(ep: EvalPoints, x: np.ndarray):
+    """(slot values, b) at the eval points from the column vector ``x``; at the start
+    and end pieces b is b_node (their scale is sqrt(b_node)), and b >= 0."""
+    xv = np.where(ep.cols >= 0, x[np.maximum(ep.cols, 0)], 0.0)
+    b = np.where(ep.scale_node, xv[:, 0], np.sum(ep.B * xv, axis=1))
+    return xv, np.maximum(b, 0.0)
+
+
 def _column_scale(bb_node, h, end_state, per_node):
     """Scale of each column (b_0..b_{M-1}, d_0..d_{M-1}, then d_M, b_M).
 
@@ -116,7 +124,8 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
     ep : evaluation points; h : (M,) interval widths; jerk, acc : per-axis limits
     (inf = none), already reduced by the planning margin; factor : (M,) per-interval
     tightening factors (1 = none) applied to every limit in that interval; bbar : (P,)
-    initial b estimate at the eval points (the scale^2); start_state : (b0, d0) fixed
+    initial b estimate at the eval points (the scale^2; None with ``x0``: b of x0);
+    start_state : (b0, d0) fixed
     at node 0, or None to start at rest (node 0 at rest, interval 0 a start piece);
     end_state : (b_M, d_M) fixed at node M (``ep`` from ``eval_points(...,
     end_at_rest=False)``: columns 2M, 2M + 1 hold d_M, b_M), or None to end at rest;
@@ -213,21 +222,22 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
     hw = np.zeros(M)
     hw[:] += 0.5 * h
     hw[1:] += 0.5 * h[:-1]
-    bbar = np.asarray(bbar, dtype=float)
-    bbar = np.maximum(bbar, 1e-10 * max(float(np.max(bbar)), B_FLOOR))
-    node_pts = np.nonzero(at_node)[0]
-    # b at each eval point as a linear map of the slots (start/end pieces: b_node)
-    bsl = np.where(ep.scale_node[:, None], np.array([1.0, 0, 0]), ep.B)
     x = None
-    status = "ok"
-    converged = False
     taylor = False
     if x0 is not None:
         # a motion that meets every limit (the discrete pass's): the Taylor rows at it
         # from the first LP on, which it meets, so that the first LP is feasible
         x = np.asarray(x0, dtype=float)
-        xv = np.where(ep.cols >= 0, x[np.maximum(ep.cols, 0)], 0.0)
+        xv, b_x0 = _at_points(ep, x)
+        bbar = b_x0 if bbar is None else bbar
         taylor = True
+    bbar = np.asarray(bbar, dtype=float)
+    bbar = np.maximum(bbar, 1e-10 * max(float(np.max(bbar)), B_FLOOR))
+    node_pts = np.nonzero(at_node)[0]
+    # b at each eval point as a linear map of the slots (start/end pieces: b_node)
+    bsl = np.where(ep.scale_node[:, None], np.array([1.0, 0, 0]), ep.B)
+    status = "ok"
+    converged = False
     prev_sign = np.zeros(P)
     it = 0
     for it in range(1, max_iter + 1):
@@ -293,11 +303,7 @@ def solve_window(ep: EvalPoints, h: np.ndarray, jerk: np.ndarray, acc: np.ndarra
             break
         x = res.x
         # b at the eval points from the solution
-        xv = np.where(ep.cols >= 0, x[np.maximum(ep.cols, 0)], 0.0)
-        b_pts = np.sum(ep.B * xv, axis=1)
-        # start/end pieces: the scale is sqrt(b_node)
-        b_pts = np.where(ep.scale_node, xv[:, 0], b_pts)
-        b_pts = np.maximum(b_pts, 0.0)
+        xv, b_pts = _at_points(ep, x)
         ratio = b_pts / bbar
         pos = b_pts > 1e-14 * np.max(b_pts)
         change = np.max(np.abs(ratio[pos] - 1.0)) if np.any(pos) else 0.0

@@ -47,10 +47,9 @@ def test_window_between_two_states_starts_and_ends_on_them():
     s, e = 40, 200
     ep = eval_points(case.curve.path, case.limits, pc, tm.u[s:e + 1], start_at_rest=False, end_at_rest=False)
     x0 = np.concatenate([tm.b[s:e], tm.d[s:e + 1], [tm.b[e]]])
-    bbar = np.sum(ep.B * np.where(ep.cols >= 0, x0[np.maximum(ep.cols, 0)], 0.0), axis=1)
     margin = robust.PLAN_MARGIN
     res = slp.solve_window(ep, tm.h[s:e], case.limits.jerk * (1 - margin), case.limits.acceleration * (1 - margin),
-                           np.ones(e - s), bbar, start_state=(tm.b[s], tm.d[s]), end_state=(tm.b[e], tm.d[e]), x0=x0)
+                           np.ones(e - s), None, start_state=(tm.b[s], tm.d[s]), end_state=(tm.b[e], tm.d[e]), x0=x0)
     assert res.status == "ok"
     assert res.b[0] == pytest.approx(tm.b[s], rel=1e-9) and res.d[0] == pytest.approx(tm.d[s], rel=1e-9)
     b = np.append(res.b, tm.b[e])
