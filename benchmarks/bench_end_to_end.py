@@ -42,7 +42,7 @@ def _peak_mb() -> float:
 
 
 def _limits():
-    from postproc.machine_profile import load_profile, merge_limits, resolve_profile_path
+    from jerkpost.postproc.machine_profile import load_profile, merge_limits, resolve_profile_path
 
     return merge_limits(load_profile(resolve_profile_path("linuxcnc_scurve")))
 
@@ -50,7 +50,9 @@ def _limits():
 def _timed_job(path: Path, jobs: int):
     """read, then retime (fit + plan), with stage times (s); the fit alone is timed
     apart beforehand (not part of the wall time) to split retime's time."""
-    from postproc import api, gcode_reader, toolpath
+    from jerkpost.postproc import api
+    from jerkpost.postproc.gcode import reader as gcode_reader
+    from jerkpost.postproc.geometry import toolpath
 
     t0 = time.perf_counter()
     prog = gcode_reader.read_file(str(path))
@@ -68,7 +70,7 @@ def part_gcode(blocks: int, jobs: int) -> dict:
     sys.path.insert(0, str(REPO / "benchmarks"))
     import gen_surface_program
 
-    from postproc.gcode_writer import write_gcode
+    from jerkpost.postproc.output.gcode_writer import write_gcode
 
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "surface.ngc"
@@ -104,7 +106,7 @@ def _zigzag_program(hours: float) -> str:
 
 
 def part_stream(hours: float, jobs: int) -> dict:
-    from postproc.stream_writer import write_stream
+    from jerkpost.postproc.output.stream_writer import write_stream
 
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "zigzag.ngc"

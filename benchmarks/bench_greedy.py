@@ -25,8 +25,8 @@ from scipy.interpolate import make_interp_spline
 # run from a checkout without installing: the repository root first
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from planner import AxisLimits, PiecewisePolyPath  # noqa: E402
-from planner.greedy import plan_exact
+from jerkpost.planner import AxisLimits, PiecewisePolyPath  # noqa: E402
+from jerkpost.planner.exact.greedy import plan_exact
 
 
 def parabola(n_spans: int) -> PiecewisePolyPath:

@@ -3,7 +3,7 @@
     python3 benchmarks/bench_reader.py [--blocks 100000] [--repeat 3]
 
 Generates the program with gen_surface_program.py (seeded), then reads it with
-postproc.gcode_reader.read_file, with and without the plain-G0/G1 fast path, and
+jerkpost.postproc.gcode.reader.read_file, with and without the plain-G0/G1 fast path, and
 prints the best wall time of ``--repeat`` runs and the lines per second.
 """
 
@@ -19,7 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import gen_surface_program  # noqa: E402
 
-from postproc import gcode_reader  # noqa: E402
+from jerkpost.postproc.gcode import reader as gcode_reader  # noqa: E402
 
 
 def best_time(path, repeat):

@@ -2,7 +2,7 @@
 
 Run by hand:  python3 benchmarks/bench_robust.py [--method discrete|slp|auto] [spans ...]
 Each size runs in a fresh subprocess so that its peak RSS is its own.  The default
-method is "discrete" (the fast path, planner.discrete); "slp" times the sequential LP.  The curve is
+method is "discrete" (the fast path, jerkpost.planner.robust.discrete); "slp" times the sequential LP.  The curve is
 a seeded smooth 3-D wiggle through points 1 mm apart (cubic interpolating B-spline,
 chord-length parameter); all limits on: jerk 5e4 mm/s^3, acceleration 2e3 mm/s^2,
 velocity 300 mm/s per axis, a programmed feed that changes every 1/5 of the path
@@ -29,7 +29,7 @@ DEFAULT_SIZES = (100, 1000, 5000, 20000, 100000)
 def make_case(spans: int, seed: int = 1234):
     from scipy.interpolate import make_interp_spline
 
-    from planner import AxisLimits, PathConstraints, PiecewisePolyPath
+    from jerkpost.planner import AxisLimits, PathConstraints, PiecewisePolyPath
 
     rng = np.random.default_rng(seed)
     n = spans + 3  # an interpolating cubic through n points has n - 3 spans
@@ -47,7 +47,7 @@ def make_case(spans: int, seed: int = 1234):
 
 
 def run_one(spans: int, method: str = "discrete") -> dict:
-    from planner.robust import plan_robust
+    from jerkpost.planner.robust.engine import plan_robust
 
     path, limits, pc = make_case(spans)
     t0 = time.perf_counter()

@@ -5,9 +5,9 @@
 
 Generates the program (``gen_surface_program``), then times each stage separately:
 
-- read    : ``postproc.gcode_reader.read_file`` (skipped, with a note, if the reader is
+- read    : ``jerkpost.postproc.gcode.reader.read_file`` (skipped, with a note, if the reader is
             not there yet; the Program is then built directly from the generator's moves);
-- segment+fit : ``postproc.toolpath.build_segments`` (splitting, sampling, corner blends,
+- segment+fit : ``jerkpost.postproc.geometry.toolpath.build_segments`` (splitting, sampling, corner blends,
             fitting with its own dense both-ways verification inside);
 - verify  : an independent re-measurement of the deviation of every feed segment,
             curve -> program and program -> curve, at the dense step, plus C2 jumps.
@@ -35,8 +35,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import gen_surface_program as gen  # noqa: E402
 
-from postproc import toolpath  # noqa: E402
-from postproc.program import Arc, Line, Modal, Motion, Program, Source, Verbatim  # noqa: E402
+from jerkpost.postproc.geometry import toolpath  # noqa: E402
+from jerkpost.postproc.gcode.program import Arc, Line, Modal, Motion, Program, Source, Verbatim  # noqa: E402
 
 
 def program_from_moves(mv, name="surface.ngc") -> Program:
@@ -141,7 +141,7 @@ def main(argv=None):
         tracemalloc.start()
     read_time = None
     try:
-        from postproc import gcode_reader  # noqa: F401
+        from jerkpost.postproc.gcode import reader as gcode_reader  # noqa: F401
     except ImportError:
         gcode_reader = None
     if gcode_reader is not None:
@@ -153,7 +153,7 @@ def main(argv=None):
     else:
         t = time.perf_counter()
         prog = program_from_moves(gen.moves(a.blocks, a.seed), os.path.basename(path))
-        print(f"read      (postproc.gcode_reader not available yet; Program built directly in "
+        print(f"read      (jerkpost.postproc.gcode.reader not available yet; Program built directly in "
               f"{time.perf_counter() - t:.2f} s)")
     rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t, c = time.perf_counter(), time.process_time()

@@ -3,12 +3,12 @@
     python3 benchmarks/compare.py [--out benchmarks/results] [--only NAME ...] [--no-reference]
 
 For each program, with the same limits and the same fitted geometry
-(``postproc.toolpath.build_segments``: same corner blends, same tolerance, same stops):
+(``jerkpost.postproc.geometry.toolpath.build_segments``: same corner blends, same tolerance, same stops):
 
-1. jerkpost (``postproc.api.retime``) and the baseline
+1. jerkpost (``jerkpost.postproc.api.retime``) and the baseline
    (``benchmarks/baselines/tangential_scurve.py``) each plan the program;
-2. each plan goes through the same stream writer (``postproc.stream_writer``, .npy at
-   Ts = 1 ms) and is checked by ``jerkpost verify`` (``postproc.verify.verify_stream``,
+2. each plan goes through the same stream writer (``jerkpost.postproc.output.stream_writer``, .npy at
+   Ts = 1 ms) and is checked by ``jerkpost verify`` (``jerkpost.postproc.verify.check.verify_stream``,
    with the program for the deviation from the programmed path);
 3. the table shows cycle time, the largest |jerk| / limit, |acceleration| / limit and
    |velocity| / limit over the axes as verify measured them, the deviation from the
@@ -38,8 +38,8 @@ if str(ROOT) not in sys.path:
 sys.path.insert(0, str(ROOT / "benchmarks" / "baselines"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from planner.limits import AxisLimits  # noqa: E402
-from postproc.machine_profile import load_profile, merge_limits, resolve_profile_path  # noqa: E402
+from jerkpost.planner.limits import AxisLimits  # noqa: E402
+from jerkpost.postproc.machine_profile import load_profile, merge_limits, resolve_profile_path  # noqa: E402
 
 CORPUS = ROOT.parent / "shared" / "corpus"
 PERIOD = 0.001
@@ -94,8 +94,8 @@ def _ensure_surface(path: Path) -> None:
 
 
 def _verify(job, program, limits, tmp: Path, tag: str):
-    from postproc.stream_writer import write_stream
-    from postproc.verify import read_stream, verify_stream
+    from jerkpost.postproc.output.stream_writer import write_stream
+    from jerkpost.postproc.verify.check import read_stream, verify_stream
 
     f = tmp / f"{tag}.npy"
     with open(f, "wb") as out:
@@ -110,7 +110,7 @@ def _feed_time(job) -> float:
 
 
 def _reference(segments, limits) -> tuple[float, float]:
-    from postproc import toolpath
+    from jerkpost.postproc.geometry import toolpath
     from reference_optimum import extrapolated_reference
 
     T, err = 0.0, 0.0
@@ -164,9 +164,9 @@ def _with_timeout(seconds, fn, *args, **kw):
 
 
 def run_case(name, prog_path, limits, label, want_ref, tmp: Path, reference: bool, timeout: float):
-    from postproc import toolpath
-    from postproc.api import retime
-    from postproc.gcode_reader import read_file
+    from jerkpost.postproc.geometry import toolpath
+    from jerkpost.postproc.api import retime
+    from jerkpost.postproc.gcode.reader import read_file
     from tangential_scurve import plan_program
 
     program = read_file(str(prog_path))

@@ -26,7 +26,7 @@ CORPUS = REPO.parent / "shared" / "corpus"
 
 
 def _jerkpost(args, timeout):
-    cmd = [sys.executable, "-W", "ignore", "-m", "postproc.cli", *map(str, args)]
+    cmd = [sys.executable, "-W", "ignore", "-m", "jerkpost.postproc.cli", *map(str, args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO)
 
 

@@ -2,7 +2,7 @@
 against the reference optimum (``benchmarks/reference_optimum.py``).
 
 Importable by tests too (add ``benchmarks/`` to ``sys.path``).  Every curve is a
-:class:`planner.path.PiecewisePolyPath`: the paper's example exactly, a few exact
+:class:`jerkpost.planner.path.PiecewisePolyPath`: the paper's example exactly, a few exact
 polynomials, and arcs, an ellipse, a helix and a wave as cubic B-splines with explicit
 knots (interpolating, not-a-knot, through points sampled uniformly in angle, so that u
 is proportional to the angle and |r'(u)| is nearly constant on a circle).
@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from planner.limits import AxisLimits, PathConstraints
-from planner.path import PiecewisePolyPath
+from jerkpost.planner.limits import AxisLimits, PathConstraints
+from jerkpost.planner.path import PiecewisePolyPath
 
 # -- limits ----------------------------------------------------------------------------
 #: Machine-scale limits (mm, s): LinuxCNC axis_mm_scurve.ini-like, Y and Z lighter.

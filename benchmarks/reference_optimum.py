@@ -1,8 +1,8 @@
 """Reference optimum: minimum-time rest-to-rest timing by direct transcription.
 
 An independent check of the planning engines (issues 3 and 4).  It shares only the
-curve (:class:`planner.path.PiecewisePolyPath`) and the limit objects
-(:mod:`planner.limits`) with them; the solver imports no engine.  A development
+curve (:class:`jerkpost.planner.path.PiecewisePolyPath`) and the limit objects
+(:mod:`jerkpost.planner.limits`) with them; the solver imports no engine.  A development
 tool, not a runtime dependency: it needs CasADi (``pip install casadi``, which ships
 IPOPT with MUMPS).
 
@@ -28,7 +28,7 @@ and at the midpoint of every step:
 * axis accel.    |r_k'' v^2 + r_k' a| <= A_k
 * feed           |r'(u)| v <= F(u), F piecewise constant over u; at a block
                  boundary the lower of the two feeds holds
-                 (:class:`planner.limits.PathConstraints` semantics)
+                 (:class:`jerkpost.planner.limits.PathConstraints` semantics)
 * chord error    v^2 |r'|^2 Ts^2 kappa / 8 <= delta, kappa = |r' x r''| / |r'|^3
 
 with v = a = 0 at u = 0 and u = 1 (paper eq. 8); the objective is T = sum T_p
@@ -53,7 +53,7 @@ in time until its densely sampled overshoot between the check points is gone.
 
 ``python benchmarks/reference_optimum.py`` runs the curve set of
 ``benchmarks/curves.py`` and prints the README table, with T_engine / T_reference for
-the engines that exist (``planner.greedy.plan_exact``, ``planner.robust.plan_robust``);
+the engines that exist (``jerkpost.planner.exact.greedy.plan_exact``, ``jerkpost.planner.robust.engine.plan_robust``);
 the engines are imported in the table runner only, never by the solver.
 """
 
@@ -76,8 +76,8 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(_HERE.parent))
     sys.path.insert(0, str(_HERE))
 
-from planner.limits import AxisLimits, PathConstraints  # noqa: E402
-from planner.path import PiecewisePolyPath  # noqa: E402
+from jerkpost.planner.limits import AxisLimits, PathConstraints  # noqa: E402
+from jerkpost.planner.path import PiecewisePolyPath  # noqa: E402
 
 #: Axes whose extent and tangent stay below this fraction of the largest do not move.
 STILL_AXIS_RTOL = 1e-12
@@ -253,9 +253,9 @@ def _moving_axes(path: PiecewisePolyPath) -> np.ndarray:
 
 def _problem(path, limits: AxisLimits, constraints: PathConstraints | None) -> _Problem:
     if not isinstance(path, PiecewisePolyPath):
-        raise TypeError("path must be a planner.path.PiecewisePolyPath")
+        raise TypeError("path must be a jerkpost.planner.path.PiecewisePolyPath")
     if not isinstance(limits, AxisLimits):
-        raise TypeError("limits must be a planner.limits.AxisLimits")
+        raise TypeError("limits must be a jerkpost.planner.limits.AxisLimits")
     moving = _moving_axes(path)
     if not moving.any():
         raise ValueError("the path does not move")
@@ -856,8 +856,8 @@ def _engine(module: str, name: str):
 
 def dense_check(plan, limits: AxisLimits, constraints: PathConstraints | None, n: int = 200_001) -> dict:
     """max(|value| / limit) per limit kind for a Plan, sampled densely in time (also
-    just before and after each piece boundary), by ``planner.plan.axis_kinematics``."""
-    from planner.plan import axis_kinematics
+    just before and after each piece boundary), by ``jerkpost.planner.plan.axis_kinematics``."""
+    from jerkpost.planner.plan import axis_kinematics
 
     T = plan.duration
     t = np.linspace(0.0, T, n)
@@ -908,8 +908,8 @@ def _fmt_ratio(msg, plan, ref: ExtrapolatedReference):
 
 def run_table(cases, grids=DEFAULT_GRIDS, engines=True, log=sys.stderr):
     """Reference (and engine ratios) for each case: list of dict rows."""
-    exact = _engine("planner.greedy", "plan_exact") if engines else "not run"
-    robust = _engine("planner.robust", "plan_robust") if engines else "not run"
+    exact = _engine("jerkpost.planner.exact.greedy", "plan_exact") if engines else "not run"
+    robust = _engine("jerkpost.planner.robust.engine", "plan_robust") if engines else "not run"
     rows = []
     for case in cases:
         t0 = time.perf_counter()

@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import curves  # noqa: E402
 from curves import REFERENCE  # noqa: E402
 
-from planner.limits import PathConstraints  # noqa: E402
-from planner.robust import plan_robust  # noqa: E402
+from jerkpost.planner.limits import PathConstraints  # noqa: E402
+from jerkpost.planner.robust.engine import plan_robust  # noqa: E402
 
 
 def main() -> int:

@@ -1,9 +1,9 @@
 """Engine choice for one segment: exact greedy, robust, or automatic.
 
-* ``"exact"``: the paper's greedy engine (``planner.greedy.plan_exact``, closed-form
+* ``"exact"``: the paper's greedy engine (``jerkpost.planner.exact.greedy.plan_exact``, closed-form
   arcs).  It handles jerk limits only; where it has no plan (``NoPlan``) this raises
   :class:`ExactEngineError` carrying the reason.
-* ``"robust"``: :func:`planner.robust.plan_robust`, every limit.  Straight segments
+* ``"robust"``: :func:`jerkpost.planner.robust.engine.plan_robust`, every limit.  Straight segments
   with an affine parametrisation (rapids, G1 lines) are planned there by the
   closed-form S-curve; such a plan carries engine "robust" and a note that starts
   with "closed-form S-curve".
@@ -13,7 +13,7 @@
   returns a plan, and the plan's path speed stays within the programmed feed
   (checked densely: the exact engine does not know feeds, so a feed that never
   binds does not force the robust engine); the robust engine otherwise (also when
-  ``planner.greedy`` is not available).  When the exact engine was not used, the
+  ``jerkpost.planner.exact.greedy`` is not available).  When the exact engine was not used, the
   robust plan's notes say why.
 """
 
@@ -28,7 +28,7 @@ from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
 from .plan import NoPlan, Plan
 from .tolerances import LIMIT_RTOL
-from .robust import plan_robust
+from .robust.engine import plan_robust
 
 ENGINES = ("auto", "exact", "robust")
 
@@ -50,9 +50,9 @@ class ExactEngineError(JerkpostError):
 
 
 def _exact_engine():
-    """``planner.greedy.plan_exact``, or None when that module is not there."""
+    """``jerkpost.planner.exact.greedy.plan_exact``, or None when that module is not there."""
     try:
-        from .greedy import plan_exact
+        from .exact.greedy import plan_exact
     except ImportError:
         return None
     return plan_exact
@@ -76,7 +76,7 @@ def plan_segment(path: PiecewisePolyPath, limits: AxisLimits,
                                    "acceleration, feed or chord-error limits)")
         exact = _exact_engine()
         if exact is None:
-            raise ExactEngineError("planner.greedy is not available")
+            raise ExactEngineError("jerkpost.planner.exact.greedy is not available")
         out = exact(path, limits)
         if isinstance(out, NoPlan) or not out:
             raise ExactEngineError(getattr(out, "reason", "no plan"), getattr(out, "u", None))

@@ -1,7 +1,7 @@
 """Exceptions raised by the planning mathematics.
 
 Bad input raises; a planning *outcome* (a plan, or the reason there is none) is
-returned as data (:class:`planner.plan.Plan` or :class:`planner.plan.NoPlan`).
+returned as data (:class:`jerkpost.planner.plan.Plan` or :class:`jerkpost.planner.plan.NoPlan`).
 """
 
 

@@ -50,7 +50,7 @@ printed too coarsely to check.
 
 Allowance implied: a stream that holds every limit exactly shows at most
 limit * (1 + budget); one that breaks a limit by a fraction f over a stretch longer than
-the window shows at least limit * (1 + f - budget).  ``postproc.verify`` uses budget =
+the window shows at least limit * (1 + f - budget).  ``jerkpost.postproc.verify.check`` uses budget =
 allowance / 2 with allowance = 1 %, so rounding can neither fail a correct stream nor
 hide a 2 % violation.
 

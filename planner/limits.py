@@ -3,7 +3,7 @@
 Units: mm/s (velocity), mm/s^2 (acceleration), mm/s^3 (jerk), s (period), mm (chord
 error).  ``inf`` means "no limit on this quantity for this axis"; every finite value
 given is honoured by every engine.  Zero, negative or NaN values raise
-:class:`planner.errors.LimitError` naming the quantity, the axis and the value.
+:class:`jerkpost.planner.errors.LimitError` naming the quantity, the axis and the value.
 """
 
 from __future__ import annotations

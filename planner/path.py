@@ -16,14 +16,15 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import PathError
-from .tolerances import KNOT_MERGE_TOL
+from .tolerances import KNOT_MERGE_TOL, STILL_AXIS_TOL
 
 AXES = ("X", "Y", "Z")
 N_AXES = 3
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a, dtype=float)
+    """A read-only copy: the caller's array is never frozen, nor shared."""
+    a = np.array(a, dtype=float, order="C", copy=True)
     a.setflags(write=False)
     return a
 
@@ -231,6 +232,20 @@ class PiecewisePolyPath:
         uu = (0.5 * (a + c))[:, None] + half[:, None] * xg[None, :]
         speed = np.linalg.norm(self(uu, 1), axis=-1)
         return float(np.sum(half[:, None] * wg[None, :] * speed))
+
+    def moving_axes(self, tol: float = STILL_AXIS_TOL) -> np.ndarray:
+        """Booleans of 3: which axes move along the path, by more than ``tol`` (mm).
+
+        On piece i, |r_k(u) - r_k(breaks[i])| <= sum_{p>=1} |c_ipk| h_i^p, so an axis
+        whose every piece has that bound (and whose piece ends) within ``tol`` stays
+        within ``tol`` of one position: it does not move.  The one rule every engine and
+        the library call use to decide which axes need limits."""
+        h = np.diff(self._breaks)
+        powers = h[:, None] ** np.arange(1, self.degree + 1)[None, :]
+        within = np.einsum("ip,ipk->ik", powers, np.abs(self._coeffs[:, 1:, :]))
+        ends = self._coeffs[:, 0, :]
+        spread = np.ptp(np.concatenate([ends, self(np.array([1.0]))]), axis=0)
+        return (within.max(axis=0) > tol) | (spread > tol)
 
     def continuity_jumps(self, nu: int) -> np.ndarray:
         """|jump| of the nu-th derivative at each interior knot, shape (knots, 3)."""

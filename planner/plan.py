@@ -3,9 +3,9 @@
 A plan is the path r(u) together with a timing law u(t), 0 <= t <= T, u(0) = 0,
 u(T) = 1.  Engines differ only in how they represent the timing law:
 
-* the exact greedy engine (``planner.greedy``): closed-form arcs, on each of which one
+* the exact greedy engine (``jerkpost.planner.exact.greedy``): closed-form arcs, on each of which one
   control axis moves as a cubic in time (paper eqs. 19-27);
-* the robust engine (``planner.robust``): a smooth b(u) = v^2.
+* the robust engine (``jerkpost.planner.robust.engine``): a smooth b(u) = v^2.
 
 Both implement :class:`TimingLaw`; :class:`Plan` turns the parametric state
 (u, v, a, s) = (u, du/dt, d2u/dt2, d3u/dt3) into axis positions and derivatives with

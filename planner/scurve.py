@@ -21,7 +21,7 @@ acceleration half, a symmetric profile, whose distance is vp * (2 Tj + Ta) / 2):
 Straight segments and rapids use it: a line's axes move in proportion to the unit
 direction t, so the path limits are min over axes of limit_k / |t_k|
 (:func:`line_limits`).  :class:`LineTiming` turns the S-curve into a
-:class:`planner.plan.TimingLaw` on an affine path r(u) = p0 + u (p1 - p0).
+:class:`jerkpost.planner.plan.TimingLaw` on an affine path r(u) = p0 + u (p1 - p0).
 """
 
 from __future__ import annotations

@@ -1,15 +1,15 @@
 """The library call behind the command line: re-time a G-code program.
 
 >>> from pathlib import Path
->>> from planner.limits import AxisLimits
->>> from postproc.api import retime
+>>> from jerkpost.planner.limits import AxisLimits
+>>> from jerkpost.postproc.api import retime
 >>> job = retime(Path("fixtures/paper/paper_example.ngc"), AxisLimits(jerk=[500, 500, 500]))
 >>> round(job.duration, 3) > 0
 True
 
 :func:`retime` reads the program, splits it into segments and fits each one
-(``postproc.toolpath``), plans every segment from rest to rest (``planner.engines``),
-and lays the plans and the pauses out on one clock (:class:`postproc.timeline.Timeline`).
+(``jerkpost.postproc.geometry.toolpath``), plans every segment from rest to rest (``jerkpost.planner.engines``),
+and lays the plans and the pauses out on one clock (:class:`jerkpost.postproc.output.timeline.Timeline`).
 The :class:`JobResult` it returns is exactly what the command line writes out: the
 writers (``stream_writer``, ``gcode_writer``, ``report``, ``plot``) take it as their
 only input.  Units inside: mm, s.
@@ -25,14 +25,14 @@ from typing import Callable
 
 import numpy as np
 
-from planner.errors import LimitError
-from planner.limits import AxisLimits, PathConstraints
-from planner.path import AXES
-from planner.plan import Plan
+from jerkpost.planner.errors import LimitError
+from jerkpost.planner.limits import AxisLimits, PathConstraints
+from jerkpost.planner.path import AXES
+from jerkpost.planner.plan import Plan
 
 from .errors import InputError
-from .program import Motion, Program, Verbatim
-from .timeline import Timeline, build_timeline
+from .gcode.program import Motion, Program, Verbatim
+from .output.timeline import Timeline, build_timeline
 
 #: ``retime(polish=None)`` polishes the robust plans only in programs with at most this
 #: many feed segments (the polish costs about 5-12 s per segment of a few hundred
@@ -65,7 +65,7 @@ class Options:
 class JobResult:
     """Everything a run produced, as plain data.
 
-    program   : the :class:`postproc.program.Program` read from the input;
+    program   : the :class:`jerkpost.postproc.gcode.program.Program` read from the input;
     segments  : what ``toolpath.build_segments`` returned (Segment and Pause items);
     plans     : one entry per item of ``segments``: the segment's Plan, None for a Pause;
     timeline  : the whole program on one clock;
@@ -98,8 +98,8 @@ class JobResult:
 
     @cached_property
     def report(self) -> dict:
-        """The report as a JSON-ready dict (``postproc.report.build_report``)."""
-        from .report import build_report
+        """The report as a JSON-ready dict (``jerkpost.postproc.output.report.build_report``)."""
+        from .output.report import build_report
 
         return build_report(self)
 
@@ -115,7 +115,7 @@ class JobResult:
 def read_program_input(program, name: str | None = None) -> Program:
     """The :class:`Program` of ``program`` as :func:`retime` accepts it (text, a path,
     or a Program, returned as is)."""
-    from . import gcode_reader
+    from .gcode import reader as gcode_reader
 
     if isinstance(program, Program):
         return program
@@ -138,14 +138,6 @@ def _read_text(path: str) -> str:
         raise InputError(path, None, f"cannot read: {e.strerror}") from None
 
 
-def _moving_axes(path, tiny: float = 1e-9) -> np.ndarray:
-    u = np.linspace(0.0, 1.0, 9)
-    if path.n_pieces > 1:
-        u = np.union1d(u, path.breaks)
-    pts = path(u)
-    return (pts.max(axis=0) - pts.min(axis=0)) > tiny
-
-
 #: with ``jobs`` > 1, segments of fewer knot spans than this are planned in this
 #: process (sending them to a worker costs more than planning them)
 POOL_MIN_PIECES = 64
@@ -155,7 +147,7 @@ def _plan_one(task):
     """Plan one segment: ``(plan, None)``, or ``(None, (kind, message, traceback))``
     with kind "input" (a missing limit; a forced engine without a plan) or "bug".
     Plain data either way, so that it crosses a process boundary unchanged."""
-    from planner.engines import ExactEngineError, plan_segment
+    from jerkpost.planner.engines import ExactEngineError, plan_segment
 
     path, limits, constraints, planner, polish = task
     try:
@@ -214,8 +206,8 @@ def retime(
     Parameters
     ----------
     program : G-code text (``str``), a path (``pathlib.Path`` or any ``os.PathLike``),
-        or an already read :class:`postproc.program.Program`.  A ``str`` is always text.
-    limits : per-axis :class:`planner.limits.AxisLimits` in mm and s; every axis the
+        or an already read :class:`jerkpost.postproc.gcode.program.Program`.  A ``str`` is always text.
+    limits : per-axis :class:`jerkpost.planner.limits.AxisLimits` in mm and s; every axis the
         program moves needs a jerk limit.  Acceleration and velocity limits are
         optional; velocity limits also set the rapid speed.
     tolerance : largest distance (mm) the fitted curves may stray from the programmed
@@ -237,10 +229,10 @@ def retime(
 
     Returns
     -------
-    JobResult.  Raises :class:`postproc.errors.InputError` (``FILE:LINE: message``) for
+    JobResult.  Raises :class:`jerkpost.postproc.errors.InputError` (``FILE:LINE: message``) for
     bad input or missing limits.
     """
-    from . import toolpath
+    from .geometry import toolpath
 
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, not {planner!r}")
@@ -261,7 +253,7 @@ def retime(
     for seg in segments:
         if isinstance(seg, toolpath.Segment):
             first = seg.blocks[0].source
-            moving = _moving_axes(seg.path)
+            moving = seg.path.moving_axes()
             for k in range(3):
                 if moving[k] and not np.isfinite(limits.jerk[k]):
                     raise InputError(

@@ -1,8 +1,8 @@
-"""The ``jerkpost`` command line: a thin layer over :func:`postproc.api.retime`.
+"""The ``jerkpost`` command line: a thin layer over :func:`jerkpost.postproc.api.retime`.
 
     jerkpost IN -o OUT [limits] [--machine PROFILE] [--report R.json] [--plot P.png] [--jobs N] ...
     jerkpost IN... --out-dir DIR [--jobs N] ...
-    jerkpost verify STREAM ...          (when postproc.verify is installed)
+    jerkpost verify STREAM ...
 
 The output format follows OUT's suffix (.nc .ngc .gcode .tap: G-code; .csv, .npy: a
 stream) unless --format says otherwise.  Exit status: 0 success, 2 bad input or usage
@@ -14,7 +14,7 @@ nothing behind and an existing OUT untouched.
 
 from __future__ import annotations
 
-import importlib.util
+import json
 import math
 import os
 import sys
@@ -26,9 +26,10 @@ from pathlib import Path
 
 import click
 
-from planner.errors import JerkpostError, LimitError
+from jerkpost.planner.errors import JerkpostError, LimitError
 
 from .errors import InputError
+from .verify.check import DEFAULT_ALLOWANCE
 
 GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap")
 FORMATS = ("gcode", "csv", "npy")
@@ -90,16 +91,31 @@ def _same_file(a: str, b: str) -> bool:
     return os.path.realpath(a) == os.path.realpath(b)
 
 
-def _limits(settings: RunSettings):
+def resolve_limits(machine: str | None, overrides: dict, require: bool = False):
+    """(AxisLimits, profile name or None) from a ``--machine`` profile and the per-axis
+    options (``overrides[(quantity, axis)]``, which win).  ``require``: no limit at all
+    is an error (``jerkpost verify``)."""
     from .machine_profile import load_profile, merge_limits, resolve_profile_path
 
-    profile = load_profile(resolve_profile_path(settings.machine)) if settings.machine else None
+    profile = load_profile(resolve_profile_path(machine)) if machine else None
+    if require and profile is None and not overrides:
+        raise InputError("limits", None, "no limits given: use --jx/--jy/--jz (and --ax.., --vx..) or --machine")
     try:
-        limits = merge_limits(profile, settings.overrides)
+        limits = merge_limits(profile, overrides)
     except LimitError as e:
         where = profile.path if profile else "limits"
         raise InputError(where, None, str(e)) from None
     return limits, (profile.name if profile else None)
+
+
+def _overrides(limit_values: dict) -> dict:
+    """The per-axis limit options that were given, keyed (quantity, axis index)."""
+    out = {}
+    for opt, q, k, _ in _LIMIT_OPTIONS:
+        v = limit_values.get(opt[2:])
+        if v is not None:
+            out[(q, k)] = v
+    return out
 
 
 class _Outputs:
@@ -162,11 +178,11 @@ def _progress_callback(enabled: bool):
 
 def plan_job(in_path: str, settings: RunSettings, stream: bool = False):
     """Read and plan one program (``-`` = stdin) as the command line does: the
-    :class:`postproc.api.JobResult`.  With ``stream`` a program that cannot be
+    :class:`jerkpost.postproc.api.JobResult`.  With ``stream`` a program that cannot be
     streamed is refused after reading, before any planning."""
     from .api import read_program_input, retime
 
-    limits, machine_name = _limits(settings)
+    limits, machine_name = resolve_limits(settings.machine, settings.overrides)
     if in_path == "-":
         program, name = sys.stdin.read(), "<stdin>"
     else:
@@ -175,7 +191,7 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False):
         program, name = Path(in_path), None
     program = read_program_input(program, name)
     if stream:
-        from .stream_writer import check_streamable
+        from .output.stream_writer import check_streamable
 
         check_streamable(program)
     cb, close = _progress_callback(settings.progress)
@@ -203,23 +219,23 @@ def write_outputs(job, out_path: str, settings: RunSettings, report_path=None, p
     outputs = _Outputs()
     try:
         if fmt == "gcode":
-            from .gcode_writer import write_gcode
+            from .output.gcode_writer import write_gcode
 
             with outputs.open(out_path, binary=False) as f:
                 write_gcode(job, f, settings.mode)
         else:
-            from .stream_writer import write_stream
+            from .output.stream_writer import write_stream
 
             with outputs.open(out_path, binary=True) as f:
                 write_stream(job, f, fmt, settings.columns)
         report = job.report
         if report_path:
-            from .report import write_report
+            from .output.report import write_report
 
             with outputs.open(report_path, binary=False) as f:
                 write_report(report, f)
         if plot_path:
-            from .plot import write_plot
+            from .output.plot import write_plot
 
             with outputs.open(plot_path, binary=True) as f:
                 write_plot(job, f)
@@ -271,22 +287,7 @@ def _batch_one(args) -> tuple[int, str]:
 # ----------------------------------------------------------------------------------
 class _DefaultGroup(click.Group):
     """A group whose default command is ``run``: ``jerkpost IN -o OUT`` means
-    ``jerkpost run IN -o OUT``; ``verify`` is loaded lazily from postproc.verify."""
-
-    def list_commands(self, ctx):
-        names = set(super().list_commands(ctx))
-        if importlib.util.find_spec("postproc.verify") is not None:
-            names.add("verify")
-        return sorted(names)
-
-    def get_command(self, ctx, name):
-        if name == "verify" and name not in self.commands:
-            if importlib.util.find_spec("postproc.verify") is None:
-                return None
-            from .verify import verify_command
-
-            return verify_command
-        return super().get_command(ctx, name)
+    ``jerkpost run IN -o OUT``."""
 
     def parse_args(self, ctx, args):
         if args and args[0] not in ("--help", "-h", "--version") and args[0] not in self.list_commands(ctx):
@@ -345,7 +346,7 @@ def _limit_opts(f):
 def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, fmt, mode, columns, planner,
                 polish, chord_error, report_path, plot_path, quiet, debug, **limit_values):
     """Re-time IN into OUT (or each IN into DIR with --out-dir)."""
-    from .stream_writer import parse_columns
+    from .output.stream_writer import parse_columns
 
     if not inputs:
         raise click.UsageError("no input file given (IN, or - for stdin)")
@@ -353,13 +354,8 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
         cols = parse_columns(columns)
     except ValueError as e:
         raise click.BadParameter(str(e), param_hint="--columns") from None
-    overrides = {}
-    for opt, q, k, _ in _LIMIT_OPTIONS:
-        v = limit_values.get(opt[2:])
-        if v is not None:
-            overrides[(q, k)] = v
     settings = RunSettings(
-        overrides=overrides, machine=machine, tolerance=tolerance, period=period, planner=planner,
+        overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
         chord_error=chord_error, fmt=fmt, mode=mode, columns=cols, quiet=quiet,
         progress=(not quiet) and sys.stderr.isatty(), polish=polish, jobs=jobs,
     )
@@ -400,7 +396,7 @@ def _run_single(in_path, output, settings, report_path, plot_path, debug) -> int
         click.echo(f"jerkpost: internal error: {type(e).__name__}: {e} (this is a bug; --debug shows the traceback)", err=True)
         return 1
     if not settings.quiet:
-        from .report import summary
+        from .output.report import summary
 
         click.echo(summary(report), err=True)
     return 0
@@ -437,5 +433,45 @@ def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
     return worst
 
 
-if __name__ == "__main__":  # python -m postproc.cli
+@main.command("verify")
+@click.argument("stream", type=click.Path(dir_okay=False))
+@click.option("--machine", metavar="PROFILE", help="machine profile (TOML file, or a bundled name)")
+@_limit_opts
+@click.option("--program", "program_file", type=click.Path(dir_okay=False), default=None,
+              help="the G-code program: source lines and deviation from its path")
+@click.option("--allowance", type=float, default=DEFAULT_ALLOWANCE, show_default=True,
+              help="relative allowance: a ratio up to 1 + allowance passes")
+@click.option("--ends", type=click.Choice(["rest", "trim"]), default="rest", show_default=True,
+              help="rest: the machine is at rest before and after the stream; trim: check only full windows")
+@click.option("--json", "json_out", default=None, metavar="FILE", help="write the report as JSON to FILE ('-' for stdout)")
+def verify_command(stream, machine, program_file, allowance, ends, json_out, **limit_values):
+    """Check a timed motion (CSV or .npy stream) against per-axis limits.
+
+    Exit status 0 when every limit holds within the allowance, 3 when one does not,
+    2 for bad input.
+    """
+    from .verify.check import format_report, verify_files
+
+    try:
+        limits, _ = resolve_limits(machine, _overrides(limit_values), require=True)
+        rep = verify_files(stream, limits, allowance, program_file, ends)
+    except (InputError, ValueError, OSError) as e:
+        click.echo(f"jerkpost verify: {e}", err=True)
+        sys.exit(2)
+    if json_out == "-":
+        click.echo(json.dumps(rep.to_dict(), indent=2))
+    else:
+        click.echo(format_report(rep))
+        if json_out:
+            try:
+                with open(json_out, "w", encoding="utf-8") as f:
+                    json.dump(rep.to_dict(), f, indent=2)
+                    f.write("\n")
+            except OSError as e:
+                click.echo(f"jerkpost verify: {json_out}: cannot write: {e.strerror}", err=True)
+                sys.exit(2)
+    sys.exit(0 if rep.ok else 3)
+
+
+if __name__ == "__main__":  # python -m jerkpost.postproc.cli
     main()

@@ -1,6 +1,6 @@
 """Errors about input files, reported to the user as ``FILE:LINE: what is wrong``."""
 
-from planner.errors import JerkpostError
+from jerkpost.planner.errors import JerkpostError
 
 
 class InputError(JerkpostError):

@@ -30,8 +30,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from planner.limits import AxisLimits
-from planner.path import AXES
+from jerkpost.planner.limits import AxisLimits
+from jerkpost.planner.path import AXES
 
 from .errors import InputError
 
@@ -134,7 +134,7 @@ def merge_limits(profile: MachineProfile | None, overrides: dict | None = None) 
 
     ``overrides`` maps (quantity, axis index) -> value in mm and s, e.g.
     ``{("jerk", 0): 500.0}``; None values are ignored.  Values are validated by
-    :class:`planner.limits.AxisLimits` (its LimitError names quantity and axis).
+    :class:`jerkpost.planner.limits.AxisLimits` (its LimitError names quantity and axis).
     """
     arrays = {}
     for q in QUANTITIES:

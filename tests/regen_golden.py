@@ -50,8 +50,8 @@ CASES = {
 
 def _settings(opts: list[str], **kw):
     """The command line's RunSettings for ``opts`` (parsed by the real click command)."""
-    from postproc import cli
-    from postproc.stream_writer import parse_columns
+    from jerkpost.postproc import cli
+    from jerkpost.postproc.output.stream_writer import parse_columns
 
     ctx = cli.run_command.make_context("run", ["IN", "-o", "OUT", *opts], resilient_parsing=False)
     params = ctx.params
@@ -72,7 +72,7 @@ def produce(case: str, folder: Path) -> dict[str, Path]:
     """Run a case into ``folder`` through the command line's own functions
     (``cli.plan_job`` once, then ``cli.write_outputs`` per output): the raw outputs
     (no headers), by kind."""
-    from postproc import cli
+    from jerkpost.postproc import cli
 
     program, opts, inverse = CASES[case]
     out = {"blocks": folder / f"{case}.ngc", "report": folder / f"{case}.json", "stream": folder / f"{case}.csv"}

@@ -11,7 +11,7 @@ exit speeds fixed by the look-ahead).  No controller code was copied; the rules 
 written here from their descriptions.
 
 The geometry is jerkpost's own: the planner runs on the segments of
-``postproc.toolpath.build_segments`` (same corner blends within the same tolerance,
+``jerkpost.postproc.geometry.toolpath.build_segments`` (same corner blends within the same tolerance,
 same stops), so the two planners differ in timing only.
 
 Rules (s = arc length along the path, t the unit tangent, kappa the curvature)
@@ -61,9 +61,9 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from planner.limits import AxisLimits  # noqa: E402
-from planner.path import PiecewisePolyPath  # noqa: E402
-from planner.plan import ParamState, Plan  # noqa: E402
+from jerkpost.planner.limits import AxisLimits  # noqa: E402
+from jerkpost.planner.path import PiecewisePolyPath  # noqa: E402
+from jerkpost.planner.plan import ParamState, Plan  # noqa: E402
 
 ENGINE = "baseline-tangential-scurve"
 NORMAL_SHARE = math.sqrt(3.0) / 2.0
@@ -180,7 +180,7 @@ class TangentialTiming:
     """s(t) as a chain of 7-phase pieces, mapped to u(t) through the arc length.
 
     phase_t0 (n,) start time of each phase; phase_s0, phase_v0, phase_a0 the path state
-    at its start; phase_j its path jerk.  Implements planner.plan.TimingLaw.
+    at its start; phase_j its path jerk.  Implements jerkpost.planner.plan.TimingLaw.
     """
 
     arc: ArcLength
@@ -374,7 +374,7 @@ def plan_segment(path: PiecewisePolyPath, limits: AxisLimits, block_u=None, feed
 # ----------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class BaselineJob:
-    """What ``postproc.stream_writer.write_stream`` needs: timeline, options.period,
+    """What ``jerkpost.postproc.output.stream_writer.write_stream`` needs: timeline, options.period,
     opaque_blocks(); plus the program, segments and plans."""
 
     program: object
@@ -401,8 +401,8 @@ class _Options:
 def plan_program(program, limits: AxisLimits, tolerance: float | None = None, period: float = 0.001,
                  segments=None, split_blocks: bool = True) -> BaselineJob:
     """Plan a read Program (or reuse ``segments`` from ``toolpath.build_segments``)."""
-    from postproc import toolpath
-    from postproc.timeline import build_timeline
+    from jerkpost.postproc.geometry import toolpath
+    from jerkpost.postproc.output.timeline import build_timeline
 
     if segments is None:
         segments = tuple(toolpath.build_segments(program, toolpath.DEFAULT_TOLERANCE if tolerance is None else tolerance))
@@ -423,8 +423,8 @@ def main(argv=None) -> int:
     """python benchmarks/baselines/tangential_scurve.py PROGRAM.ngc OUT.csv --jx .. --jy .."""
     import argparse
 
-    from postproc.gcode_reader import read_file
-    from postproc.stream_writer import write_stream
+    from jerkpost.postproc.gcode.reader import read_file
+    from jerkpost.postproc.output.stream_writer import write_stream
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("program")

@@ -1,0 +1,407 @@
+"""Re-fed G-code: the input program with feeds that carry the plan's timing.
+
+Two modes:
+
+``blocks`` (default)
+    Every block of the input is written back in order, as it was.  Each feed move
+    (G1, G2/G3, G5/G5.1, G5.2, G6.2) keeps its geometry and gets the feed
+    F = L / dt: its programmed length L over the time dt the plan spends on it, i.e.
+    the block's *mean path speed* in the plan, so that a controller that runs the
+    block at F takes exactly the planned time over it.  F is written in the
+    program's own units (mm/min under G21, inch/min under G20); under G93 (inverse
+    time) the block gets F = 60 / dt, in 1/min.  A block's text changes only when the
+    F in force would change: the F word is replaced in place, or added before the
+    block's comment; every other character is kept.  Rapids (G0) are left as
+    they are: the controller runs them at its own rapid rate.
+
+``inverse-time``
+    Each fitted feed segment is resampled at the interpolation period Ts: short G1
+    moves through r(u(k Ts)), k = 1 .. ceil(T / Ts), each under G93 with F = 60 / dt so
+    that its duration dt is exact (moves too short to show at the printed precision
+    are merged into the next).  The segment is framed by a comment naming its source
+    lines, ``G90 G93`` before and the program's own modes (``G94 F..`` and G91 if it
+    was incremental) after.  Non-motion blocks that fell inside the segment are
+    written at their instants.  Rapids, pauses and every other block are as in the
+    input.
+
+Numbers are formatted deterministically: F with 6 significant digits, coordinates
+with 6 decimals in mm and 7 in inches, trailing zeros removed, never in exponent
+form.  Lines end in "\\n".
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import TextIO
+
+import numpy as np
+
+from ..gcode.program import Motion
+
+MODES = ("blocks", "inverse-time")
+_F_DIGITS = 6
+_MM = 25.4
+
+
+def format_feed(value: float) -> str:
+    """6 significant digits, positional, trailing zeros trimmed: 1234.56, 60000, 0.25."""
+    if not (value > 0 and math.isfinite(value)):
+        raise ValueError(f"feed {value!r} is not a positive number")
+    return np.format_float_positional(value, precision=_F_DIGITS, unique=False, fractional=False, trim="-")
+
+
+def coord_digits(units: str) -> int:
+    return 7 if units == "inch" else 6
+
+
+def quantise(values, units: str) -> np.ndarray:
+    """Coordinates as integers of the last printed decimal (6 in mm, 7 in inch)."""
+    return np.rint(np.asarray(values, dtype=float) * 10.0 ** coord_digits(units)).astype(np.int64)
+
+
+def format_quantised(q: int, units: str) -> str:
+    """Integer of the last decimal -> fixed-point text, trailing zeros trimmed, no "-0"."""
+    digits = coord_digits(units)
+    q = int(q)
+    sign = "-" if q < 0 else ""
+    whole, frac = divmod(abs(q), 10**digits)
+    frac_text = f"{frac:0{digits}d}".rstrip("0")
+    return f"{sign}{whole}.{frac_text}" if frac_text else f"{sign}{whole}"
+
+
+def format_coord(value: float, units: str) -> str:
+    """Fixed decimals (6 in mm, 7 in inch), trailing zeros trimmed, no "-0"."""
+    return format_quantised(quantise(value, units), units)
+
+
+def _code_spans(text: str):
+    """(start, end) ranges of ``text`` outside comments: () comments and ; to the end."""
+    spans, i, depth, start = [], 0, 0, 0
+    n = len(text)
+    while i < n:
+        c = text[i]
+        if depth == 0 and c == ";":
+            break
+        if c == "(":
+            if depth == 0:
+                spans.append((start, i))
+            depth += 1
+        elif c == ")" and depth > 0:
+            depth -= 1
+            if depth == 0:
+                start = i + 1
+        i += 1
+    if depth == 0:
+        spans.append((start, i))
+    return spans
+
+
+_F_WORD = re.compile(r"[Ff]\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+
+
+def find_feed_words(text: str):
+    """Matches of F words outside comments, in order."""
+    out = []
+    for a, b in _code_spans(text):
+        for m in _F_WORD.finditer(text, a, b):
+            out.append(m)
+    return out
+
+
+def _comment_start(text: str) -> int:
+    spans = _code_spans(text)
+    return spans[0][1] if spans else len(text)
+
+
+def set_feed(text: str, feed: str) -> str:
+    """``text`` with its (last) F word set to ``feed``, or an F word added before the
+    comment / at the end of the code."""
+    words = find_feed_words(text)
+    if words:
+        m = words[-1]
+        return text[: m.start(1)] + feed + text[m.end(1) :]
+    cut = _comment_start(text)
+    code, rest = text[:cut].rstrip(), text[cut:]
+    sep = " " if rest else ""
+    return f"{code} F{feed}{sep}{rest}" if code else f"F{feed}{sep}{rest}"
+
+
+def _block_texts(block) -> list[str]:
+    texts = [block.source.text]
+    if isinstance(block, Motion):
+        texts.extend(s.text for s in block.extra_lines)
+    return texts
+
+
+def _units_scale(block) -> float:
+    return _MM if block.modal.units == "inch" else 1.0
+
+
+def _block_length(job, block) -> float:
+    """Programmed length of a block in mm (``block_sampling.block_length``)."""
+    from ..geometry.sampling import block_length
+
+    return float(block_length(block))
+
+
+def _feed_value(job, block, t0: float, t1: float) -> float | None:
+    dt = t1 - t0
+    if not dt > 0:
+        return None
+    if block.modal.feed_mode == "inverse_time":
+        return 60.0 / dt
+    length = _block_length(job, block)
+    if not (length > 0):
+        return None
+    return length / _units_scale(block) / dt * 60.0
+
+
+class _FeedState:
+    """The F in force in the output, as printed text (or None before any)."""
+
+    def __init__(self):
+        self.value: float | None = None
+
+    def observe(self, text: str):
+        words = find_feed_words(text)
+        if words:
+            self.value = float(words[-1].group(1))
+
+
+def _line_groups(blocks):
+    """Consecutive blocks read from the same source line (the reader splits a line
+    such as ``M3 S1000 G1 X1`` into a Verbatim and a Motion sharing its Source):
+    list of (first index, last index + 1)."""
+    groups, i = [], 0
+    while i < len(blocks):
+        j = i + 1
+        src = blocks[i].source
+        while j < len(blocks) and blocks[j].source.line == src.line and blocks[j].source.file == src.file:
+            j += 1
+        groups.append((i, j))
+        i = j
+    return groups
+
+
+def _new_feed_text(job, block, text: str, feed: "_FeedState") -> str:
+    """``text`` with the F the plan gives ``block`` (unchanged when the F in force
+    already is that value)."""
+    if not isinstance(block, Motion) or block.kind == "rapid":
+        return text
+    timing = job.block_timing(block)
+    if timing is None:
+        return text
+    f = _feed_value(job, block, *timing)
+    if f is None:
+        return text
+    f_text = format_feed(f)
+    own = find_feed_words(text)
+    if own:
+        change = format_feed(float(own[-1].group(1))) != f_text
+    else:
+        inherited = feed.value is not None and format_feed(feed.value) == f_text
+        change = block.modal.feed_mode == "inverse_time" or not inherited
+    return set_feed(text, f_text) if change else text
+
+
+def write_blocks(job, out: TextIO) -> None:
+    """Mode ``blocks``: see the module docstring."""
+    feed = _FeedState()
+    blocks = job.program.blocks
+    for i, j in _line_groups(blocks):
+        text = blocks[i].source.text
+        extra = []
+        for b in blocks[i:j]:
+            text = _new_feed_text(job, b, text, feed)
+            if isinstance(b, Motion):
+                extra.extend(s.text for s in b.extra_lines)
+        feed.observe(text)
+        out.write(text + "\n")
+        for e in extra:
+            feed.observe(e)
+            out.write(e + "\n")
+
+
+_MOTION_WORD = re.compile(r"^[Gg]0*(?:0|1|2|3|5|5\.1|5\.2|5\.3|6\.2)$")
+_WORD = re.compile(r"([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+
+
+def strip_motion(text: str) -> str:
+    """The line without its motion: motion G codes, axis, arc and spline words and F
+    are removed, everything else (M, S, T, mode G codes, comments) is kept.  Empty when
+    nothing but the motion was there."""
+    kept, cut = [], 0
+    spans = _code_spans(text)
+    code_words = []
+    for a, b in spans:
+        code_words.extend(_WORD.finditer(text, a, b))
+    has_g4 = any(m.group(1).upper() == "G" and float(m.group(2)) == 4 for m in code_words)
+    drop = set("XYZIJKRF") | (set() if has_g4 else set("PQLE"))
+    pieces = []
+    for m in code_words:
+        letter, value = m.group(1).upper(), m.group(2)
+        if letter in drop or (letter == "G" and _MOTION_WORD.match("G" + value.lstrip("+"))):
+            pieces.append(text[cut : m.start()])
+            cut = m.end()
+    pieces.append(text[cut:])
+    kept = "".join(pieces)
+    kept = re.sub(r"[ \t]+", " ", kept).strip()
+    code = "".join(kept[a:b] for a, b in _code_spans(kept)).strip()
+    code = re.sub(r"^[Nn]\d+", "", code).strip()
+    return kept if code else ""
+
+
+def _segment_program_ranges(job):
+    """For each feed segment: first program index -> (item index, last program index)."""
+    pos = {id(b): i for i, b in enumerate(job.program.blocks)}
+    ranges = {}
+    for k, seg in enumerate(job.segments):
+        plan = job.plans[k]
+        if plan is None or getattr(seg, "kind", "") != "feed":
+            continue
+        idx = [pos[id(b)] for b in seg.blocks if id(b) in pos]
+        if idx:
+            ranges[min(idx)] = (k, max(idx))
+    return ranges
+
+
+def write_inverse_time(job, out: TextIO, period: float | None = None) -> None:
+    """Mode ``inverse-time``: see the module docstring."""
+    period = job.options.period if period is None else period
+    blocks = job.program.blocks
+    ranges = _segment_program_ranges(job)
+    resampled = set()
+    for k, last in ranges.values():
+        resampled.update(id(b) for b in job.segments[k].blocks)
+    # lines whose Motion is resampled: their other blocks keep only the non-motion words
+    shared = {(b.source.file, b.source.line) for b in blocks if id(b) in resampled}
+    feed = _FeedState()
+    written_lines = set()
+    i = 0
+    while i < len(blocks):
+        if i in ranges:
+            k, last = ranges[i]
+            _write_resampled(job, k, blocks[i : last + 1], out, period, feed, written_lines)
+            i = last + 1
+            continue
+        b = blocks[i]
+        key = (b.source.file, b.source.line)
+        if key not in written_lines:
+            written_lines.add(key)
+            text = strip_motion(b.source.text) if key in shared else b.source.text
+            if text or key not in shared:
+                feed.observe(text)
+                out.write(text + "\n")
+            if isinstance(b, Motion):
+                for e in b.extra_lines:
+                    out.write(e.text + "\n")
+        i += 1
+
+
+def _units_word(units: str) -> str:
+    return "G20" if units == "inch" else "G21"
+
+
+def _write_resampled(job, k, span_blocks, out: TextIO, period: float, feed: "_FeedState", written_lines) -> None:
+    plan = job.plans[k]
+    motions = [b for b in span_blocks if isinstance(b, Motion)]
+    first, last = motions[0], motions[-1]
+    units = first.modal.units
+    scale = _units_scale(first)
+    lo, hi = first.source.line, (last.extra_lines[-1].line if last.extra_lines else last.source.line)
+    T = plan.duration
+    n = max(1, int(math.ceil(T / period - 1e-9)))
+    out.write(
+        f"(jerkpost: lines {lo}-{hi} resampled every {format_feed(period * 1000.0)} ms, "
+        f"{format_feed(T) if T > 0 else 0} s, engine {plan.engine})\n"
+    )
+    out.write("G90 G93\n")
+    # non-motion text inside the segment goes out when the plan passes the end of the
+    # motion block before it; the non-motion words of the resampled lines (modes such
+    # as G20 or G64 written on a motion line) go out after the run
+    pending, after = [], []
+    last_motion_end = 0.0
+    t_start = job.segment_start(k)
+    for b in span_blocks:
+        key = (b.source.file, b.source.line)
+        if isinstance(b, Motion):
+            tb = job.block_timing(b)
+            if tb is not None:
+                last_motion_end = tb[1] - t_start
+            if key not in written_lines:
+                written_lines.add(key)
+                rest = strip_motion(b.source.text)
+                if rest:
+                    after.append(rest)
+        elif key not in written_lines:
+            written_lines.add(key)
+            pending.append((last_motion_end, [b.source.text]))
+    pending.reverse()
+    prev = quantise(plan.path(np.array(0.0)) / scale, units).tolist()
+    held = None  # the last move, written once the next one (or the end) is known
+    t_prev = 0.0
+    t_end_held = 0.0
+    reassert = f"G90 G93 {_units_word(units)}"
+
+    def flush(t_end):
+        nonlocal held
+        if held is not None:
+            axes, t0 = held
+            out.write(f"G1 {axes} F{format_feed(60.0 / (t_end - t0))}\n")
+            held = None
+
+    chunk = 65536
+    for k0 in range(1, n + 1, chunk):
+        kk = np.arange(k0, min(k0 + chunk, n + 1), dtype=np.float64)
+        tt = np.minimum(kk * period, T)
+        q = quantise(plan(tt) / scale, units).tolist()
+        for j in range(tt.size):
+            t = float(tt[j])
+            if pending and pending[-1][0] <= t:
+                flush(t_end_held)
+                while pending and pending[-1][0] <= t:
+                    for text in pending.pop()[1]:
+                        feed.observe(text)
+                        out.write(text + "\n")
+                        if strip_motion(text):
+                            out.write(reassert + "\n")  # a mode line may have changed them
+            words = q[j]
+            moved = [a for a in range(3) if words[a] != prev[a]]
+            if not moved or not t > t_prev:
+                continue  # too short to show: its time goes to the next visible move
+            flush(t_end_held)
+            held = (" ".join(f"{'XYZ'[a]}{format_quantised(words[a], units)}" for a in moved), t_prev)
+            t_end_held = t
+            for a in moved:
+                prev[a] = words[a]
+            t_prev = t
+    flush(T)  # the last move absorbs any time at the end too short to show
+    while pending:
+        for text in pending.pop()[1]:
+            feed.observe(text)
+            out.write(text + "\n")
+    restore = []
+    if last.modal.units != units:
+        restore.append(_units_word(last.modal.units))
+    if last.modal.feed_mode == "per_minute":
+        restore.append("G94")
+        fprog = last.feed
+        if fprog is not None and fprog > 0:
+            restore.append(f"F{format_feed(fprog * 60.0 / _units_scale(last))}")
+    if last.modal.distance == "incremental":
+        restore.append("G91")
+    if restore:
+        out.write(" ".join(restore) + "\n")
+    for text in after:  # after the restored modes: an M2 written on the last line ends the program
+        out.write(text + "\n")
+
+
+def write_gcode(job, out: TextIO, mode: str = "blocks") -> None:
+    """Write the re-fed program of ``job`` to the text stream ``out``."""
+    if mode == "blocks":
+        write_blocks(job, out)
+    elif mode == "inverse-time":
+        write_inverse_time(job, out)
+    else:
+        raise ValueError(f"G-code mode must be one of {', '.join(MODES)}, not {mode!r}")

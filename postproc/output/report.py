@@ -1,0 +1,234 @@
+"""The run report: JSON data and a short human summary.
+
+``build_report(job)`` returns a JSON-ready dict:
+
+cycle_time      planned (s): the timeline's duration; programmed (s): what the
+                program claims at its programmed feeds with no dynamics (feed moves at
+                F, G93 moves at their inverse time, dwells, rapids at the axes' velocity
+                limits along the move -- 0 and a note when no velocity limit is given);
+axes            per axis X, Y, Z the largest |velocity| (mm/s), |acceleration|
+                (mm/s^2), |jerk| (mm/s^3) found by sampling every plan densely, and the
+                ratio of each to its limit (null where there is no limit);
+segments        counts of feed and rapid segments, stops (pauses) and dwell time;
+max_deviation   largest distance (mm) between the fitted path and the programmed path,
+                both ways, as the geometry stage measured it, with the source lines of
+                the segment where it occurs;
+plans           per planned segment: kind, source lines, engine, start time, duration
+                and its arcs (control axis, jerk sign, limit, times, u and positions);
+warnings        messages for the user.
+
+Floats are rounded to 12 significant digits so that the JSON text is stable.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from jerkpost.planner.path import AXES
+
+from ..geometry.sampling import block_length
+from ..gcode.program import Verbatim
+
+_SAMPLES_MIN = 257
+
+
+def _r(x):
+    """Round to 12 significant digits; inf / nan -> None (JSON null)."""
+    if x is None:
+        return None
+    x = float(x)
+    if not math.isfinite(x):
+        return None
+    return 0.0 if x == 0 else float(f"{x:.12g}")
+
+
+def _vec(v):
+    return [_r(c) for c in v]
+
+
+def _sample_times(plan, period: float) -> np.ndarray:
+    T = plan.duration
+    n = max(_SAMPLES_MIN, int(math.ceil(T / period)) + 1)
+    t = np.linspace(0.0, T, n)
+    # piece boundaries (switches) and just either side, where peaks sit
+    if plan.pieces:
+        edges = np.array([p.t0 for p in plan.pieces] + [plan.pieces[-1].t1])
+        eps = 1e-9 * max(T, 1e-9)
+        t = np.union1d(t, np.clip(np.concatenate([edges - eps, edges + eps]), 0.0, T))
+    return t
+
+
+def axis_peaks(job) -> np.ndarray:
+    """(3 quantities, 3 axes) largest |velocity|, |acceleration|, |jerk| over all plans."""
+    peaks = np.zeros((3, 3))
+    for plan in job.plans:
+        if plan is None or plan.duration <= 0:
+            continue
+        t = _sample_times(plan, job.options.period)
+        for c0 in range(0, t.size, 65536):
+            kin = plan.kinematics(t[c0 : c0 + 65536])
+            for q, arr in enumerate((kin.velocity, kin.acceleration, kin.jerk)):
+                peaks[q] = np.maximum(peaks[q], np.max(np.abs(arr), axis=0))
+    return peaks
+
+
+def max_deviation(job) -> tuple[float, list[int] | None]:
+    """(largest deviation in mm between fitted path and programmed path, both ways, as
+    measured by the fit of each segment; the source lines of that segment).  Rapids
+    are exact lines: 0."""
+    worst, where = 0.0, None
+    for seg, plan in zip(job.segments, job.plans):
+        if plan is None:
+            continue
+        d = float(getattr(seg, "deviation", 0.0) or 0.0)
+        if d > worst:
+            lines = [b.source.line for b in seg.blocks]
+            worst, where = d, [min(lines), max(lines)]
+    return worst, where
+
+
+def programmed_time(job) -> tuple[float, list[str]]:
+    """Cycle time the program claims at its programmed feeds, no dynamics (s)."""
+    total, notes = 0.0, []
+    vlim = np.asarray(job.limits.velocity, dtype=float)
+    rapid_unknown = False
+    for b in job.program.blocks:
+        if isinstance(b, Verbatim):
+            if b.kind == "dwell" and b.dwell:
+                total += float(b.dwell)
+            continue
+        if b.kind == "rapid":
+            d = np.abs(np.asarray(b.end, dtype=float) - np.asarray(b.start, dtype=float))
+            if not np.any(d > 0):
+                continue
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_axes = np.where(d > 0, d / vlim, 0.0)
+            if np.all(np.isfinite(vlim[d > 0])):
+                total += float(np.max(t_axes))
+            else:
+                rapid_unknown = True
+            continue
+        if b.inverse_time is not None:
+            total += float(b.inverse_time)
+            continue
+        if b.feed:
+            total += block_length(b) / float(b.feed)
+    if rapid_unknown:
+        notes.append("rapids count as 0 s in the programmed time: no velocity limit on an axis they move")
+    return total, notes
+
+
+def _plan_entry(k, seg, plan, t0):
+    lines = [b.source.line for b in seg.blocks]
+    arcs = []
+    for p in plan.pieces:
+        pos = plan.path(np.array([p.u0, p.u1]))
+        arcs.append(
+            {
+                "axis": AXES[p.axis] if 0 <= p.axis < 3 else None,
+                "sign": int(p.sign),
+                "limit": p.limit,
+                "t0": _r(t0 + p.t0),
+                "t1": _r(t0 + p.t1),
+                "u0": _r(p.u0),
+                "u1": _r(p.u1),
+                "start": _vec(pos[0]),
+                "end": _vec(pos[1]),
+            }
+        )
+    return {
+        "index": k,
+        "kind": seg.kind,
+        "tolerance_mm": _r(getattr(seg, "tolerance", None)),
+        "deviation_mm": _r(getattr(seg, "deviation", 0.0)),
+        "lines": [min(lines), max(lines)],
+        "blocks": len(lines),
+        "engine": plan.engine,
+        "t0": _r(t0),
+        "duration": _r(plan.duration),
+        "length_mm": _r(plan.path.length()),
+        "arcs": arcs,
+        "notes": list(plan.notes),
+    }
+
+
+def build_report(job) -> dict:
+    peaks = axis_peaks(job)
+    lim = (job.limits.velocity, job.limits.acceleration, job.limits.jerk)
+    axes = {}
+    for k, ax in enumerate(AXES):
+        entry = {}
+        for q, name in enumerate(("velocity", "acceleration", "jerk")):
+            limit = float(lim[q][k])
+            entry[f"max_{name}"] = _r(peaks[q, k])
+            entry[f"{name}_limit"] = _r(limit)
+            entry[f"{name}_ratio"] = _r(peaks[q, k] / limit) if math.isfinite(limit) else None
+        axes[ax] = entry
+    claimed, notes = programmed_time(job)
+    dev, dev_lines = max_deviation(job)
+    warnings = list(job.warnings) + notes
+    plans, engines = [], {}
+    n_feed = n_rapid = n_stops = 0
+    dwell = 0.0
+    for k, (seg, plan) in enumerate(zip(job.segments, job.plans)):
+        if plan is None:
+            n_stops += 1
+            dwell += float(getattr(seg, "dwell", 0.0) or 0.0)
+            continue
+        if seg.kind == "rapid":
+            n_rapid += 1
+        else:
+            n_feed += 1
+        engines[plan.engine] = engines.get(plan.engine, 0) + 1
+        plans.append(_plan_entry(k, seg, plan, job.segment_start(k)))
+    opt = job.options
+    return {
+        "program": job.name,
+        "machine": opt.machine,
+        "options": {
+            "tolerance_mm": _r(opt.tolerance),
+            "period_s": _r(opt.period),
+            "planner": opt.planner,
+            "polish": opt.polish,
+            "chord_error_mm": _r(opt.chord_error),
+        },
+        "cycle_time": {"planned_s": _r(job.duration), "programmed_s": _r(claimed)},
+        "axes": axes,
+        "segments": {
+            "feed": n_feed,
+            "rapid": n_rapid,
+            "stops": n_stops,
+            "dwell_s": _r(dwell),
+            "engines": dict(sorted(engines.items())),
+        },
+        "max_deviation": {"mm": _r(dev), "lines": dev_lines},
+        "plans": plans,
+        "warnings": warnings,
+    }
+
+
+def write_report(report: dict, out) -> None:
+    """JSON text, keys in a fixed order, 1-space indent, newline at the end."""
+    out.write(json.dumps(report, indent=1, allow_nan=False) + "\n")
+
+
+def summary(report: dict) -> str:
+    """A few lines for stderr."""
+    ct = report["cycle_time"]
+    seg = report["segments"]
+    parts = []
+    for ax, e in report["axes"].items():
+        r = e["jerk_ratio"]
+        if r is not None and e["max_jerk"]:
+            parts.append(f"{ax} {100 * r:.1f}%")
+    eng = ", ".join(f"{n} {k}" for k, n in seg["engines"].items()) or "none"
+    lines = [
+        f"{report['program']}: planned {ct['planned_s']:.4g} s; at programmed feeds {ct['programmed_s']:.4g} s",
+        f"  {seg['feed']} feed + {seg['rapid']} rapid segments ({eng}), {seg['stops']} stops; "
+        f"peak jerk / limit: {', '.join(parts) or '-'}; max deviation {report['max_deviation']['mm']:.3g} mm",
+    ]
+    lines.extend(f"  warning: {w}" for w in report["warnings"])
+    return "\n".join(lines)

@@ -1,0 +1,236 @@
+"""The robust engine against known answers and on dense samples of its own plans."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jerkpost.planner import AxisLimits, PathConstraints, PiecewisePolyPath
+from jerkpost.planner.robust.phase_timing import PhaseTiming
+from jerkpost.planner.robust.engine import plan_robust
+from jerkpost.planner.scurve import SCurve
+from jerkpost.planner.tolerances import LIMIT_RTOL
+
+from tests.helpers.plans import T_PAPER, assert_holds, circle_path, spline_path
+
+# -- straight lines: the closed-form S-curve ---------------------------------------
+@pytest.mark.parametrize("V,A,J,phases", [(5.0, 2.0, 1.0, 7), (5.0, 100.0, 1.0, 5), (1e6, 2.0, 1.0, 5),
+                                          (1e6, 1e6, 1.0, 3)])
+def test_straight_line_equals_scurve_time(V, A, J, phases):
+    p0, p1 = np.array([1.0, 2.0, 0.0]), np.array([61.0, 82.0, 0.0])  # length 100, direction (0.6, 0.8)
+    path = PiecewisePolyPath([0.0, 1.0], np.stack([p0, p1 - p0])[None])
+    # axis limits chosen so that the path limits are V, A, J (Y binds: |t_y| = 0.8)
+    lim = AxisLimits(jerk=[10 * J, 0.8 * J, 1], acceleration=[10 * A, 0.8 * A, 1], velocity=[10 * V, 0.8 * V, 1])
+    plan = plan_robust(path, lim)
+    D = 100.0
+    # analytic time, written out case by case
+    if phases == 7:
+        tj, ta = A / J, V / A - A / J
+        T = 4 * tj + 2 * ta + (D - V * (2 * tj + ta)) / V
+    elif phases == 5 and A > V**2:  # V reached, A not
+        tj = np.sqrt(V / J)
+        T = 4 * tj + (D - 2 * V * tj) / V
+    elif phases == 5:  # A reached, V not
+        vp = (-A * A / J + np.sqrt((A * A / J) ** 2 + 4 * D * A)) / 2
+        T = 4 * A / J + 2 * (vp / A - A / J)
+    else:
+        T = (32 * D / J) ** (1 / 3)
+    assert plan.duration == pytest.approx(T, rel=1e-6)
+    assert plan.engine == "robust" and plan.notes[0].startswith("closed-form S-curve")
+    assert_holds(plan, lim)
+
+
+# -- the paper's example -------------------------------------------------------------
+@pytest.fixture(scope="module")
+def paper_plan():
+    path = PiecewisePolyPath.polynomial([[0, 0], [1, 0], [0, 1]])
+    lim = AxisLimits(jerk=[1, 1, 1])
+    return path, lim, plan_robust(path, lim)
+
+
+def test_paper_example_near_optimum(paper_plan):
+    _, _, plan = paper_plan
+    assert T_PAPER * (1 - 1e-6) <= plan.duration <= T_PAPER * 1.005
+
+
+def test_paper_example_holds_limits(paper_plan):
+    _, lim, plan = paper_plan
+    assert_holds(plan, lim)
+
+
+def test_paper_example_pieces_follow_the_arcs(paper_plan):
+    """The active constraints follow the paper's arcs +Jx, +Jy, -Jx, -Jy, +Jy."""
+    _, _, plan = paper_plan
+    seq = [(p.axis, p.sign) for p in plan.pieces if p.limit == "jerk" and p.u1 - p.u0 > 0.02]
+    assert seq == [(0, 1), (1, 1), (0, -1), (1, -1), (1, 1)]
+    pieces = plan.pieces
+    assert pieces[0].t0 == 0.0 and pieces[-1].t1 == pytest.approx(plan.duration)
+    assert all(a.t1 == b.t0 and a.u1 == b.u0 for a, b in zip(pieces, pieces[1:]))
+
+
+def test_timing_law_is_consistent(paper_plan):
+    _, _, plan = paper_plan
+    u = np.linspace(0, 1, 2001)
+    t = plan.time_at(u)
+    assert np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(plan.state(t).u, u, atol=1e-12)
+    # the closed form in time agrees with the b-form in u: v^2 = b, a = b'/2
+    tm = plan.timing
+    st_ = plan.state(t)
+    b, db, _ = tm.b_form(u)
+    np.testing.assert_allclose(st_.v**2, b, atol=1e-11)
+    np.testing.assert_allclose(st_.a, db / 2, atol=1e-9)
+    # v and a continuous across nodes (C2 in time), time of each node = cumulative sum
+    eps = 1e-9
+    left, right = plan.state(tm.t[1:-1] - eps), plan.state(tm.t[1:-1] + eps)
+    assert np.max(np.abs(left.v - right.v)) < 1e-7
+    assert np.max(np.abs(left.a - right.a)) < 1e-6
+
+
+# -- circles ---------------------------------------------------------------------------
+def test_circle_holds_feed_below_axis_bounds():
+    R, F = 10.0, 20.0
+    lim = AxisLimits(jerk=1e5, acceleration=1e3, velocity=200.0)  # F^2/R = 40, F^3/R^2 = 80
+    path = circle_path(R, 2.0)
+    pc = PathConstraints(feed_breaks=[0.0, 1.0], feed=[F])
+    plan = plan_robust(path, lim, pc)
+    assert_holds(plan, lim, pc)
+    u = np.linspace(0.2, 0.8, 5001)
+    k = plan.kinematics(plan.time_at(u))
+    speed = np.linalg.norm(k.velocity, axis=1)
+    np.testing.assert_allclose(speed, F, rtol=1e-6)
+
+
+def test_circle_with_high_feed_is_limited_by_the_axes():
+    R = 10.0
+    lim = AxisLimits(jerk=[2e4, 1e4, 1e4], acceleration=[2e3, 1e3, 1e3], velocity=300.0)
+    path = circle_path(R, 1.0)
+    pc = PathConstraints(feed_breaks=[0.0, 1.0], feed=[1000.0])
+    plan = plan_robust(path, lim, pc)
+    assert_holds(plan, lim, pc)
+    u = np.linspace(0.15, 0.85, 2001)
+    speed = np.linalg.norm(plan.kinematics(plan.time_at(u)).velocity, axis=1)
+    assert np.max(speed) < 1000.0 * 0.5
+    assert np.std(speed) > 0.02 * np.mean(speed)  # not constant: limits bind at different angles
+
+
+def test_chord_error_bound_holds():
+    lim = AxisLimits(jerk=1e5, acceleration=5e3, velocity=500.0)
+    path = circle_path(5.0, 1.0)
+    pc = PathConstraints(chord_error=1e-4, period=1e-3)
+    plan = plan_robust(path, lim, pc)
+    assert_holds(plan, lim, pc)
+    # the chord bound binds: v^2 Ts^2 / (8 R) = eps -> v = sqrt(8 R eps) / Ts = 63.2 mm/s
+    u = np.linspace(0.3, 0.7, 101)
+    speed = np.linalg.norm(plan.kinematics(plan.time_at(u)).velocity, axis=1)
+    assert np.max(speed) == pytest.approx(np.sqrt(8 * 5.0 * 1e-4) / 1e-3, rel=2e-3)
+
+
+# -- feed that changes inside one segment ----------------------------------------------
+def _gentle_curve():
+    x = np.linspace(0, 100, 41)
+    return spline_path(np.stack([x, 5 * np.sin(x / 20)], axis=1))
+
+
+def test_feed_drop_is_met_before_the_boundary():
+    lim = AxisLimits(jerk=5e4, acceleration=2e3, velocity=300.0)
+    path = _gentle_curve()
+    pc = PathConstraints(feed_breaks=[0.0, 0.5, 1.0], feed=[80.0, 20.0])
+    plan = plan_robust(path, lim, pc)
+    assert_holds(plan, lim, pc)
+    t_b = plan.time_at(0.5)
+    speed_at = lambda t: np.linalg.norm(plan.kinematics(np.atleast_1d(t)).velocity, axis=1)
+    assert speed_at(t_b)[0] <= 20.0 * (1 + LIMIT_RTOL)
+    assert np.max(speed_at(np.linspace(0, t_b, 2001))) > 60.0   # the higher feed was used before
+    # and the feed rises again: a second plan with the blocks swapped
+    pc2 = PathConstraints(feed_breaks=[0.0, 0.5, 1.0], feed=[20.0, 80.0])
+    plan2 = plan_robust(path, lim, pc2)
+    assert_holds(plan2, lim, pc2)
+    t_b2 = plan2.time_at(0.5)
+    sp2 = np.linalg.norm(plan2.kinematics(np.array([t_b2, plan2.time_at(0.56)])).velocity, axis=1)
+    assert sp2[0] <= 20.0 * (1 + LIMIT_RTOL) and sp2[1] > 20.5   # accelerates from the boundary on
+
+
+# -- shapes from the design notes -------------------------------------------------------
+def test_quarter_circle_and_inflection():
+    lim = AxisLimits(jerk=[1.0, 1.0, 1.0])
+    th = np.linspace(0, np.pi / 2, 9)
+    quarter = spline_path(np.stack([np.cos(th), np.sin(th)], axis=1))
+    s_curve = PiecewisePolyPath.from_bspline([0, 0, 0, 0, 1, 1, 1, 1],
+                                             np.array([[0, 0], [1, 0], [0, 1], [1, 1.0]]), 3)
+    for path in (quarter, s_curve):
+        plan = plan_robust(path, lim)
+        assert_holds(plan, lim)
+        # no faster than the straight chord moved by its fastest axis at full jerk
+        chord = np.abs(path(np.array([1.0]))[0] - path(np.array([0.0]))[0])
+        assert plan.duration >= np.max((32 * chord / 1.0) ** (1 / 3))
+
+
+# -- properties over random curves and limits -------------------------------------------
+@settings(max_examples=5, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(4, 7), dim=st.sampled_from([2, 3]),
+       with_va=st.booleans(), with_feed=st.booleans())
+def test_random_curves_always_plan_and_hold(seed, n, dim, with_va, with_feed):
+    rng = np.random.default_rng(seed)
+    pts = np.cumsum(rng.uniform(-10, 10, size=(n, dim)), axis=0)
+    path = spline_path(pts)
+    jerk = rng.uniform(1e3, 1e5, 3)
+    lim = AxisLimits(jerk=jerk, acceleration=rng.uniform(100, 3000, 3) if with_va else None,
+                     velocity=rng.uniform(20, 300, 3) if with_va else None)
+    pc = PathConstraints(feed_breaks=[0, 0.4, 1], feed=rng.uniform(5, 200, 2)) if with_feed else PathConstraints()
+    plan = plan_robust(path, lim, pc)
+    assert plan.duration > 0
+    assert_holds(plan, lim, pc, n=20_001)
+
+
+def test_phase_timing_representation_exact():
+    """A hand-made b profile: node times, closed forms and b-form agree to rounding."""
+    u = np.linspace(0, 1, 11)
+    b = np.zeros(11)
+    d = np.zeros(11)
+    # b = 1 on the interior (d = 0) would break C1 at the pieces; build a consistent one
+    b[1], h0 = 0.1, 0.1
+    d[1] = 4 * b[1] / (3 * h0)
+    for i in range(1, 9):
+        d[i + 1] = d[i] - 0.3 * (0.1 if i % 2 else -0.2)
+        b[i + 1] = b[i] + 0.1 * (d[i] + d[i + 1]) / 2
+    # end piece consistency fixes d[9] by b[9]: adjust the last step
+    d[9] = -4 * b[9] / (3 * 0.1)
+    b[9] = b[8] + 0.1 * (d[8] + d[9]) / 2
+    d[9] = -4 * b[9] / (3 * 0.1)
+    tm = PhaseTiming(u, b, d)
+    # integral of du / sqrt(b) over an interior interval by quadrature
+    i = 4
+    x, w = np.polynomial.legendre.leggauss(40)
+    uu = u[i] + (x + 1) / 2 * 0.1
+    bb = tm.b_form(uu, np.full(uu.size, i))[0]
+    assert tm.durations[i] == pytest.approx(np.sum(w / np.sqrt(bb)) * 0.05, rel=1e-13)
+    # start piece: u = sigma t^3 / 6
+    assert tm.durations[0] == pytest.approx((6 * 0.1 / ((2 / 9) * (b[1] / 0.1 ** (4 / 3)) ** 1.5)) ** (1 / 3))
+
+
+@pytest.mark.parametrize("h, b0, b1, d0, d1", [
+    # CAMotics buildbotics: plain Newton diverged (duration inf)
+    (0.0037934974545019706, 0.0013687487429349587, 0.0004729149665578499, 1.3214171524073048, -1.7937168110318122),
+    # CAMotics scorpion: a bracket without the sign of v found the closed form's second
+    # crossing, after its turning point (0.3647 s instead of 0.1563 s; the stream jumped)
+    (0.004108153915315549, 0.0004926010346836974, 0.00012689390987315587, 0.5928146965397394, -0.7708543378721413),
+])
+def test_interval_time_past_a_sharp_fall_of_b(h, b0, b1, d0, d1):
+    """An interval where b falls steeply (b'' < 0, the closed form near its turning
+    point): its time is the quadrature of du / sqrt(b).  The numbers are those of
+    corpus segments on which earlier iterations went wrong."""
+    from scipy.integrate import quad
+    # a start piece and an end piece whose lengths match d0 and d1 (C1 at the nodes)
+    us, ue = 4 * b0 / (3 * d0), -4 * b1 / (3 * d1)
+    L = us + h + ue
+    # in u' = u / L: b' = b / L^2, d' = d / L
+    u = np.array([0.0, us, us + h, L]) / L
+    b = np.array([0.0, b0, b1, 0.0]) / L**2
+    d = np.array([0.0, d0, d1, 0.0]) / L
+    tm = PhaseTiming(u, b, d)
+    c = (d0 - d1) / h
+    ref, _ = quad(lambda x: 1 / np.sqrt(b0 + d0 * x - 0.5 * c * x * x), 0, h, limit=200)
+    assert np.isfinite(tm.duration)
+    assert tm.durations[1] == pytest.approx(ref, rel=1e-9)
+

@@ -1,0 +1,56 @@
+"""jerkpost.planner.limits: per-axis limits and path constraints are validated and named."""
+
+import numpy as np
+import pytest
+
+from jerkpost.planner import AxisLimits, LimitError, PathConstraints
+
+
+def test_scalars_broadcast_and_missing_is_unlimited():
+    lim = AxisLimits(jerk=500)
+    assert lim.jerk.tolist() == [500, 500, 500]
+    assert np.all(np.isinf(lim.acceleration)) and lim.jerk_only
+    assert not AxisLimits(jerk=1, velocity=[1, 2, 3]).jerk_only
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"jerk": [1, -5, 1]}, r"jerk\[Y\] = -5 must be > 0"),
+        ({"jerk": [0, 1, 1]}, r"jerk\[X\] = 0 must be > 0"),
+        ({"jerk": 1, "acceleration": [1, 1, np.nan]}, r"acceleration\[Z\] is not a number"),
+        ({"jerk": [1, 1]}, "one value per axis"),
+    ],
+)
+def test_bad_limits_name_quantity_axis_and_value(kwargs, match):
+    with pytest.raises(LimitError, match=match):
+        AxisLimits(**kwargs)
+
+
+def test_require_jerk_names_the_axis():
+    lim = AxisLimits(jerk=[1, np.inf, 1])
+    lim.require_jerk([True, False, True])
+    with pytest.raises(LimitError, match=r"jerk\[Y\] is needed"):
+        lim.require_jerk([True, True, False])
+
+
+def test_feed_at_block_boundaries():
+    pc = PathConstraints(feed_breaks=[0, 0.5, 1], feed=[10, 20])
+    assert pc.feed_at(0.25) == 10 and pc.feed_at(0.75) == 20
+    assert pc.feed_at(0.5, "right") == 20 and pc.feed_at(0.5, "left") == 10
+    assert np.all(np.isinf(PathConstraints().feed_at([0.1, 0.9])))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"feed_breaks": [0, 1], "feed": [0]}, r"feed\[0\] = 0 mm/s must be > 0"),
+        ({"feed_breaks": [0, 1]}, "go together"),
+        ({"feed_breaks": [0, 0.5, 1], "feed": [1]}, "one more value"),
+        ({"chord_error": 0.001}, "go together"),
+        ({"chord_error": -1, "period": 0.001}, "must be > 0"),
+    ],
+)
+def test_bad_path_constraints(kwargs, match):
+    with pytest.raises(LimitError, match=match):
+        PathConstraints(**kwargs)

@@ -1,0 +1,121 @@
+"""jerkpost.planner.path.PiecewisePolyPath: construction, evaluation, derivatives, reversal."""
+
+import numpy as np
+import pytest
+from scipy.interpolate import make_interp_spline
+
+from jerkpost.planner import PathError, PiecewisePolyPath
+
+PARABOLA = PiecewisePolyPath.polynomial([[0, 0], [1, 0], [0, 1]])
+
+
+def _spline_path(n=25, seed=3):
+    rng = np.random.default_rng(seed)
+    x = np.sort(np.concatenate([[0, 1], rng.uniform(0, 1, n - 2)]))
+    y = np.c_[np.cos(3 * x), np.sin(3 * x), x**2]
+    b = make_interp_spline(x, y, k=3)
+    return b, PiecewisePolyPath.from_bspline(b.t, b.c, 3)
+
+
+def test_polynomial_is_the_papers_curve():
+    u = np.linspace(0, 1, 11)
+    np.testing.assert_allclose(PARABOLA(u), np.c_[u, u**2, 0 * u], atol=1e-15)
+    np.testing.assert_allclose(PARABOLA(u, 1), np.c_[1 + 0 * u, 2 * u, 0 * u], atol=1e-15)
+    np.testing.assert_allclose(PARABOLA(u, 2), np.c_[0 * u, 2 + 0 * u, 0 * u], atol=1e-15)
+    assert np.all(PARABOLA(u, 3) == 0)
+
+
+def test_length_of_the_parabola_is_analytic():
+    exact = (2 * np.sqrt(5) + np.arcsinh(2)) / 4  # integral_0^1 sqrt(1 + 4u^2) du
+    assert PARABOLA.length() == pytest.approx(exact, rel=1e-12)
+
+
+def test_from_bspline_reproduces_scipy_and_keeps_knots():
+    b, p = _spline_path()
+    x = np.linspace(0, 1, 2001)
+    for nu in range(4):
+        np.testing.assert_allclose(p(x, nu), b(x, nu), atol=1e-10 * max(1, np.abs(b(x, nu)).max()))
+    np.testing.assert_allclose(p.knots, np.unique(b.t[4:-4]), atol=1e-15)
+    assert p.degree == 3
+
+
+def test_c2_at_knots_and_third_derivative_jumps():
+    _, p = _spline_path()
+    for nu in range(3):
+        assert p.continuity_jumps(nu).max() < 1e-9
+    assert p.continuity_jumps(3).max() > 1e-3  # the VSC2 sections are real
+
+
+def test_shape_of_vectorised_call():
+    _, p = _spline_path()
+    u = np.random.default_rng(0).uniform(0, 1, (4, 5))
+    assert p(u).shape == (4, 5, 3)
+    assert p(0.5).shape == (3,)
+    assert p.jet(u, 3).shape == (4, 4, 5, 3)
+
+
+def test_jet_equals_separate_derivatives():
+    _, p = _spline_path()
+    u = np.random.default_rng(1).uniform(0, 1, 500)
+    jet = p.jet(u, 3)
+    for nu in range(4):
+        np.testing.assert_allclose(jet[nu], p(u, nu), rtol=1e-13, atol=1e-12)
+
+
+def test_derivative_object_matches_nu():
+    _, p = _spline_path()
+    u = np.linspace(0, 1, 101)
+    np.testing.assert_allclose(p.derivative(2)(u), p(u, 2), atol=1e-12)
+
+
+def test_reversed_runs_backwards():
+    _, p = _spline_path()
+    r = p.reversed()
+    u = np.linspace(0, 1, 301)
+    np.testing.assert_allclose(r(u), p(1 - u), atol=1e-12)
+    np.testing.assert_allclose(r(u, 1), -p(1 - u, 1), atol=1e-11)
+    np.testing.assert_allclose(r(u, 3, side="left"), -p(1 - u, 3, side="right"), atol=1e-8)
+    np.testing.assert_allclose(r.reversed()(u), p(u), atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "breaks, coeffs, match",
+    [
+        ([0, 0.5, 0.5, 1], np.zeros((3, 2, 3)), "strictly increasing"),
+        ([0, 2], np.zeros((1, 2, 3)), "from 0 to 1"),
+        ([0, 1], np.zeros((2, 2, 3)), "shape"),
+        ([0, 1], np.zeros((1, 7, 3)), "degree 6"),
+        ([0, 1], np.full((1, 2, 3), np.nan), "finite"),
+        ([0, 1], np.zeros((1, 2, 4)), "1 to 3 axes"),
+    ],
+)
+def test_bad_input_is_named(breaks, coeffs, match):
+    with pytest.raises(PathError, match=match):
+        PiecewisePolyPath(breaks, coeffs)
+
+
+def test_arrays_are_read_only():
+    with pytest.raises(ValueError):
+        PARABOLA.coeffs[0, 0, 0] = 1.0
+    with pytest.raises(ValueError):
+        PARABOLA.breaks[0] = 0.1
+
+
+def test_moving_axes_ignores_rounding_noise_at_any_offset():
+    """An axis held at Z5.3 carries coefficients of about 1e-15 mm after a fit: it does
+    not move.  One rule for every engine and the library call (planner.path)."""
+    c = np.zeros((2, 4, 3))
+    c[:, 0, 0], c[:, 1, 0] = [0.0, 5.0], 10.0  # X moves 10 mm
+    c[:, 0, 2] = 5.3
+    c[:, 1:, 2] = 3e-15  # fit noise on Z
+    path = PiecewisePolyPath([0.0, 0.5, 1.0], c)
+    assert path.moving_axes().tolist() == [True, False, False]
+    c[1, 1, 2] = 1e-6  # a real (micron-sized) move
+    assert PiecewisePolyPath([0.0, 0.5, 1.0], c).moving_axes().tolist() == [True, False, True]
+
+
+def test_moving_axes_sees_an_offset_between_pieces():
+    c = np.zeros((2, 2, 3))
+    c[:, 1, 0] = 1.0
+    c[1, 0, 1] = 0.5  # Y jumps (not C0: only the rule's second half sees it)
+    assert PiecewisePolyPath([0.0, 0.5, 1.0], c).moving_axes().tolist() == [True, True, False]

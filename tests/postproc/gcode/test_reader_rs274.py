@@ -1,0 +1,101 @@
+"""jerkpost's reader against LinuxCNC's interpreter (rs274 -g) on every fixture.
+
+Programs rs274 accepts must read the same (end points, arc centres, turns, NURBS
+control-point counts, feeds, to rs274's 4 printed decimals in the program's units);
+programs rs274 rejects must be rejected by jerkpost too, at the same line.  Where
+jerkpost deliberately differs, DELIBERATE says why.
+"""
+
+from pathlib import Path
+
+import pytest
+
+from jerkpost.postproc.errors import GCodeError
+from jerkpost.postproc.gcode.reader import read_program
+
+from tests.helpers.repo import FIXTURES as FIXTURE_DIR
+from tests.helpers.rs274 import RS274, compare, run_rs274
+
+READER_FIXTURES = sorted((FIXTURE_DIR / "reader").glob("*.ngc"))
+
+pytestmark = pytest.mark.skipif(RS274 is None, reason="rs274 (Debian package linuxcnc-uspace) "
+                                "is not installed; it is LinuxCNC's reference interpreter")
+
+#: programs rs274 2.9 accepts and jerkpost refuses on purpose (issue 2, section 2)
+DELIBERATE = {
+    "bad_axis_a.ngc": "axes other than X Y Z are refused",
+    "bad_cutter_comp.ngc": "cutter compensation G41/G42 is refused",
+    "bad_expression.ngc": "[expressions] are refused",
+    "bad_parameter.ngc": "#parameters are refused",
+    "bad_oword.ngc": "O-words are refused",
+    "bad_rotation_g10.ngc": "coordinate rotation (G10 L2 R) is refused",
+    "bad_nurbs_unclosed.ngc": "rs274 silently drops a G5.2 block ended by M2; jerkpost refuses",
+    "g62_fanuc.ngc": "G6.2 is LinuxCNC 2.10 syntax; rs274 2.9 does not know it",
+}
+#: rejected by both, but rs274 names another line
+OTHER_LINE = {"bad_m98.ngc": "rs274 looks for the subroutine and fails at end of file"}
+
+
+def test_fixtures_exist():
+    names = {p.name for p in READER_FIXTURES}
+    assert len([n for n in names if not n.startswith("bad_")]) >= 10
+    assert len([n for n in names if n.startswith("bad_")]) >= 20
+    assert set(DELIBERATE) <= names and set(OTHER_LINE) <= names
+
+
+@pytest.mark.parametrize("path", READER_FIXTURES, ids=lambda p: p.name)
+def test_fixture_against_rs274(path):
+    text = path.read_bytes().decode("utf-8")  # keeps CRLF: the reader handles it
+    ref = run_rs274(text)
+    try:
+        program = read_program(text, path.name)
+        mine = None
+    except GCodeError as exc:
+        program, mine = None, exc
+    if path.name.startswith("bad_"):
+        assert mine is not None, f"{path.name} must be refused"
+        assert str(mine).startswith(f"{path.name}:{mine.line}: ")
+    else:
+        assert mine is None, f"{path.name} must be read: {mine}"
+    if path.name in DELIBERATE:
+        # the documented difference is real: exactly one of the two readers accepts
+        assert ref.ok != (mine is None), DELIBERATE[path.name]
+        return
+    if mine is not None:
+        assert not ref.ok, f"rs274 accepts {path.name} but jerkpost refuses it: {mine}"
+        if path.name not in OTHER_LINE and ref.error_line is not None:
+            assert mine.line == ref.error_line, (mine, ref.error)
+        return
+    assert ref.ok, f"rs274 rejects {path.name} ({ref.error}) but jerkpost reads it"
+    problems = compare(program, ref)
+    assert not problems, "\n".join(problems)
+
+
+def test_compare_reports_differences():
+    """The comparison can fail: shift one arc centre, drop one move, change a feed."""
+    from dataclasses import replace
+
+    from jerkpost.postproc.gcode.program import Arc, Program
+
+    path = next(p for p in READER_FIXTURES if p.name == "arcs_xy.ngc")
+    text = path.read_text()
+    ref = run_rs274(text)
+    program = read_program(text, path.name)
+    assert compare(program, ref) == []
+    blocks = list(program.blocks)
+    k = next(i for i, b in enumerate(blocks) if getattr(b, "kind", "") == "arc")
+    g = blocks[k].geometry
+    moved = Arc(g.start, g.end, g.center + [0.001, 0, 0], g.plane, g.sweep, g.r0, g.r1, g.theta0,
+                g.turns)
+    blocks[k] = replace(blocks[k], geometry=moved)
+    assert any("centre X" in p for p in compare(Program(program.name, tuple(blocks)), ref))
+    blocks = list(program.blocks)
+    del blocks[k]
+    assert any("no motion there" in p for p in compare(Program(program.name, tuple(blocks)), ref))
+    blocks = list(program.blocks)
+    blocks[k] = replace(blocks[k], feed=blocks[k].feed * 1.01)
+    assert any("feed" in p for p in compare(Program(program.name, tuple(blocks)), ref))
+    blocks = list(program.blocks)
+    blocks[k] = replace(blocks[k], geometry=Arc(g.start, g.end, g.center, g.plane, g.sweep, g.r0,
+                                                g.r1, g.theta0, g.turns + 1))
+    assert any("turns" in p for p in compare(Program(program.name, tuple(blocks)), ref))

@@ -1,0 +1,161 @@
+"""Re-fed G-code on hand-built jobs (known timing law), both modes, rs274-checked."""
+
+import io
+import re
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from tests.helpers.rs274 import canonical_path, hausdorff, requires_rs274, run_rs274
+from jerkpost.planner.plan import ParamState, Plan
+from jerkpost.postproc.output.gcode_writer import find_feed_words, format_coord, format_feed, set_feed, write_gcode
+from tests.helpers.synthetic_job import line_job
+
+PTS = [[0, 0, 0], [10, 0, 0], [10, 5, -1], [4, 5, -1]]
+FEEDS = [20.0, 10.0, 10.0]
+
+
+def _out(job, mode="blocks"):
+    s = io.StringIO()
+    write_gcode(job, s, mode)
+    return s.getvalue()
+
+
+@pytest.fixture
+def job():
+    return line_job(["(header comment)", "G21 G90 G17", "G0 X0 Y0 Z0"], PTS, 3.0, FEEDS, dwell=0.5)
+
+
+def test_feed_words_outside_comments_only():
+    assert [m.group(1) for m in find_feed_words("G1 X1 F300 (F100) ; F5")] == ["300"]
+    assert set_feed("G1 X1 F300 (keep F9)", "12.5") == "G1 X1 F12.5 (keep F9)"
+    assert set_feed("G1 X1 (cut)", "12.5") == "G1 X1 F12.5 (cut)"
+    assert set_feed("G1 X1 ; cut", "7") == "G1 X1 F7 ; cut"
+    assert set_feed("n10 g1 x1 f.5", "2") == "n10 g1 x1 f2"
+
+
+def test_number_formats_are_deterministic_and_plain():
+    assert format_feed(60000.0) == "60000"
+    assert format_feed(1234.5678) == "1234.57"
+    assert format_feed(0.000123456789) == "0.000123457"
+    assert format_feed(1.5e7) == "15000000"
+    assert format_coord(-0.0000001, "mm") == "0"
+    assert format_coord(1.23456789, "inch") == "1.2345679"
+    with pytest.raises(ValueError):
+        format_feed(0.0)
+
+
+def test_blocks_mode_feed_is_mean_speed_and_nothing_else_changes(job):
+    out = _out(job).splitlines()
+    src = [b.source.text for b in job.program.blocks]
+    assert len(out) == len(src)
+    motions = {b.source.line: b for b in job.program.motions}
+    for ln, (a, b) in enumerate(zip(src, out), start=1):
+        if ln not in motions:
+            assert a == b
+            continue
+        m = motions[ln]
+        assert re.sub(r"\s*F\S+", "", a) == re.sub(r"\s*F\S+", "", b)
+        t0, t1 = job.block_timing(m)
+        f = float(find_feed_words(b)[-1].group(1))
+        assert f == pytest.approx(m.geometry.length / (t1 - t0) * 60.0, rel=1e-5)
+
+
+def test_blocks_mode_durations_add_up_to_the_plan(job):
+    out = _out(job)
+    total, feed = 0.0, None
+    for b, line in zip(job.program.blocks, out.splitlines()):
+        w = find_feed_words(line)
+        if w:
+            feed = float(w[-1].group(1))
+        if b in job.program.motions:
+            total += b.geometry.length / feed * 60.0
+    assert total == pytest.approx(job.plans[0].duration, rel=1e-5)
+
+
+@dataclass(frozen=True)
+class _Cruise:
+    """u = t / T: constant path speed (not rest to rest; enough for the writer)."""
+
+    duration: float
+
+    def state(self, t):
+        t = np.asarray(t, dtype=float)
+        return ParamState(t / self.duration, np.full(t.shape, 1 / self.duration), 0 * t, 0 * t)
+
+    def time_at(self, u):
+        return np.asarray(u, dtype=float) * self.duration
+
+
+def test_blocks_mode_leaves_blocks_the_plan_did_not_change():
+    # every block at its programmed 10 mm/s: the output must be the input, byte for byte
+    pts = [[0, 0, 0], [6, 0, 0], [6, 8, 0]]
+    job = line_job(["G21"], pts, 1.4, [10.0, 10.0])
+    plan = Plan(job.plans[0].path, _Cruise(1.4), "test")
+    object.__setattr__(job, "plans", (plan,))
+    object.__setattr__(job, "block_index", {id(m): tuple(1.4 * u for u in (a, b))
+                                            for m, a, b in zip(job.program.motions, [0, 6 / 14], [6 / 14, 1])})
+    src = "".join(b.source.text + "\n" for b in job.program.blocks)
+    assert _out(job) == src
+
+
+def test_inch_program_keeps_inches_and_inch_per_minute():
+    job = line_job(["G20 G90"], [[0, 0, 0], [25.4, 0, 0], [25.4, 50.8, 0]], 2.0, [10.0, 10.0], units="inch")
+    out = _out(job).splitlines()
+    assert out[1].startswith("G1 X1 Y0 Z0 F")
+    t0, t1 = job.block_timing(job.program.motions[0])
+    assert float(find_feed_words(out[1])[-1].group(1)) == pytest.approx(1.0 / (t1 - t0) * 60, rel=1e-5)
+    inv = _out(job, "inverse-time")
+    xs = [float(m) for m in re.findall(r"X(-?[\d.]+)", inv)]
+    assert max(xs) == pytest.approx(1.0, abs=1e-7)  # inches, not mm
+    assert "G94 F23.622" in inv  # 10 mm/s in inch/min, restored after the segment
+
+
+def test_inverse_time_moves_add_up_and_lie_on_the_path(job):
+    out = _out(job, "inverse-time")
+    lines = out.splitlines()
+    i = lines.index("G90 G93")
+    moves = [ln for ln in lines if ln.startswith("G1 ")]
+    total = sum(60.0 / float(find_feed_words(ln)[-1].group(1)) for ln in moves)
+    assert total == pytest.approx(job.plans[0].duration, rel=1e-5)
+    assert lines[i - 1].startswith("(jerkpost: lines 4-6 resampled every 1 ms")
+    assert "G94 F600" in lines
+    assert lines[-2:] == ["G4 P0.5", "M2"]
+    pos = np.zeros(3)
+    pts = []
+    for ln in moves:
+        for a, v in re.findall(r"([XYZ])(-?[\d.]+)", ln):
+            pos["XYZ".index(a)] = float(v)
+        pts.append(pos.copy())
+    pts = np.array(pts)
+    from tests.helpers.rs274 import point_to_polyline
+
+    assert point_to_polyline(pts, np.array(PTS, dtype=float)).max() < 1e-6
+    np.testing.assert_allclose(pts[-1], PTS[-1], atol=1e-6)
+    # at most one move per period: the time of each move is a multiple of Ts
+    dts = np.array([60.0 / float(find_feed_words(ln)[-1].group(1)) for ln in moves[:-1]])
+    np.testing.assert_allclose(dts / 0.001, np.rint(dts / 0.001), atol=1e-3)
+
+
+def test_deterministic(job):
+    assert _out(job) == _out(job)
+    assert _out(job, "inverse-time") == _out(job, "inverse-time")
+
+
+@requires_rs274
+@pytest.mark.parametrize("mode", ["blocks", "inverse-time"])
+def test_rs274_accepts_output_and_path_matches_input(job, mode, tmp_path):
+    src = tmp_path / "in.ngc"
+    src.write_text("".join(b.source.text + "\n" for b in job.program.blocks))
+    dst = tmp_path / "out.ngc"
+    dst.write_text(_out(job, mode))
+    ref_in, ref_out = run_rs274(src), run_rs274(dst)
+    assert ref_in.ok and not ref_in.messages, ref_in.messages[:5]
+    assert ref_out.ok and not ref_out.messages, ref_out.messages[:5]
+    p_in, *_ = canonical_path(ref_in)
+    p_out, *_ = canonical_path(ref_out)
+    # within the tolerance (0.01 mm; the synthetic job passes its corners moving, so the
+    # resampled chords cut them by up to v Ts / 2), rs274's 4 decimals, and the hausdorff
+    # bound's own step (0.001 mm)
+    assert hausdorff(p_in, p_out, 0.001) <= 0.01 + 1e-4 + 0.001
