@@ -1,0 +1,215 @@
+"""The dense check of a robust plan between its nodes, and the guarantee built on it.
+
+The grid certifies the nodes only.  :func:`measure` samples every interval at
+CHECK_POINTS points (and zooms twice around the worst sample of each interval that
+comes near a limit), for every axis and every limit, from the u-domain b-form of the
+timing law (:meth:`.phase_timing.PhaseTiming.param_state_u`).  It also evaluates the
+time-domain law at the node times and compares it with the nodes
+(:func:`node_mismatch`): an interval whose time was solved on a wrong branch fails
+the check, so a u/t inconsistency can never pass.
+
+:func:`scaled_to_limits` is the last resort: b scaled uniformly by lam (velocity x
+sqrt(lam), acceleration x lam, jerk x lam^1.5 on every axis, exactly) until the check
+passes, so a returned plan never breaks a limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import PlanningError
+
+#: dense check: points per interval
+CHECK_POINTS = 17
+#: the dense check zooms into intervals whose samples reach this ratio
+ZOOM_FROM = 0.9
+#: intervals per block of the dense check (bounds its memory)
+CHUNK = 4000
+#: the time-domain state at a node time must give the node's u and v to this
+#: relative accuracy (:func:`node_mismatch`)
+NODE_RTOL = 1e-7
+
+LIMIT_KINDS = ("jerk", "acceleration", "velocity", "feed", "chord")
+
+
+def scaled_to_limits(path, timing, limits, constraints, measured, checked, notes, name):
+    """``timing``, scaled down uniformly until the dense check passes (at most five
+    times: velocity x sqrt(lam), acceleration x lam, jerk x lam^1.5 exactly); a note
+    per scaling.  ``measured``: its check if already done; ``checked``: an earlier
+    check to reuse (:func:`measure`)."""
+    for _ in range(5):
+        if not np.isfinite(timing.duration):
+            raise PlanningError(f"robust planner ({name}): the timing law is not finite")
+        ratio, exponent = measured if measured is not None else measure(path, timing, limits, constraints, checked)
+        checked = (timing, ratio, exponent)
+        measured = None
+        worst = float(np.max(ratio))
+        if worst <= 1.0:
+            return timing
+        if not np.isfinite(worst):
+            raise PlanningError(f"robust planner ({name}): the time-domain law disagrees with the nodes")
+        lam = float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0))) * (1.0 - 1e-7)
+        timing = timing.scaled(lam)
+        notes.append(f"scaled b by {lam:.9f} to hold every limit (worst ratio {worst:.9f})")
+    raise PlanningError("robust planner: a limit still fails after uniform scaling")
+
+
+def _ratios(path, timing, limits, constraints, rho, ivs=None):
+    """Ratios |quantity| / limit at points rho of the intervals ``ivs`` (default all):
+    arrays of shape (intervals, points, 5 kinds, 3 axes) (feed and chord on axis 0)."""
+    ivs = np.arange(timing.n) if ivs is None else np.asarray(ivs)
+    n = ivs.size
+    rho = np.broadcast_to(np.asarray(rho, dtype=float), (n, np.shape(rho)[-1]))
+    m = rho.shape[1]
+    iv = np.repeat(ivs, m)
+    u = timing.u[iv] + np.clip(rho, 0.0, 1.0).ravel() * timing.h[iv]
+    piece = path.piece_index(0.5 * (timing.u[iv] + timing.u[iv + 1]))
+    r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    v, a, s = timing.param_state_u(u, iv)
+    b = v**2
+    vv, aa, ss = v[:, None], a[:, None], s[:, None]
+    out = np.zeros((u.size, 5, 3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out[:, 0] = np.abs(r3 * vv**3 + 3 * r2 * vv * aa + r1 * ss) / limits.jerk
+        out[:, 1] = np.abs(r2 * vv**2 + r1 * aa) / limits.acceleration
+        out[:, 2] = np.abs(r1 * vv) / limits.velocity
+        speed2 = np.sum(r1**2, axis=1)
+        feed = constraints.feed_at(0.5 * (timing.u[iv] + timing.u[iv + 1]))
+        out[:, 3, 0] = np.sqrt(speed2) * v / feed
+        if constraints.chord_error is not None:
+            kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / speed2**1.5
+            out[:, 4, 0] = speed2 * b * constraints.period**2 * kappa / 8 / constraints.chord_error
+    out = np.nan_to_num(out, nan=0.0, posinf=np.inf)
+    # b < 0 between the nodes (v is NaN: no motion there) is never a plan
+    out[np.isnan(v)] = np.inf
+    return out.reshape(n, m, 5, 3), (r1, v, a, s, iv)
+
+
+#: how each kind scales when b is scaled by lam: ratio -> ratio * lam^p
+_SCALE_POWER = np.array([1.5, 1.0, 0.5, 0.5, 1.0])
+
+
+def measure(path, timing, limits, constraints, previous=None):
+    """Worst ratio per interval, over CHECK_POINTS points per interval, every axis and
+    every limit (plus the exponent 1/p that undoes it by scaling b: see
+    :meth:`PhaseTiming.scaled`).
+
+    ``previous``: ``(timing, ratio, exponent)`` of an earlier check of the same path and
+    constraints; its figures are reused for the interior intervals that are unchanged
+    (:func:`_unchanged`), so a re-solve that moved b only near a few tightened
+    intervals is re-checked only there."""
+    todo = np.arange(timing.n)
+    ratio = np.empty(timing.n)
+    exponent = np.empty(timing.n)
+    if previous is not None:
+        old, same = _unchanged(previous[0], timing)
+        ratio[same], exponent[same] = previous[1][old[same]], previous[2][old[same]]
+        todo = np.nonzero(~same)[0]
+    if todo.size:
+        per_kind = np.concatenate([_measure_chunk(path, timing, limits, constraints, todo[i:i + CHUNK])
+                                   for i in range(0, todo.size, CHUNK)])
+        kind = np.argmax(per_kind, axis=1)
+        ratio[todo] = per_kind[np.arange(todo.size), kind]
+        exponent[todo] = 1.0 / _SCALE_POWER[kind]
+    ratio[node_mismatch(timing)] = np.inf
+    return ratio, exponent
+
+
+def node_mismatch(timing) -> np.ndarray:
+    """Per interval, whether the time-domain law disagrees with the nodes: state(t)
+    at the interval's end time must give the node's u and v = sqrt(b) (to NODE_RTOL
+    of the interval width and of the largest v).  An interval whose time was solved
+    on a wrong branch fails here."""
+    st = timing.state(timing.t[1:])
+    vmax = float(np.max(timing.v_node)) or 1.0
+    bad_u = np.abs(st.u - timing.u[1:]) > NODE_RTOL * np.maximum(timing.h, 1e-300) + 1e-15
+    bad_v = np.abs(st.v - timing.v_node[1:]) > NODE_RTOL * vmax
+    return bad_u | bad_v | ~np.isfinite(timing.durations)
+
+
+def tightened(factor: np.ndarray, ratio: np.ndarray, margin: float) -> np.ndarray:
+    """Per-interval limit factors after a dense check found ``ratio`` > 1 (the
+    intervals' worst |quantity| / limit): those intervals' factors divided by their
+    ratio, with the planning ``margin`` below it, or just below the limit where the
+    excess is smaller than the margin (a bound met at the rows and crossed between);
+    an interval that failed for another reason (ratio inf) is halved."""
+    bad = ratio > 1.0
+    out = np.array(factor, dtype=float)
+    r = np.where(np.isfinite(ratio), ratio, 2.0)
+    out[bad] *= np.where(r[bad] - 1.0 < margin, 1.0 - 1e-7, 1.0 - margin) / r[bad]
+    return out
+
+
+def _unchanged(old, new):
+    """(index into ``old``, mask over ``new``'s intervals): the interior intervals of
+    ``new`` whose nodes (u, b, d at both ends) equal those of an interior interval of
+    ``old`` exactly.  An interior interval's motion in u depends on nothing else
+    (:mod:`jerkpost.planner.robust.phase_timing`), so its dense check gives the same figures; the
+    start and end pieces (which depend on their neighbours' nodes) never match."""
+    j = np.clip(np.searchsorted(old.u, new.u[:-1]), 0, old.n - 1)
+    same = ((old.u[j] == new.u[:-1]) & (old.u[j + 1] == new.u[1:])
+            & (old.b[j] == new.b[:-1]) & (old.b[j + 1] == new.b[1:])
+            & (old.d[j] == new.d[:-1]) & (old.d[j + 1] == new.d[1:])
+            & (j > 0) & (j < old.n - 1))
+    same[0] = same[-1] = False
+    return j, same
+
+
+def _measure_chunk(path, timing, limits, constraints, ivs):
+    """Worst ratio per kind, shape (len(ivs), 5), for the intervals ivs."""
+    rho = np.linspace(0.0, 1.0, CHECK_POINTS)
+    r, _ = _ratios(path, timing, limits, constraints, rho, ivs)
+    r = r.max(axis=3)  # (n, m, 5): the axes first (a contiguous reduction)
+    per_kind = r.max(axis=1)  # (n, 5)
+    # zoom twice around each interval's worst sample: a peak between samples is
+    # found to ~1e-9 relative (the jerk can peak sharply inside an interval)
+    # (only where the coarse samples come within ZOOM_FROM of a limit: a peak
+    # between samples 1/16 of an interval apart is not 10 % above both of them)
+    step = rho[1] - rho[0]
+    worst = r.max(axis=2)
+    near = np.nonzero(worst.max(axis=1) >= ZOOM_FROM)[0]
+    if near.size == 0:
+        return per_kind
+    centre = rho[np.argmax(worst[near], axis=1)]
+    sub = np.asarray(ivs)[near]
+    for _ in range(3):
+        local = centre[:, None] + np.linspace(-step, step, 9)[None, :]
+        rz, _ = _ratios(path, timing, limits, constraints, local, sub)
+        rz = rz.max(axis=3)
+        per_kind[near] = np.maximum(per_kind[near], rz.max(axis=1))
+        centre = np.clip(local[np.arange(local.shape[0]), np.argmax(rz.max(axis=2), axis=1)], 0, 1)
+        step /= 4
+    return per_kind
+
+
+def pieces(path, timing, limits, constraints):
+    """PlanPiece per run of intervals sharing the active constraint at their middle."""
+    r, (r1, v, a, s, iv) = _ratios(path, timing, limits, constraints, np.array([0.5]))
+    r = r[:, 0]  # (n, 5, 3)
+    n = r.shape[0]
+    flat = r.reshape(n, 15)
+    best = np.argmax(flat, axis=1)
+    val = flat[np.arange(n), best]
+    kind, axis = best // 3, best % 3
+    # sign of the active quantity
+    u = timing.u[:-1] + 0.5 * timing.h
+    piece = path.piece_index(u)
+    q1, q2, q3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    vv, aa, ss = v[:, None], a[:, None], s[:, None]
+    signed = np.stack([q3 * vv**3 + 3 * q2 * vv * aa + q1 * ss, q2 * vv**2 + q1 * aa, q1 * vv,
+                       np.ones_like(q1), np.ones_like(q1)], axis=1)
+    sign = np.sign(signed[np.arange(n), kind, axis]).astype(int)
+    active = val >= 0.98
+    labels = [(int(axis[i]) if kind[i] < 3 else -1, int(sign[i]), LIMIT_KINDS[kind[i]]) if active[i]
+              else (-1, 0, "") for i in range(n)]
+    pieces = []
+    start = 0
+    for i in range(1, n + 1):
+        if i == n or labels[i] != labels[start]:
+            ax, sg, lim = labels[start]
+            pieces.append(PlanPiece(float(timing.t[start]), float(timing.t[i]), float(timing.u[start]),
+                                    float(timing.u[i]), ax, sg, lim))
+            start = i
+    return tuple(pieces)
+
+

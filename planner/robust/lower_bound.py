@@ -1,0 +1,156 @@
+"""A certified lower bound on the time of any plan that holds the limits.
+
+Two bounds, each valid for every motion along the path that starts and ends at rest
+and holds the limits everywhere (the returned plan is one of them, so T >= T_lower;
+docs/design/robust-engine.md gives the argument in full):
+
+* ``T_axes`` (:func:`axis_bound`): each axis alone.  Split x_k(u) at the zeros of
+  r_k' where it changes sign.  On each monotone piece the axis covers D = |dx_k|
+  with axis velocity 0 at both ends (r_k' = 0 there, or the path end), and the
+  pieces are traversed in disjoint time intervals.  A 1-D motion with |x'''| <= J
+  that covers D in time tau with x' = 0 at both ends has x'' free at an interior
+  extremum; max D is c J tau^3 with c = 1/12 (both accelerations free: x' <=
+  J t (tau - t) / 2 by comparison), c = C_ONE_FREE (one end at rest, x'' = 0 there;
+  one switch of the jerk), 1/32 (both at rest: the S-curve).  With acceleration and
+  velocity limits also tau >= 2 sqrt(D / A) and tau >= D / V; a piece from rest to
+  rest gets the exact S-curve time.  T_axes = max over axes of the sum over pieces.
+* ``T_accel`` (:func:`envelope_bound`): the acceleration, velocity and feed rows
+  without jerk.  On each grid interval, interval bounds of r_k' and r_k'' (Taylor
+  at the midpoint with every higher term bounded) give an upper bound W_i on
+  sup b over the interval of any feasible b: the velocity and feed boxes
+  (b <= V_k^2 / min r_k'^2, b <= F^2 / min |r'|^2), and where r_k' keeps its sign,
+  the acceleration row bounds the growth of b, b' <= 2 (A_k + c_k W) / m_k
+  (m_k = min |r_k'|, c_k from the range of r_k''), forward from rest at u = 0 and
+  backward from rest at u = 1 (:func:`.kernels.envelope`).  Then
+  T >= sum_i h_i / sqrt(W_i).  It tends to the acceleration-only optimum's
+  tangential part as the grid is refined; it omits the chord-error box and the
+  centripetal coupling (a relaxation: still a bound).
+
+T_lower = max(T_axes, T_accel).  Floating-point rounding is the only approximation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import factorial
+
+import numpy as np
+
+from . import kernels
+from ..scurve import SCurve
+
+#: max of integral x' over [0, 1] with x'(0) = x''(0) = 0, x'(1) = 0, |x'''| <= 1:
+#: jerk +1 until t1 = 1 - 1/sqrt(2), then -1 (checked against an LP: 0.0488155)
+_T1 = 1.0 - 2.0**-0.5
+C_ONE_FREE = _T1**3 / 6 + (1 - _T1) * _T1**2 / 2 + _T1 * (1 - _T1) ** 2 / 2 - (1 - _T1) ** 3 / 6
+C_BOTH_FREE = 1.0 / 12.0
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """T_lower = max(T_axes, T_accel) (module docstring)."""
+
+    T_axes: float
+    T_accel: float
+
+    @property
+    def T_lower(self) -> float:
+        return max(self.T_axes, self.T_accel)
+
+
+def lower_bound(path, limits, constraints, grid) -> LowerBound:
+    return LowerBound(axis_bound(path, limits), envelope_bound(path, limits, constraints, grid))
+
+
+# -- each axis alone -------------------------------------------------------------------
+def _extrema(path, k):
+    """u of the sign changes of r_k' (the interior extrema of x_k), sorted."""
+    c = path.coeffs[:, :, k]
+    deg = c.shape[1] - 1
+    out = []
+    if deg < 1:
+        return np.zeros(0)
+    dc = c[:, 1:] * np.arange(1, deg + 1)  # r_k' in the local variable, ascending powers
+    lo, hi = path.breaks[:-1], path.breaks[1:]
+    for i in np.nonzero(np.any(dc != 0, axis=1))[0]:
+        roots = np.roots(dc[i, ::-1]) if dc.shape[1] > 1 else np.zeros(0)
+        for r in roots:
+            if abs(r.imag) < 1e-12 and 0 < r.real < hi[i] - lo[i]:
+                out.append(lo[i] + r.real)
+    out = np.array(sorted(out))
+    if out.size == 0:
+        return out
+    # keep the sign changes only: r_k' on both sides of a root
+    eps = 1e-9 * np.maximum(np.diff(np.concatenate([[0.0], out, [1.0]])).min(), 1e-300)
+    left = path(np.clip(out - eps, 0, 1), 1)[:, k]
+    right = path(np.clip(out + eps, 0, 1), 1)[:, k]
+    return out[np.sign(left) * np.sign(right) < 0]
+
+
+def _piece_time(D, J, A, V, rest0, rest1):
+    if D <= 0:
+        return 0.0
+    if rest0 and rest1:
+        return SCurve.plan(D, V, A, J).duration
+    c = C_ONE_FREE if (rest0 or rest1) else C_BOTH_FREE
+    t = (D / (c * J)) ** (1.0 / 3.0)
+    if np.isfinite(A):
+        t = max(t, 2.0 * np.sqrt(D / A))
+    if np.isfinite(V):
+        t = max(t, D / V)
+    return t
+
+
+def axis_bound(path, limits) -> float:
+    """T_axes of the module docstring."""
+    best = 0.0
+    for k in np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]:
+        e = np.concatenate([[0.0], _extrema(path, k), [1.0]])
+        x = path(e)[:, k]
+        D = np.abs(np.diff(x))
+        n = D.size
+        T = sum(_piece_time(D[i], limits.jerk[k], limits.acceleration[k], limits.velocity[k],
+                            i == 0, i == n - 1) for i in range(n))
+        best = max(best, T)
+    return float(best)
+
+
+# -- acceleration, velocity and feed rows ----------------------------------------------
+def _ranges(path, grid, nu):
+    """Per interval and axis, (lower, upper) bounds of d^nu r / du^nu over the
+    interval: Taylor at the midpoint, every higher term bounded by its magnitude."""
+    mid = 0.5 * (grid[:-1] + grid[1:])
+    half = 0.5 * np.diff(grid)
+    piece = path.piece_index(mid)
+    centre = path(mid, nu, piece=piece)
+    slack = np.zeros_like(centre)
+    for p in range(1, path.degree - nu + 1):
+        slack += np.abs(path(mid, nu + p, piece=piece)) * (half[:, None] ** p / factorial(p))
+    return centre - slack, centre + slack, centre
+
+
+def envelope_bound(path, limits, constraints, grid) -> float:
+    """T_accel of the module docstring on ``grid``."""
+    grid = np.asarray(grid, dtype=float)
+    h = np.diff(grid)
+    lo1, hi1, c1 = _ranges(path, grid, 1)
+    lo2, hi2, _ = _ranges(path, grid, 2)
+    m = np.where(lo1 * hi1 > 0, np.minimum(np.abs(lo1), np.abs(hi1)), 0.0)  # min |r_k'|
+    with np.errstate(divide="ignore", invalid="ignore"):
+        box = np.min(np.where(m > 0, (limits.velocity / m) ** 2, np.inf), axis=1)
+        speed2 = np.sum(m**2, axis=1)
+        feed = constraints.feed_at(0.5 * (grid[:-1] + grid[1:]))
+        box = np.minimum(box, np.where(speed2 > 0, feed**2 / speed2, np.inf))
+        A = limits.acceleration[None, :]
+        ok = (m > 0) & np.isfinite(A)
+        slope_a = np.where(ok, 2.0 * A / m, np.inf)
+        fwd_c = np.where(ok, 2.0 * np.where(c1 > 0, np.maximum(0.0, -lo2), np.maximum(0.0, hi2)) / m, 0.0)
+        bwd_c = np.where(ok, 2.0 * np.where(c1 < 0, np.maximum(0.0, -lo2), np.maximum(0.0, hi2)) / m, 0.0)
+    box = np.where(np.isnan(box), np.inf, box)
+    W = box.copy()
+    if np.any(np.isfinite(slope_a)):
+        W = np.minimum(W, kernels.envelope(h, box, slope_a, fwd_c))
+        W = np.minimum(W, kernels.envelope(h[::-1].copy(), box[::-1].copy(), slope_a[::-1].copy(),
+                                           bwd_c[::-1].copy())[::-1])
+    with np.errstate(divide="ignore"):
+        return float(np.sum(h / np.sqrt(W)))

@@ -1,0 +1,143 @@
+"""The planner's rows on b(u) = v^2, at points of the grid (see :mod:`.kernels` for
+the array layout, :mod:`.profile` for the unknowns).
+
+With v = sqrt(b), a = b'/2 and s = sqrt(b) b''/2, the axis quantities of paper eq. (5)
+are, for each axis k,
+
+    velocity       r_k' sqrt(b)                                       |.| <= V_k
+    acceleration   r_k'' b + r_k' b' / 2                              |.| <= A_k   (linear)
+    jerk           sqrt(b) (r_k''' b + 1.5 r_k'' b' + 0.5 r_k' b'')   |.| <= J_k
+
+and the path constraints (boxes on b)
+
+    feed           |r'| sqrt(b) <= F(u)             ->  b <= F^2 / |r'|^2
+    chord error    |r'|^2 b Ts^2 kappa / 8 <= eps   ->  b <= 8 eps / (Ts^2 kappa |r'|^2)
+    velocity       b <= (V_k / |r_k'|)^2
+
+Points: on every interior interval j, rho = 0, 1/2, 1 with the path derivatives of
+the interval's own polynomial piece (one-sided at knots: VSC2).  The jerk rows are
+written at all three (b'' jumps at nodes); the acceleration rows, the boxes and the
+time weights at rho = 0 and 1/2 (and at rho = 1 on the last interior interval), since
+b, b', r', r'' are continuous at nodes.  The time proxy is Simpson's rule for
+integral du / sqrt(b) on each interior interval plus 3 h / sqrt(b_1) and
+3 h / sqrt(b_{N-1}) for the start and end pieces (exact for b = K u^(4/3)).
+
+The start piece b = b_1 rho^(4/3) (rho = u / u_1) gives exact boxes on b_1: with
+h = u_1, jerk b_1^(3/2) (r''' rho^2 + 2 r'' rho / h + (2/9) r' / h^2), acceleration
+b_1 (r'' rho^(4/3) + (2/3) r' rho^(1/3) / h), velocity sqrt(b_1) rho^(2/3) r'
+(:func:`end_piece_cap`); the end piece is its mirror image.
+
+Every limit is planned reduced by ``margin`` and multiplied by the interval's
+tightening ``factor`` (:func:`.dense_check.tightened`): J and A by f (1 - margin),
+boxes on b by (f (1 - margin))^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..limits import AxisLimits, PathConstraints
+from .profile import BProfile
+
+#: samples of the start/end piece at which its boxes are taken
+END_PIECE_SAMPLES = 17
+
+
+@dataclass(frozen=True)
+class Rows:
+    """Arrays for :mod:`.kernels` (P points, K moving axes) and the profile."""
+
+    profile: BProfile
+    base: np.ndarray
+    B: np.ndarray
+    w: np.ndarray
+    L: np.ndarray
+    Jl: np.ndarray
+    A: np.ndarray
+    Al: np.ndarray
+    U: np.ndarray
+    interval: np.ndarray  # (P,) grid interval of each point
+    rho: np.ndarray
+
+    @property
+    def args(self):
+        return (self.base, self.B, self.w, self.L, self.Jl, self.A, self.Al, self.U)
+
+
+def box_b(limits: AxisLimits, constraints: PathConstraints, r1, r2, feed):
+    """Upper bound on b at points with path derivatives r1, r2 (velocity, feed and
+    chord-error boxes); inf where none binds."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vel = np.min(np.where(np.abs(r1) > 0, (limits.velocity / np.abs(r1)) ** 2, np.inf), axis=1)
+        speed2 = np.sum(r1**2, axis=1)
+        out = np.minimum(vel, np.where(speed2 > 0, feed**2 / speed2, np.inf))
+        if constraints.chord_error is not None:
+            kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / speed2**1.5
+            ch = np.where(kappa > 0, 8 * constraints.chord_error / (constraints.period**2 * kappa * speed2),
+                          np.inf)
+            out = np.minimum(out, ch)
+    return np.where(np.isnan(out), np.inf, out)
+
+
+def end_piece_cap(path, limits, constraints, h: float, at_end: bool, factor: float) -> float:
+    """Largest b_1 (b_{N-1}) for which the start (end) piece of length h holds every
+    limit at END_PIECE_SAMPLES points (limits times ``factor``)."""
+    rho = np.linspace(0.0, 1.0, END_PIECE_SAMPLES)
+    sg = -1.0 if at_end else 1.0
+    u = 1.0 - rho * h if at_end else rho * h
+    piece = path.piece_index(np.full(rho.shape, 1.0 - 0.5 * h if at_end else 0.5 * h))
+    r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    rr = rho[:, None]
+    g = r3 * rr**2 + sg * 2.0 * r2 * rr / h + (2.0 / 9.0) * r1 / h**2
+    acc = r2 * rr ** (4.0 / 3.0) + sg * (2.0 / 3.0) * r1 * np.cbrt(rr) / h
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cap = np.min((factor * limits.jerk / np.abs(g)) ** (2.0 / 3.0))
+        cap = min(cap, np.min(factor * limits.acceleration / np.abs(acc)))
+        feed = constraints.feed_at(u, "left" if at_end else "right")
+        box = box_b(limits, constraints, r1, r2, feed) * factor**2
+        cap = min(cap, np.min(box[1:] / rho[1:] ** (4.0 / 3.0)))
+    return float(cap) if np.isfinite(cap) and cap > 0 else np.inf
+
+
+def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.ndarray,
+               factor: np.ndarray, margin: float) -> Rows:
+    """Rows of the planner on ``grid`` (see the module docstring)."""
+    prof = BProfile(grid)
+    N = prof.N
+    h = prof.h
+    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
+    j = np.repeat(np.arange(1, N - 1), 3)
+    rho = np.tile(np.array([0.0, 0.5, 1.0]), N - 2)
+    basis = prof.basis(j, rho)
+    u = np.where(rho == 1.0, grid[j + 1], grid[j] + rho * h[j])
+    piece = path.piece_index(0.5 * (grid[j] + grid[j + 1]))
+    r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    r1m, r2m, r3m = r1[:, moving], r2[:, moving], r3[:, moving]
+    f = factor * (1.0 - margin)
+    # node rows (acceleration, boxes) take the lower factor of the two intervals
+    f_here = f[j]
+    f_node = np.where(rho == 0.0, np.minimum(f[j - 1], f[j]), np.where(rho == 1.0, np.minimum(f[j], f[j + 1]), f[j]))
+    L = (r3m[:, :, None] * basis.B[:, None, :] + 1.5 * r2m[:, :, None] * basis.D[:, None, :]
+         + 0.5 * r1m[:, :, None] * basis.C[:, None, :])
+    Jl = limits.jerk[moving][None, :] * f_here[:, None]
+    Acc = r2m[:, :, None] * basis.B[:, None, :] + 0.5 * r1m[:, :, None] * basis.D[:, None, :]
+    node_rows = (rho < 1.0) | (j == N - 2)
+    Al = np.where(node_rows[:, None], limits.acceleration[moving][None, :] * f_node[:, None], np.inf)
+    Al = np.where(np.isfinite(limits.acceleration[moving])[None, :], Al, np.inf)
+    feed = np.where(rho == 0.0,
+                    np.minimum(constraints.feed_at(u, "left"), constraints.feed_at(u, "right")),
+                    np.where(rho == 1.0, np.minimum(constraints.feed_at(u, "left"),
+                                                    constraints.feed_at(u, "right")),
+                             constraints.feed_at(u)))
+    U = np.where(node_rows, box_b(limits, constraints, r1, r2, feed) * f_node**2, np.inf)
+    first, last = 0, rho.size - 1
+    U[first] = min(U[first], end_piece_cap(path, limits, constraints, h[0], False, f[0]))
+    U[last] = min(U[last], end_piece_cap(path, limits, constraints, h[-1], True, f[-1]))
+    w = np.where(rho == 0.5, 4.0 * h[j] / 6.0, np.where(node_rows, h[j] / 6.0, 0.0))
+    w = np.where(rho == 0.0, w + np.where(j == 1, 3.0 * h[0], h[j - 1] / 6.0), w)
+    w[last] += 3.0 * h[-1]
+    return Rows(prof, basis.base.astype(np.int64), np.ascontiguousarray(basis.B), w,
+                np.ascontiguousarray(L), np.ascontiguousarray(Jl), np.ascontiguousarray(Acc),
+                np.ascontiguousarray(Al), np.ascontiguousarray(U), j, rho)

@@ -1,0 +1,183 @@
+"""A strictly feasible start for the interior point, in O(N).
+
+1. The acceleration-only profile on the grid nodes (:func:`node_profile`): b linear
+   between nodes (constant parametric acceleration), the acceleration rows of axis k
+   at both ends of each interval,
+
+       r_k''(u_p) b_p + r_k'(u_p) (b_{i+1} - b_i) / (2 h) in [-A_k, A_k],   p = i, i+1,
+
+   the boxes of :func:`.rows.box_b` and the static jerk ceiling
+   b <= (J_k / |r_k'''|)^(2/3) (the jerk at a = s = 0).  A row whose coefficients of
+   b_i and b_{i+1} have opposite signs bounds b_{i+1} by b_i (forward) or b_i by
+   b_{i+1} (backward): max-closed, solved by one forward and one backward pass
+   (:func:`.kernels.node_pass`).  A row whose coefficients have the same sign (pure
+   centripetal, r_k' near 0) is not max-closed (fast-planner.md: in a pass it zeroed
+   nodes) and is replaced by the two boxes it implies with the other node at 0.
+   Axes without an acceleration limit use WARM_ACCEL_SHARE of the peak
+   acceleration of the jerk-only S-curve over the whole path length.
+2. Its control polygon (:meth:`.profile.BProfile.from_nodes`), scaled down where a
+   row fails, LOCAL_ROUNDS times, each unknown by the smallest feasible scale of the
+   points it touches (:func:`.kernels.point_scale`), floored at FLOOR of the mean.
+3. A uniform scale lam < 1 with margin START_MARGIN: every row is homogeneous in b
+   (jerk ~ lam^1.5, acceleration and boxes ~ lam), so the result is strictly feasible
+   (no collapsed nodes: the tangent jerk rows let b grow at most 3x per step where
+   b is near 0, fast-planner.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kernels
+from .rows import Rows, box_b
+
+WARM_ACCEL_SHARE = 0.5
+LOCAL_ROUNDS = 3
+#: log-slope of the local scale per window (:func:`.kernels.cone_min`)
+#: near the ends the opening window shrinks to this share of the time to the end
+EDGE_SHARE = 0.5
+CONE = 0.5
+FLOOR = 1e-3
+START_MARGIN = 0.9
+
+
+def _pseudo_accel(path, limits, moving):
+    A = limits.acceleration[moving].copy()
+    J = limits.jerk[moving]
+    L = max(path.length(), 1e-12)
+    pseudo = WARM_ACCEL_SHARE * J ** (2.0 / 3.0) * (32.0 * L) ** (1.0 / 3.0) / 4.0
+    return np.where(np.isfinite(A), A, pseudo)
+
+
+def _rows_of(alpha, beta, A):
+    """Forward, backward and box parts of rows alpha b_i + beta b_{i+1} <= A (A > 0),
+    arrays (intervals, rows)."""
+    fwd = (beta > 0) & (alpha <= 0)
+    bwd = (alpha > 0) & (beta <= 0)
+    same = (alpha > 0) & (beta > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fa = np.where(fwd, A / beta, 0.0); fb = np.where(fwd, -alpha / beta, 0.0)
+        ba = np.where(bwd, A / alpha, 0.0); bb = np.where(bwd, -beta / alpha, 0.0)
+        box_i = np.min(np.where(same, A / alpha, np.inf), axis=1)
+        box_j = np.min(np.where(same, A / beta, np.inf), axis=1)
+    return fa, fb, fwd, ba, bb, bwd, box_i, box_j
+
+
+def node_profile(path, limits, constraints, grid, factor, accel=None):
+    """Acceleration-only node profile b_0..b_N on ``grid`` (module docstring, step 1);
+    ``accel``: per moving axis acceleration limits to use (default: :func:`_pseudo_accel`)."""
+    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
+    h = np.diff(grid)
+    N = h.size
+    A = _pseudo_accel(path, limits, moving) if accel is None else accel
+    pl = path.piece_index(0.5 * (grid[:-1] + grid[1:]))
+    d = {}
+    for side, uu in (("l", grid[:-1]), ("r", grid[1:])):
+        d[side] = [path(uu, nu, piece=pl)[:, moving] for nu in (1, 2, 3)]
+    f = factor[:, None]
+    alphas, betas, As = [], [], []
+    hh = h[:, None]
+    (r1l, r2l, _), (r1r, r2r, _) = d["l"], d["r"]
+    for sg in (1.0, -1.0):
+        alphas += [sg * (r2l - r1l / (2 * hh)), sg * (-r1r / (2 * hh))]
+        betas += [sg * (r1l / (2 * hh)), sg * (r2r + r1r / (2 * hh))]
+        As += [A[None, :] * f, A[None, :] * f]
+    alpha, beta, Am = (np.concatenate(v, axis=1) for v in (alphas, betas, As))
+    fa, fb, fc, ba, bb, bc, box_i, box_j = _rows_of(alpha, beta, Am)
+    upper = np.full(N + 1, np.inf)
+    r3n = np.concatenate([d["l"][2], d["r"][2][-1:]])
+    full1 = np.concatenate([path(grid[:-1], 1, piece=pl), path(grid[-1:], 1, piece=pl[-1:])])
+    full2 = np.concatenate([path(grid[:-1], 2, piece=pl), path(grid[-1:], 2, piece=pl[-1:])])
+    feed = np.minimum(constraints.feed_at(grid, "left"), constraints.feed_at(grid, "right"))
+    fn = np.concatenate([factor[:1], np.minimum(factor[:-1], factor[1:]), factor[-1:]])
+    upper = np.minimum(upper, box_b(limits, constraints, full1, full2, feed) * fn**2)
+    with np.errstate(divide="ignore"):
+        jc = np.min((limits.jerk[moving] * fn[:, None] / np.abs(r3n)) ** (2.0 / 3.0), axis=1)
+    upper = np.minimum(upper, jc)
+    upper = np.minimum(upper, from_rest_cap(path, limits, grid, moving))
+    upper[:-1] = np.minimum(upper[:-1], box_i)
+    upper[1:] = np.minimum(upper[1:], box_j)
+    return kernels.node_pass(h, upper, fa, fb, fc, ba, bb, bc)
+
+
+def from_rest_cap(path, limits, grid, moving):
+    """b of a jerk-limited start from rest along the local tangent, from both ends:
+    v = J_t t^2 / 2 after s = J_t t^3 / 6, i.e. speed^2 = J_t^(2/3) (6 s)^(4/3) / 4 with
+    J_t = min_k J_k / |t_k| (the warm start's shape near the ends, b ~ u^(4/3))."""
+    r1 = path(grid, 1)[:, moving]
+    speed = np.linalg.norm(r1, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tk = np.abs(r1) / speed[:, None]
+        Jt = np.min(np.where(tk > 0, limits.jerk[moving] / tk, np.inf), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+        s_end = s[-1] - s
+        cap = Jt ** (2.0 / 3.0) * (6.0 * np.minimum(s, s_end)) ** (4.0 / 3.0) / 4.0 / speed**2
+    return np.where(np.isnan(cap), np.inf, cap)
+
+
+def smooth_profile(path, limits, grid, b_node, accel):
+    """``b_node`` opened in time (:func:`.kernels.open_in_time`) over the window
+    max_k A_k / J_k: an acceleration that reverses (a step of 2 A) becomes a ramp of
+    slope about A / window = J."""
+    h = np.diff(grid)
+    with np.errstate(divide="ignore"):
+        dt = 2.0 * h / (np.sqrt(b_node[1:]) + np.sqrt(b_node[:-1]))
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
+    w = float(np.max(accel / limits.jerk[moving]))
+    if not np.all(np.isfinite(t)):
+        return b_node
+    return kernels.open_in_time(t, b_node, w)
+
+
+def start_point(path, limits, constraints, grid, factor, rows: Rows):
+    """The interior point's start on ``grid`` (module docstring)."""
+    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
+    accel = _pseudo_accel(path, limits, moving)
+    b_node = node_profile(path, limits, constraints, grid, factor, accel)
+    t_node = _node_times(grid, b_node)
+    window = float(np.max(accel / limits.jerk[moving]))
+    if np.all(np.isfinite(t_node)):
+        T = t_node[-1]
+        w = np.minimum(window, EDGE_SHARE * np.minimum(t_node, T - t_node))
+        b_node = kernels.open_in_time(t_node, b_node, w)
+    return warm_start(rows, b_node, t_node, window)
+
+
+def _node_times(grid, b_node):
+    with np.errstate(divide="ignore"):
+        dt = 2.0 * np.diff(grid) / (np.sqrt(b_node[1:]) + np.sqrt(b_node[:-1]))
+    return np.concatenate([[0.0], np.cumsum(dt)])
+
+
+def warm_start(rows: Rows, b_node: np.ndarray, t_node: np.ndarray, window: float) -> np.ndarray:
+    """Strictly feasible unknowns x from a node profile (module docstring, steps 2-3)."""
+    prof = rows.profile
+    x = prof.from_nodes(b_node)
+    x = np.where(np.isfinite(x) & (x > 0), x, 0.0)
+    x = np.maximum(x, FLOOR * max(float(np.mean(x)), 1e-300))
+    n = x.size
+    # times of the unknowns (the midpoints of the interior intervals)
+    t_x = 0.5 * (t_node[1:-2] + t_node[2:-1])
+    if not np.all(np.isfinite(t_x)):
+        t_x = np.arange(n, dtype=float)
+        window = max(n / 50.0, 1.0)
+    base = rows.base
+    for _ in range(LOCAL_ROUNDS):
+        lam = kernels.point_scale(x, *_scale_args(rows))
+        if np.all(lam >= 1.0):
+            break
+        per = np.ones(n)
+        for q in range(3):
+            idx = base + q
+            ok = (idx >= 0) & (idx < n) & (rows.B[:, q] != 0)
+            np.minimum.at(per, idx[ok], lam[ok])
+        x = x * kernels.cone_min(t_x, np.maximum(per, 1e-12), CONE / window)
+    lam = float(np.min(kernels.point_scale(x, *_scale_args(rows))))
+    if not lam > 0:
+        raise ValueError("warm start: a point with b <= 0")
+    return x * (START_MARGIN * min(lam, 1.0))
+
+
+def _scale_args(rows: Rows):
+    return rows.base, rows.B, rows.L, rows.Jl, rows.A, rows.Al, rows.U
