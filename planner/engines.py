@@ -15,6 +15,9 @@
   binds does not force the robust engine); the robust engine otherwise (also when
   ``jerkpost.planner.exact.greedy`` is not available).  When the exact engine was not used, the
   robust plan's notes say why.
+
+Every plan that :func:`plan_segment` returns carries a certified lower bound on the
+segment's time (``Plan.lower_bound``, :mod:`jerkpost.planner.robust.lower_bound`).
 """
 
 from __future__ import annotations
@@ -28,7 +31,12 @@ from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
 from .plan import NoPlan, Plan
 from .tolerances import LIMIT_RTOL
-from .robust.engine import plan_robust
+from .robust.engine import mandatory_nodes, plan_robust
+from .robust.lower_bound import lower_bound
+
+#: the certified lower bound is taken on the robust engine's mandatory nodes and at
+#: least this many even intervals
+LOWER_BOUND_INTERVALS = 4096
 
 ENGINES = ("auto", "exact", "robust")
 
@@ -59,16 +67,19 @@ def _exact_engine():
 
 
 def plan_segment(path: PiecewisePolyPath, limits: AxisLimits,
-                 constraints: PathConstraints = PathConstraints(), engine: str = "auto",
-                 polish: bool = True) -> Plan:
-    """Plan one segment rest to rest with the chosen engine (see module docstring).
-    ``polish``: the robust engine's method "auto" (the discrete pass, polished by the
-    SLP on small grids) if True, else "discrete" (the fast pass only)."""
+                 constraints: PathConstraints = PathConstraints(), engine: str = "auto") -> Plan:
+    """Plan one segment rest to rest with the chosen engine (see module docstring),
+    with its certified lower bound."""
+    plan = _plan_with(path, limits, constraints, engine)
+    grid = np.union1d(mandatory_nodes(path, constraints), np.linspace(0.0, 1.0, LOWER_BOUND_INTERVALS + 1))
+    return replace(plan, lower_bound=lower_bound(path, limits, constraints, grid).T_lower)
+
+
+def _plan_with(path, limits, constraints, engine):
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
-    method = "auto" if polish else "discrete"
     if engine == "robust":
-        return plan_robust(path, limits, constraints, method=method)
+        return plan_robust(path, limits, constraints)
     jerk_only = limits.jerk_only and constraints.empty
     if engine == "exact":
         if not jerk_only:
@@ -97,7 +108,7 @@ def plan_segment(path: PiecewisePolyPath, limits: AxisLimits,
                 why = "the exact plan exceeds the programmed feed"
             else:
                 why = f"exact engine: {getattr(out, 'reason', 'no plan')}"
-    plan = plan_robust(path, limits, constraints, method=method)
+    plan = plan_robust(path, limits, constraints)
     return replace(plan, notes=plan.notes + (f"auto: robust engine ({why})",))
 
 

@@ -97,7 +97,10 @@ class Plan:
     """A timed motion along ``path``: plain, immutable data.
 
     ``engine`` is "exact" or "robust"; ``pieces`` lists the arcs (or grid stretches)
-    in time order; ``notes`` carries anything the engine wants the report to say.
+    in time order; ``notes`` carries anything the engine wants the report to say;
+    ``lower_bound`` is a certified lower bound on the time of any plan of the same
+    segment under the same limits (:mod:`jerkpost.planner.robust.lower_bound`), or
+    None when it was not computed.
     """
 
     path: PiecewisePolyPath
@@ -105,10 +108,18 @@ class Plan:
     engine: str
     pieces: tuple[PlanPiece, ...] = ()
     notes: tuple[str, ...] = field(default_factory=tuple)
+    lower_bound: float | None = None
 
     @property
     def duration(self) -> float:
         return float(self.timing.duration)
+
+    @property
+    def gap(self) -> float | None:
+        """T / T_lower (>= 1), None without a lower bound."""
+        if not self.lower_bound:
+            return None
+        return self.duration / self.lower_bound
 
     def state(self, t) -> ParamState:
         """(u, v, a, s) at times t (clipped to [0, T])."""

@@ -34,10 +34,6 @@ from .errors import InputError
 from .gcode.program import Motion, Program, Verbatim
 from .output.timeline import Timeline, build_timeline
 
-#: ``retime(polish=None)`` polishes the robust plans only in programs with at most this
-#: many feed segments (the polish costs about 5-12 s per segment of a few hundred
-#: knot spans, measured on the corpus)
-POLISH_MAX_SEGMENTS = 8
 #: Default interpolation period of the stream and of inverse-time G-code (s).
 DEFAULT_PERIOD = 0.001
 PLANNERS = ("auto", "exact", "robust")
@@ -58,7 +54,6 @@ class Options:
     planner: str = "auto"
     chord_error: float | None = None
     machine: str | None = None
-    polish: bool | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,6 +136,8 @@ def _read_text(path: str) -> str:
 #: with ``jobs`` > 1, segments of fewer knot spans than this are planned in this
 #: process (sending them to a worker costs more than planning them)
 POOL_MIN_PIECES = 64
+#: ``retime(jobs=None)`` plans with this many worker processes (docs/results/planner.md)
+DEFAULT_JOBS = 1
 
 
 def _plan_one(task):
@@ -149,9 +146,9 @@ def _plan_one(task):
     Plain data either way, so that it crosses a process boundary unchanged."""
     from jerkpost.planner.engines import ExactEngineError, plan_segment
 
-    path, limits, constraints, planner, polish = task
+    path, limits, constraints, planner = task
     try:
-        return plan_segment(path, limits, constraints, engine=planner, polish=polish), None
+        return plan_segment(path, limits, constraints, engine=planner), None
     except (LimitError, ExactEngineError) as e:
         return None, ("input", str(e), None)
     except Exception as e:  # noqa: BLE001  the planner failed: a bug, reported where it happened
@@ -198,8 +195,7 @@ def retime(
     name: str | None = None,
     machine: str | None = None,
     progress: Callable[[int, int], None] | None = None,
-    polish: bool | None = None,
-    jobs: int = 1,
+    jobs: int | None = None,
 ) -> JobResult:
     """Re-time a G-code program so that every axis stays within its limits.
 
@@ -219,13 +215,9 @@ def retime(
         interpolating linearly every ``period``; None: not constrained.
     name : file name used in messages (default: the path, or "<string>").
     progress : called as ``progress(done, total)`` after each planned segment.
-    polish : whether the robust engine polishes each small segment's plan with its
-        sequential LP (nearer the optimum: 2.6-7.0 % shorter on three measured CAM
-        segments, at 5-45 x the planning time); None (default): only in
-        programs with at most ``POLISH_MAX_SEGMENTS`` feed segments.
     jobs : worker processes that plan the segments (they are independent: each one
-        runs rest to rest); 1 (default) plans them in this process.  The result does
-        not depend on it.
+        runs rest to rest); None (default): :data:`DEFAULT_JOBS`; 1 plans them in this
+        process.  The result does not depend on it.
 
     Returns
     -------
@@ -242,11 +234,9 @@ def retime(
         raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
     prog = read_program_input(program, name)
     segments = tuple(toolpath.build_segments(prog, tolerance))
-    curved = sum(1 for s in segments if isinstance(s, toolpath.Segment) and s.kind == "feed")
-    polish_now = curved <= POLISH_MAX_SEGMENTS if polish is None else bool(polish)
-    options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
-                      polish=polish_now)
+    options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine)
 
+    jobs = DEFAULT_JOBS if jobs is None else jobs
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs = {jobs!r} must be an integer >= 1")
     tasks = []
@@ -266,7 +256,7 @@ def retime(
                 constraints = PathConstraints()
             else:
                 constraints = seg.constraints(chord_error, period if chord_error is not None else None)
-            tasks.append((seg.path, limits, constraints, planner, polish_now))
+            tasks.append((seg.path, limits, constraints, planner))
     planned = iter(_plan_segments(tasks, jobs, progress))
 
     plans, items, warnings = [], [], []

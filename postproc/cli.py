@@ -61,7 +61,6 @@ class RunSettings:
     columns: tuple
     quiet: bool
     progress: bool
-    polish: bool | None = None
     #: worker processes for one input's segments (batch mode: 1, the files run in parallel)
     jobs: int = 1
 
@@ -206,7 +205,6 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False):
             name=name,
             machine=machine_name,
             progress=cb,
-            polish=settings.polish,
             jobs=settings.jobs,
         )
     finally:
@@ -334,9 +332,6 @@ def _limit_opts(f):
 @click.option("--mode", type=click.Choice(("blocks", "inverse-time")), default="blocks", show_default=True, help="G-code output mode")
 @click.option("--columns", default="", metavar="LIST", help="extra stream columns: velocity,acceleration,jerk,line or all")
 @click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
-@click.option("--polish/--no-polish", default=None,
-              help="polish each small robust plan with the sequential LP (slower, a few % shorter); "
-                   "default: only for programs with at most 8 feed segments")
 @click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
 @click.option("--report", "report_path", metavar="FILE.json", help="write the JSON report")
 @click.option("--plot", "plot_path", metavar="FILE.png", help="write the plot (needs matplotlib)")
@@ -344,7 +339,7 @@ def _limit_opts(f):
 @click.option("--debug", is_flag=True, help="show tracebacks of internal errors")
 @click.pass_context
 def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, fmt, mode, columns, planner,
-                polish, chord_error, report_path, plot_path, quiet, debug, **limit_values):
+                chord_error, report_path, plot_path, quiet, debug, **limit_values):
     """Re-time IN into OUT (or each IN into DIR with --out-dir)."""
     from .output.stream_writer import parse_columns
 
@@ -357,7 +352,7 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
     settings = RunSettings(
         overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
         chord_error=chord_error, fmt=fmt, mode=mode, columns=cols, quiet=quiet,
-        progress=(not quiet) and sys.stderr.isatty(), polish=polish, jobs=jobs,
+        progress=(not quiet) and sys.stderr.isatty(), jobs=jobs,
     )
     batch = out_dir is not None or len(inputs) > 1
     if batch:

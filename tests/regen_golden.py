@@ -62,7 +62,7 @@ def _settings(opts: list[str], **kw):
     base = dict(
         overrides=overrides, machine=params["machine"], tolerance=params["tolerance"], period=params["period"],
         planner=params["planner"], chord_error=params["chord_error"], fmt=None, mode="blocks",
-        columns=parse_columns(params["columns"]), quiet=True, progress=False, polish=params["polish"],
+        columns=parse_columns(params["columns"]), quiet=True, progress=False,
     )
     base.update(kw)
     return cli.RunSettings(**base)

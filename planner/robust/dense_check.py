@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import PlanningError
+from ..plan import PlanPiece
 
 #: dense check: points per interval
 CHECK_POINTS = 17
@@ -202,14 +203,14 @@ def pieces(path, timing, limits, constraints):
     active = val >= 0.98
     labels = [(int(axis[i]) if kind[i] < 3 else -1, int(sign[i]), LIMIT_KINDS[kind[i]]) if active[i]
               else (-1, 0, "") for i in range(n)]
-    pieces = []
+    out = []
     start = 0
     for i in range(1, n + 1):
         if i == n or labels[i] != labels[start]:
             ax, sg, lim = labels[start]
-            pieces.append(PlanPiece(float(timing.t[start]), float(timing.t[i]), float(timing.u[start]),
+            out.append(PlanPiece(float(timing.t[start]), float(timing.t[i]), float(timing.u[start]),
                                     float(timing.u[i]), ax, sg, lim))
             start = i
-    return tuple(pieces)
+    return tuple(out)
 
 

@@ -29,7 +29,9 @@ b_1 (r'' rho^(4/3) + (2/3) r' rho^(1/3) / h), velocity sqrt(b_1) rho^(2/3) r'
 
 Every limit is planned reduced by ``margin`` and multiplied by the interval's
 tightening ``factor`` (:func:`.dense_check.tightened`): J and A by f (1 - margin),
-boxes on b by (f (1 - margin))^2.
+boxes on b by f^2 (1 - BOX_MARGIN) (a box binds over long cruises at the feed, where
+a margin costs its full share of the time; the dense check catches a box crossed
+between the rows).
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ from .profile import BProfile
 
 #: samples of the start/end piece at which its boxes are taken
 END_PIECE_SAMPLES = 17
+#: relative margin of the boxes on b (velocity, feed, chord)
+BOX_MARGIN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -116,6 +120,9 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
     r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
     r1m, r2m, r3m = r1[:, moving], r2[:, moving], r3[:, moving]
     f = factor * (1.0 - margin)
+    fb = factor * np.sqrt(1.0 - BOX_MARGIN)
+    fb_node = np.where(rho == 0.0, np.minimum(fb[j - 1], fb[j]),
+                       np.where(rho == 1.0, np.minimum(fb[j], fb[j + 1]), fb[j]))
     # node rows (acceleration, boxes) take the lower factor of the two intervals
     f_here = f[j]
     f_node = np.where(rho == 0.0, np.minimum(f[j - 1], f[j]), np.where(rho == 1.0, np.minimum(f[j], f[j + 1]), f[j]))
@@ -131,7 +138,7 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
                     np.where(rho == 1.0, np.minimum(constraints.feed_at(u, "left"),
                                                     constraints.feed_at(u, "right")),
                              constraints.feed_at(u)))
-    U = np.where(node_rows, box_b(limits, constraints, r1, r2, feed) * f_node**2, np.inf)
+    U = np.where(node_rows, box_b(limits, constraints, r1, r2, feed) * fb_node**2, np.inf)
     first, last = 0, rho.size - 1
     U[first] = min(U[first], end_piece_cap(path, limits, constraints, h[0], False, f[0]))
     U[last] = min(U[last], end_piece_cap(path, limits, constraints, h[-1], True, f[-1]))

@@ -181,3 +181,18 @@ def warm_start(rows: Rows, b_node: np.ndarray, t_node: np.ndarray, window: float
 
 def _scale_args(rows: Rows):
     return rows.base, rows.B, rows.L, rows.Jl, rows.A, rows.Al, rows.U
+
+
+def from_timing(rows: Rows, timing) -> np.ndarray:
+    """Strictly feasible unknowns on ``rows``' grid from an earlier solution
+    ``timing`` (a :class:`.phase_timing.PhaseTiming` on another grid): its b at the
+    new Greville points, scaled uniformly into the rows with START_MARGIN."""
+    prof = rows.profile
+    g = prof.grid
+    mid = 0.5 * (g[1:-2] + g[2:-1])
+    x = np.maximum(timing.b_form(mid)[0], 0.0)
+    x = np.maximum(x, FLOOR * max(float(np.mean(x)), 1e-300))
+    lam = float(np.min(kernels.point_scale(x, *_scale_args(rows))))
+    if not lam > 0:
+        raise ValueError("warm start: a point with b <= 0")
+    return x * (START_MARGIN * min(lam, 1.0))

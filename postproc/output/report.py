@@ -149,6 +149,8 @@ def _plan_entry(k, seg, plan, t0):
         "engine": plan.engine,
         "t0": _r(t0),
         "duration": _r(plan.duration),
+        "T_lower": _r(plan.lower_bound),
+        "gap": _r(plan.gap),
         "length_mm": _r(plan.path.length()),
         "arcs": arcs,
         "notes": list(plan.notes),
@@ -172,6 +174,8 @@ def build_report(job) -> dict:
     warnings = list(job.warnings) + notes
     plans, engines = [], {}
     n_feed = n_rapid = n_stops = 0
+    # certified lower bound of the cycle: the segments' bounds plus the pauses
+    t_lower = 0.0 if all(p is None or p.lower_bound is not None for p in job.plans) else None
     dwell = 0.0
     for k, (seg, plan) in enumerate(zip(job.segments, job.plans)):
         if plan is None:
@@ -183,6 +187,8 @@ def build_report(job) -> dict:
         else:
             n_feed += 1
         engines[plan.engine] = engines.get(plan.engine, 0) + 1
+        if t_lower is not None:
+            t_lower += plan.lower_bound
         plans.append(_plan_entry(k, seg, plan, job.segment_start(k)))
     opt = job.options
     return {
@@ -192,10 +198,11 @@ def build_report(job) -> dict:
             "tolerance_mm": _r(opt.tolerance),
             "period_s": _r(opt.period),
             "planner": opt.planner,
-            "polish": opt.polish,
             "chord_error_mm": _r(opt.chord_error),
         },
-        "cycle_time": {"planned_s": _r(job.duration), "programmed_s": _r(claimed)},
+        "cycle_time": {"planned_s": _r(job.duration), "programmed_s": _r(claimed),
+                       "T_lower_s": _r(None if t_lower is None else t_lower + dwell),
+                       "gap": _r(job.duration / (t_lower + dwell) if t_lower else None)},
         "axes": axes,
         "segments": {
             "feed": n_feed,
@@ -226,7 +233,8 @@ def summary(report: dict) -> str:
             parts.append(f"{ax} {100 * r:.1f}%")
     eng = ", ".join(f"{n} {k}" for k, n in seg["engines"].items()) or "none"
     lines = [
-        f"{report['program']}: planned {ct['planned_s']:.4g} s; at programmed feeds {ct['programmed_s']:.4g} s",
+        f"{report['program']}: planned {ct['planned_s']:.4g} s; at programmed feeds {ct['programmed_s']:.4g} s"
+        + (f"; lower bound {ct['T_lower_s']:.4g} s (gap {ct['gap']:.4f})" if ct.get("gap") else ""),
         f"  {seg['feed']} feed + {seg['rapid']} rapid segments ({eng}), {seg['stops']} stops; "
         f"peak jerk / limit: {', '.join(parts) or '-'}; max deviation {report['max_deviation']['mm']:.3g} mm",
     ]

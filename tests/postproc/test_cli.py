@@ -201,7 +201,7 @@ def test_console_script_in_a_pipe_has_no_progress_bar(prog, tmp_path):
 def test_planner_failure_is_internal_error_naming_the_segment(prog, tmp_path, monkeypatch):
     import jerkpost.planner.engines as engines
 
-    def failing(path, limits, constraints, engine="auto", polish=True):
+    def failing(path, limits, constraints, engine="auto"):
         raise RuntimeError("LP infeasible")
 
     monkeypatch.setattr(engines, "plan_segment", failing)

@@ -1,6 +1,6 @@
-"""The robust engine ("auto") against the reference optimum, row by row.
+"""The robust engine (default settings) against the reference optimum, row by row.
 
-The issue's target: T_robust / T_reference <= 1.005 on the benchmark curves
+The target: T_robust / T_reference <= 1.002 on the benchmark curves
 (``benchmarks/curves.py``), with and without V, A and F.  T_reference and its error
 estimate are those of README's "Reference optimum" table, measured by
 ``python3 benchmarks/reference_optimum.py`` (direct transcription, IPOPT; independent
@@ -23,7 +23,7 @@ from jerkpost.planner.robust.engine import plan_robust  # noqa: E402
 
 from tests.helpers.plans import assert_holds  # noqa: E402
 
-TARGET = 1.005
+TARGET = 1.002
 
 CASES = {(c.curve.name, c.limits_name): c for c in curves.cases()}
 

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constraints import eval_points
-from ..errors import PlanningError
-from ..limits import AxisLimits, PathConstraints
-from ..path import PiecewisePolyPath
-from ..scurve import SCurve
-from .slp import solve_window
+from constraints import eval_points
+from jerkpost.planner.errors import PlanningError
+from jerkpost.planner.limits import AxisLimits, PathConstraints
+from jerkpost.planner.path import PiecewisePolyPath
+from jerkpost.planner.scurve import SCurve
+from slp import solve_window
 
 #: nodes committed per window (at least)
 COMMIT = 300
@@ -36,7 +36,7 @@ def _interval_lengths(path: PiecewisePolyPath, grid: np.ndarray) -> np.ndarray:
     half = 0.5 * (c - a)
     uu = (0.5 * (a + c))[:, None] + half[:, None] * xg[None, :]
     piece = path.piece_index(0.5 * (a + c))
-    from .constraints import eval_on_piece
+    from constraints import eval_on_piece
     r1 = eval_on_piece(path, uu.ravel(), np.repeat(piece, 3), 1).reshape(uu.shape + (3,))
     return np.sum(half[:, None] * wg[None, :] * np.linalg.norm(r1, axis=-1), axis=1)
 

@@ -35,8 +35,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from .constraints import EvalPoints
-from .discrete_pass import FLOOR
+from constraints import EvalPoints
+#: (kept from the former discrete pass) b_{i+1} >= FLOOR b_i inside an interval
+FLOOR = 0.05
 
 B_FLOOR = 1e-300
 TAYLOR = True

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..limits import AxisLimits, PathConstraints
-from ..path import PiecewisePolyPath
+from jerkpost.planner.limits import AxisLimits, PathConstraints
+from jerkpost.planner.path import PiecewisePolyPath
 
 INTERIOR, START, END = 0, 1, 2
 
