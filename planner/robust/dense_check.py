@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import PlanningError
 from ..plan import PlanPiece
+from . import kernels
 
 #: dense check: points per interval
 CHECK_POINTS = 17
@@ -157,30 +158,23 @@ def _unchanged(old, new):
 
 
 def _measure_chunk(path, timing, limits, constraints, ivs):
-    """Worst ratio per kind, shape (len(ivs), 5), for the intervals ivs."""
-    rho = np.linspace(0.0, 1.0, CHECK_POINTS)
-    r, _ = _ratios(path, timing, limits, constraints, rho, ivs)
-    r = r.max(axis=3)  # (n, m, 5): the axes first (a contiguous reduction)
-    per_kind = r.max(axis=1)  # (n, 5)
-    # zoom twice around each interval's worst sample: a peak between samples is
-    # found to ~1e-9 relative (the jerk can peak sharply inside an interval)
-    # (only where the coarse samples come within ZOOM_FROM of a limit: a peak
-    # between samples 1/16 of an interval apart is not 10 % above both of them)
-    step = rho[1] - rho[0]
-    worst = r.max(axis=2)
-    near = np.nonzero(worst.max(axis=1) >= ZOOM_FROM)[0]
-    if near.size == 0:
-        return per_kind
-    centre = rho[np.argmax(worst[near], axis=1)]
-    sub = np.asarray(ivs)[near]
-    for _ in range(3):
-        local = centre[:, None] + np.linspace(-step, step, 9)[None, :]
-        rz, _ = _ratios(path, timing, limits, constraints, local, sub)
-        rz = rz.max(axis=3)
-        per_kind[near] = np.maximum(per_kind[near], rz.max(axis=1))
-        centre = np.clip(local[np.arange(local.shape[0]), np.argmax(rz.max(axis=2), axis=1)], 0, 1)
-        step /= 4
-    return per_kind
+    """Worst ratio per kind, shape (len(ivs), 5), for the intervals ivs
+    (:func:`.kernels.dense_ratios`: CHECK_POINTS samples, then three zooms around
+    the worst one where it comes within ZOOM_FROM of a limit: a peak between
+    samples is found to about 1e-9 relative)."""
+    u = timing.u
+    mid = 0.5 * (u[:-1] + u[1:])
+    pieces_ = path.piece_index(mid).astype(np.int64)
+    feed = constraints.feed_at(mid).astype(float)
+    eps = np.inf if constraints.chord_error is None else float(constraints.chord_error)
+    Ts = 0.0 if constraints.period is None else float(constraints.period)
+    h = timing.h
+    K0 = timing.b[1] / h[0] ** (4.0 / 3.0)
+    K1 = timing.b[-2] / h[-1] ** (4.0 / 3.0)
+    return kernels.dense_ratios(path.coeffs, path.breaks, pieces_, np.asarray(ivs, dtype=np.int64), u,
+                                timing.b, timing.d, timing._k, K0, K1, timing._sigma0, timing._sigma1,
+                                np.asarray(limits.jerk, float), np.asarray(limits.acceleration, float),
+                                np.asarray(limits.velocity, float), feed, eps, Ts, CHECK_POINTS, ZOOM_FROM, 3)
 
 
 def pieces(path, timing, limits, constraints):

@@ -161,9 +161,10 @@ def _split(grid, factor, mask):
 def _solve(path, limits, constraints, grid, factor, previous=None):
     """One interior-point solve on ``grid``: (PhaseTiming, IPResult)."""
     rows = build_rows(path, limits, constraints, grid, factor, PLAN_MARGIN)
-    x0 = start_point(path, limits, constraints, grid, factor, rows) if previous is None \
-        else from_timing(rows, previous)
-    res = interior_point.solve(rows, x0)
+    if previous is None:
+        res = interior_point.solve(rows, start_point(path, limits, constraints, grid, factor, rows))
+    else:
+        res = interior_point.solve(rows, from_timing(rows, previous), mu_start=interior_point.RESTART_MU)
     b, d = rows.profile.nodes(res.x)
     return PhaseTiming(grid, b, d), res
 

@@ -20,9 +20,12 @@ unknowns, so the Hessian is pentadiagonal and each step is O(N)
 (:func:`.kernels.solve_penta`).
 
 Path following: mu starts at MU_START T / m (m rows) and is divided by MU_FACTOR each
-time the Newton decrement lambda^2 / mu falls below CENTRED; it stops once
+time the Newton decrement lambda^2 / mu falls below CENTRED, the iterate first moved
+to the next centre extrapolated from the last two (:func:`_predicted`); it stops once
 mu m <= GAP T (the barrier's bound on the distance to the optimum of the rows,
-relative) and the iterate is centred.  The step length: the largest step keeping
+relative) and the iterate is centred.  Measured on benchmarks/bench_robust.py's
+2,000-span case: the time proxy is within 5e-5 of the optimum of the rows at
+mu m = 1e-4 T, 3e-6 at 1e-5 T.  The step length: the largest step keeping
 every slack positive, shortened by STEP_BACK, then the minimum of the convex
 line function phi(alpha) by safeguarded Newton on phi'(alpha).
 """
@@ -39,11 +42,17 @@ from .rows import Rows
 #: initial barrier weight, times T / m
 MU_START = 0.1
 #: factor of each barrier reduction
-MU_FACTOR = 10.0
-#: a centred iterate: Newton decrement lambda^2 / mu below this
-CENTRED = 0.5
+MU_FACTOR = 5.0
+#: a centred iterate: Newton decrement lambda^2 / mu below this.  Loose on purpose:
+#: the linearised jerk rows change every step, so the Newton steps converge only
+#: linearly near a centre; measured on benchmarks/bench_robust.py's 2,000-span case
+#: (Newton steps from the cold start / from a restart; final proxy within 3e-6):
+#: CENTRED 0.5, MU_FACTOR 10: 61 / 24; 50, 5: 36 / 12; 200, 5: 32 / 11; 1000, 5: 31 / 11
+CENTRED = 200.0
+#: initial barrier weight of a restart from an earlier solution (times T / m)
+RESTART_MU = 1e-3
 #: stop when the barrier's gap bound mu m is below this fraction of T
-GAP = 1e-6
+GAP = 1e-4
 #: fraction of the largest feasible step taken at most
 STEP_BACK = 0.99
 #: Newton steps at most
@@ -63,16 +72,31 @@ class IPResult:
 
 
 def n_rows(rows: Rows) -> int:
-    return int(2 * np.isfinite(rows.Jl).sum() + 2 * np.isfinite(rows.Al).sum() + np.isfinite(rows.U).sum())
+    return int(2 * np.isfinite(rows.Jl).sum() + 2 * np.isfinite(rows.Al).sum() + np.isfinite(rows.U).sum()
+               + np.isfinite(rows.Ut).sum())
 
 
-def _step_length(x, dx, rows, mu) -> float:
+class _LineCache:
+    """Per-step arrays of :func:`.kernels.line_rows`, allocated once per solve."""
+
+    def __init__(self, rows: Rows, m: int):
+        P = rows.base.size
+        self.s0 = np.empty(m)
+        self.de = np.empty(m)
+        self.c = np.empty(P)
+        self.dc = np.empty(P)
+
+
+def _step_length(x, dx, rows, mu, cache) -> float:
     """alpha in (0, 1]: the minimiser of phi along dx within STEP_BACK of the
     boundary (phi' is increasing: phi is convex along a line)."""
-    args = rows.args
-    _, _, amax = kernels.line_terms(x, dx, 0.0, *args, mu)
+    nr, amax = kernels.line_rows(x, dx, *rows.args, cache.s0, cache.de, cache.c, cache.dc)
     hi = min(1.0, STEP_BACK * amax)
-    d1, d2, _ = kernels.line_terms(x, dx, hi, *args, mu)
+
+    def deriv(a):
+        return kernels.line_derivs(a, nr, cache.s0, cache.de, rows.w, cache.c, cache.dc, mu)
+
+    d1, d2 = deriv(hi)
     if d1 <= 0.0:
         return hi
     lo, a = 0.0, hi
@@ -84,13 +108,23 @@ def _step_length(x, dx, rows, mu) -> float:
         else:
             lo = a
         a = nxt if lo < nxt < hi else 0.5 * (lo + hi)
-        d1, d2, _ = kernels.line_terms(x, dx, a, *args, mu)
+        d1, d2 = deriv(a)
         if abs(d1) * a <= 1e-3 * mu or hi - lo <= 1e-6 * hi:
             break
     return a if d1 <= 0 or lo == 0.0 else lo
 
 
-def solve(rows: Rows, x0: np.ndarray, gap: float = GAP, max_steps: int = MAX_STEPS) -> IPResult:
+def _predicted(x, centre_before, rows, cache):
+    """The next centre extrapolated from the last two, x(mu / f) - x(mu) ~
+    (x(mu) - x(f mu)) / f (the central path is about linear in mu near the optimum),
+    cut back to STEP_BACK of the boundary of the rows linearised at x."""
+    d = (x - centre_before) / MU_FACTOR
+    _, amax = kernels.line_rows(x, d, *rows.args, cache.s0, cache.de, cache.c, cache.dc)
+    return x + min(1.0, STEP_BACK * amax) * d
+
+
+def solve(rows: Rows, x0: np.ndarray, gap: float = GAP, max_steps: int = MAX_STEPS,
+          mu_start: float = MU_START) -> IPResult:
     """Path-following barrier method from the strictly feasible ``x0``."""
     x = np.array(x0, dtype=float)
     n = x.size
@@ -100,19 +134,22 @@ def solve(rows: Rows, x0: np.ndarray, gap: float = GAP, max_steps: int = MAX_STE
     T = kernels.assemble(x, *args, 1.0, g, H0, H1, H2)
     if not np.isfinite(T):
         raise ValueError("interior point: the start is not strictly feasible")
-    mu = MU_START * T / m
+    mu = mu_start * T / m
+    cache = _LineCache(rows, m)
+    centre = None
     steps = 0
     while steps < max_steps:
         T = kernels.assemble(x, *args, mu, g, H0, H1, H2)
         kernels.solve_penta(H0, H1, H2, -g, dx)
-        lam2 = -float(g @ dx) / mu
-        centred = lam2 < CENTRED
-        if centred and mu * m <= gap * T:
-            return IPResult(x, T, steps, mu, True)
-        a = _step_length(x, dx, rows, mu)
-        x = x + a * dx
-        steps += 1
-        if centred:
+        if -float(g @ dx) / mu < CENTRED:
+            if mu * m <= gap * T:
+                return IPResult(x, T, steps, mu, True)
+            before, centre = centre, x.copy()
+            if before is not None:
+                x = _predicted(x, before, rows, cache)
             mu /= MU_FACTOR
+            continue
+        x = x + _step_length(x, dx, rows, mu, cache) * dx
+        steps += 1
     T = kernels.assemble(x, *args, mu, g, H0, H1, H2)
     return IPResult(x, T, steps, mu, False)

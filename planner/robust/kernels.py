@@ -13,7 +13,9 @@ x[base[p] + 2] (slots outside 0..n-1 have zero coefficients), and
   by Jl[p, k] (inf: no row); written as the conservative tangent row
   +-L . x + tau B . x <= 1.5 Jl c^(-1/2), tau = 0.5 Jl c^(-3/2), c = b_p at the iterate;
 * ``A[p, k]``, ``Al[p, k]``: |A[p, k] . x_slots| <= Al[p, k] (inf: no row);
-* ``U[p]``: b_p <= U[p] (inf: no row).
+* ``U[p]``: b_p <= U[p] (inf: no row);
+* ``T[p]``, ``Ut[p]``: T[p] . x_slots <= Ut[p] (inf: no row), the tangent form of a
+  box (:mod:`.rows`).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ def _add_outer(hl, a, c):
 
 
 @njit(cache=True)
-def assemble(x, base, B, w, L, Jl, A, Al, U, mu, g, H0, H1, H2):
+def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
     """Time proxy T(x), and the gradient g and banded Hessian (H0 diagonal, H1 and H2
     the first and second super-diagonals) of T - mu sum log(slack) with every jerk
     row linearised at x.  Returns inf if x is not strictly feasible."""
@@ -102,6 +104,13 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, mu, g, H0, H1, H2):
             for q in range(3):
                 gl[q] += mu * B[p, q] / s
             _add_outer(hl, B[p], mu / (s * s))
+        if Ut[p] < np.inf:
+            s = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
+            if not s > 0.0:
+                return np.inf
+            for q in range(3):
+                gl[q] += mu * T_[p, q] / s
+            _add_outer(hl, T_[p], mu / (s * s))
         i0 = base[p]
         for r in range(3):
             i = i0 + r
@@ -117,67 +126,78 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, mu, g, H0, H1, H2):
 
 
 @njit(cache=True)
-def line_terms(x, dx, alpha, base, B, w, L, Jl, A, Al, U, mu):
-    """(phi'(alpha), phi''(alpha), alpha_max) of phi(alpha) = T(x + alpha dx) -
-    mu sum log(slack) along dx, with the jerk rows linearised at x (a convex
-    function of alpha); alpha_max: the first alpha at which a slack or a b_p
-    reaches zero."""
+def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc):
+    """Along dx from x, with every jerk row linearised at x: the slack s0[r] and its
+    rate de[r] (slack(alpha) = s0 - alpha de) of every row, b_p = c[p] and its rate
+    dc[p] at every point; returns the number of rows written and alpha_max, the
+    first alpha at which a slack or a b_p reaches zero."""
     xl = np.zeros(3)
     dl = np.zeros(3)
-    d1 = 0.0
-    d2 = 0.0
     amax = np.inf
     K = L.shape[1]
+    r = 0
     for p in range(base.size):
         _gather(x, base[p], xl)
         _gather(dx, base[p], dl)
-        c = B[p, 0] * xl[0] + B[p, 1] * xl[1] + B[p, 2] * xl[2]
-        dc = B[p, 0] * dl[0] + B[p, 1] * dl[1] + B[p, 2] * dl[2]
-        ca = c + alpha * dc
-        if dc < 0.0:
-            amax = min(amax, -c / dc)
-        if w[p] > 0.0 and ca > 0.0:
-            f = 1.0 / np.sqrt(ca)
-            d1 += -0.5 * w[p] * f / ca * dc
-            d2 += 0.75 * w[p] * f / (ca * ca) * dc * dc
+        cp = B[p, 0] * xl[0] + B[p, 1] * xl[1] + B[p, 2] * xl[2]
+        dcp = B[p, 0] * dl[0] + B[p, 1] * dl[1] + B[p, 2] * dl[2]
+        c[p] = cp
+        dc[p] = dcp
+        if dcp < 0.0:
+            amax = min(amax, -cp / dcp)
         for k in range(K):
             J = Jl[p, k]
             if J < np.inf:
                 lv = L[p, k, 0] * xl[0] + L[p, k, 1] * xl[1] + L[p, k, 2] * xl[2]
                 dlv = L[p, k, 0] * dl[0] + L[p, k, 1] * dl[1] + L[p, k, 2] * dl[2]
-                r = J / np.sqrt(c)
-                tau = 0.5 * r / c
-                for sg in (1.0, -1.0):
-                    s0 = r - sg * lv
-                    de = sg * dlv + tau * dc
-                    if de > 0.0:
-                        amax = min(amax, s0 / de)
-                    s = s0 - alpha * de
-                    if s > 0.0:
-                        d1 += mu * de / s
-                        d2 += mu * de * de / (s * s)
+                rr = J / np.sqrt(cp)
+                tdc = 0.5 * rr / cp * dcp
+                s0[r] = rr - lv
+                de[r] = dlv + tdc
+                s0[r + 1] = rr + lv
+                de[r + 1] = -dlv + tdc
+                r += 2
             Ak = Al[p, k]
             if Ak < np.inf:
                 lv = A[p, k, 0] * xl[0] + A[p, k, 1] * xl[1] + A[p, k, 2] * xl[2]
                 dlv = A[p, k, 0] * dl[0] + A[p, k, 1] * dl[1] + A[p, k, 2] * dl[2]
-                for sg in (1.0, -1.0):
-                    s0 = Ak - sg * lv
-                    de = sg * dlv
-                    if de > 0.0:
-                        amax = min(amax, s0 / de)
-                    s = s0 - alpha * de
-                    if s > 0.0:
-                        d1 += mu * de / s
-                        d2 += mu * de * de / (s * s)
+                s0[r] = Ak - lv
+                de[r] = dlv
+                s0[r + 1] = Ak + lv
+                de[r + 1] = -dlv
+                r += 2
         if U[p] < np.inf:
-            s0 = U[p] - c
-            if dc > 0.0:
-                amax = min(amax, s0 / dc)
-            s = s0 - alpha * dc
-            if s > 0.0:
-                d1 += mu * dc / s
-                d2 += mu * dc * dc / (s * s)
-    return d1, d2, amax
+            s0[r] = U[p] - cp
+            de[r] = dcp
+            r += 1
+        if Ut[p] < np.inf:
+            s0[r] = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
+            de[r] = T_[p, 0] * dl[0] + T_[p, 1] * dl[1] + T_[p, 2] * dl[2]
+            r += 1
+    for q in range(r):
+        if de[q] > 0.0:
+            amax = min(amax, s0[q] / de[q])
+    return r, amax
+
+
+@njit(cache=True)
+def line_derivs(alpha, nr, s0, de, w, c, dc, mu):
+    """phi'(alpha) and phi''(alpha) from the arrays of :func:`line_rows` (phi is
+    convex along the line)."""
+    d1 = 0.0
+    d2 = 0.0
+    for p in range(c.size):
+        if w[p] > 0.0:
+            ca = c[p] + alpha * dc[p]
+            f = 1.0 / np.sqrt(ca)
+            d1 -= 0.5 * w[p] * f / ca * dc[p]
+            d2 += 0.75 * w[p] * f / (ca * ca) * dc[p] * dc[p]
+    for q in range(nr):
+        s = s0[q] - alpha * de[q]
+        t = de[q] / s
+        d1 += mu * t
+        d2 += mu * t * t
+    return d1, d2
 
 
 @njit(cache=True)
@@ -222,7 +242,7 @@ def solve_penta(H0, H1, H2, rhs, out):
 
 
 @njit(cache=True)
-def point_scale(x, base, B, L, Jl, A, Al, U):
+def point_scale(x, base, B, L, Jl, A, Al, U, T_, Ut):
     """Per point, the largest lam <= 1 such that lam x holds every row at that point
     (jerk scales with lam^1.5, acceleration and b with lam); 0 where b_p <= 0."""
     P = base.size
@@ -247,6 +267,10 @@ def point_scale(x, base, B, L, Jl, A, Al, U):
                     lam = min(lam, Al[p, k] / lv)
         if U[p] < np.inf:
             lam = min(lam, U[p] / c)
+        if Ut[p] < np.inf:
+            tv = T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2]
+            if tv > 0.0:
+                lam = min(lam, Ut[p] / tv)
         out[p] = lam
     return out
 
@@ -361,3 +385,124 @@ def cone_min(t, s, kappa):
     for i in range(n - 2, -1, -1):
         m[i] = min(m[i], m[i + 1] + kappa * (t[i + 1] - t[i]))
     return np.exp(m)
+
+
+# -- the dense check (:mod:`.dense_check`) ------------------------------------------
+@njit(cache=True)
+def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
+    """r', r'', r''' at u on polynomial ``piece`` (ascending powers of u - breaks[piece])."""
+    w = u - breaks[piece]
+    deg = coeffs.shape[1] - 1
+    for k in range(3):
+        d1 = 0.0
+        d2 = 0.0
+        d3 = 0.0
+        for p in range(deg, 0, -1):
+            c = coeffs[piece, p, k]
+            d1 = d1 * w + p * c
+            if p >= 2:
+                d2 = d2 * w + p * (p - 1) * c
+            if p >= 3:
+                d3 = d3 * w + p * (p - 1) * (p - 2) * c
+        r1[k] = d1
+        r2[k] = d2
+        r3[k] = d3
+
+
+@njit(cache=True)
+def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, J, A, V, F, eps, Ts, out,
+               r1, r2, r3):
+    """Worst |quantity| / limit of each kind (jerk, acceleration, velocity, feed,
+    chord) at u in interval i, into out[0:5] (r1, r2, r3: work arrays of 3); the
+    state from the u-domain b-form of :class:`.phase_timing.PhaseTiming`."""
+    _path_jet(coeffs, breaks, piece, u, r1, r2, r3)
+    if i == 0:
+        x = max(u, 0.0)
+        b = K0 * x ** (4.0 / 3.0)
+        db = (4.0 / 3.0) * K0 * np.cbrt(x)
+        s = s0
+    elif i == N - 1:
+        x = max(1.0 - u, 0.0)
+        b = K1 * x ** (4.0 / 3.0)
+        db = -(4.0 / 3.0) * K1 * np.cbrt(x)
+        s = s1
+    else:
+        w = u - ui
+        b = bi + di * w + ki * w * w
+        db = di + 2.0 * ki * w
+        s = np.nan
+    if b < 0.0:
+        for q in range(5):
+            out[q] = np.inf
+        return
+    v = np.sqrt(b)
+    a = 0.5 * db
+    if i != 0 and i != N - 1:
+        s = v * ki  # s = sqrt(b) b'' / 2, b'' = 2 k
+    jr = 0.0
+    ar = 0.0
+    vr = 0.0
+    sp2 = 0.0
+    for k in range(3):
+        jr = max(jr, abs(r3[k] * v**3 + 3.0 * r2[k] * v * a + r1[k] * s) / J[k])
+        ar = max(ar, abs(r2[k] * v * v + r1[k] * a) / A[k])
+        vr = max(vr, abs(r1[k] * v) / V[k])
+        sp2 += r1[k] * r1[k]
+    out[0] = jr
+    out[1] = ar
+    out[2] = vr
+    out[3] = np.sqrt(sp2) * v / F
+    if eps < np.inf and sp2 > 0.0:
+        cx = r1[1] * r2[2] - r1[2] * r2[1]
+        cy = r1[2] * r2[0] - r1[0] * r2[2]
+        cz = r1[0] * r2[1] - r1[1] * r2[0]
+        kappa = np.sqrt(cx * cx + cy * cy + cz * cz) / sp2**1.5
+        out[4] = sp2 * b * Ts * Ts * kappa / 8.0 / eps
+    else:
+        out[4] = 0.0
+
+
+@njit(cache=True)
+def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, J, A, V, F, eps, Ts,
+                 points, zoom_from, zooms):
+    """Per interval in ``ivs``, the worst ratio of each kind (shape (len(ivs), 5)) over
+    ``points`` even samples, then ``zooms`` times over 9 samples around the worst one
+    (each time 4x closer) where the samples reach ``zoom_from``."""
+    N = u.size - 1
+    out = np.zeros((ivs.size, 5))
+    tmp = np.empty(5)
+    r1 = np.empty(3)
+    r2 = np.empty(3)
+    r3 = np.empty(3)
+    for q in range(ivs.size):
+        i = ivs[q]
+        h = u[i + 1] - u[i]
+        best = -1.0
+        brho = 0.0
+        for m in range(points):
+            rho = m / (points - 1)
+            uu = u[i + 1] if m == points - 1 else u[i] + rho * h
+            _ratios_at(coeffs, breaks, pieces[i], i, N, uu, u[i], b[i], d[i], k[i], K0, K1, s0, s1,
+                       J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
+            for c in range(5):
+                out[q, c] = max(out[q, c], tmp[c])
+                if tmp[c] > best:
+                    best = tmp[c]
+                    brho = rho
+        if best < zoom_from:
+            continue
+        step = 1.0 / (points - 1)
+        for z in range(zooms):
+            centre = brho
+            best = -1.0
+            for m in range(9):
+                rho = min(max(centre + step * (m - 4) / 4.0, 0.0), 1.0)
+                _ratios_at(coeffs, breaks, pieces[i], i, N, u[i] + rho * h, u[i], b[i], d[i], k[i],
+                           K0, K1, s0, s1, J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
+                for c in range(5):
+                    out[q, c] = max(out[q, c], tmp[c])
+                    if tmp[c] > best:
+                        best = tmp[c]
+                        brho = rho
+            step /= 4.0
+    return out

@@ -14,11 +14,14 @@ and the path constraints (boxes on b)
     chord error    |r'|^2 b Ts^2 kappa / 8 <= eps   ->  b <= 8 eps / (Ts^2 kappa |r'|^2)
     velocity       b <= (V_k / |r_k'|)^2
 
-Points: on every interior interval j, rho = 0, 1/2, 1 with the path derivatives of
-the interval's own polynomial piece (one-sided at knots: VSC2).  The jerk rows are
-written at all three (b'' jumps at nodes); the acceleration rows, the boxes and the
-time weights at rho = 0 and 1/2 (and at rho = 1 on the last interior interval), since
-b, b', r', r'' are continuous at nodes.  The time proxy is Simpson's rule for
+Points: on every interior interval j, the RHO with the path derivatives of the
+interval's own polynomial piece (one-sided at knots: VSC2).  The jerk rows are
+written at rho = 0, 1/2, 1 (b'' jumps at nodes); the acceleration rows and the time
+weights at rho = 0 and 1/2 (and at rho = 1 on the last interior interval), since b,
+b', r', r'' are continuous at nodes; the boxes there and at rho = 1/4, 3/4, each
+with a tangent row b(rho) + b'(rho) h / 4 <= U (the least box over the stretch to the
+next box point): with b(rho) <= U at both ends of a stretch, b <= U holds on the
+whole stretch whether b is convex (below its chord) or concave (below its tangent).  The time proxy is Simpson's rule for
 integral du / sqrt(b) on each interior interval plus 3 h / sqrt(b_1) and
 3 h / sqrt(b_{N-1}) for the start and end pieces (exact for b = K u^(4/3)).
 
@@ -45,6 +48,13 @@ from .profile import BProfile
 
 #: samples of the start/end piece at which its boxes are taken
 END_PIECE_SAMPLES = 17
+#: points per interior interval: jerk rows at 0, 1/2 and 1, acceleration rows at
+#: 0 and 1/2, boxes also at 1/4 and 3/4 (measured: with boxes at 0 and 1/2 only, the
+#: feed was crossed between them by up to 9e-4 in 2,892 of 4,306 intervals of
+#: benchmarks/bench_robust.py's 2,000-span case)
+RHO = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+#: spacing of the box points in rho
+BOX_STEP = 0.25
 #: relative margin of the boxes on b (velocity, feed, chord)
 BOX_MARGIN = 1e-6
 
@@ -62,12 +72,14 @@ class Rows:
     A: np.ndarray
     Al: np.ndarray
     U: np.ndarray
+    T: np.ndarray
+    Ut: np.ndarray
     interval: np.ndarray  # (P,) grid interval of each point
     rho: np.ndarray
 
     @property
     def args(self):
-        return (self.base, self.B, self.w, self.L, self.Jl, self.A, self.Al, self.U)
+        return (self.base, self.B, self.w, self.L, self.Jl, self.A, self.Al, self.U, self.T, self.Ut)
 
 
 def box_b(limits: AxisLimits, constraints: PathConstraints, r1, r2, feed):
@@ -83,6 +95,21 @@ def box_b(limits: AxisLimits, constraints: PathConstraints, r1, r2, feed):
                           np.inf)
             out = np.minimum(out, ch)
     return np.where(np.isnan(out), np.inf, out)
+
+
+def _box_rows(path, limits, constraints, grid, j, rho, piece, feed):
+    """The box of :func:`box_b` at each point, and its least value over the stretch
+    [rho, rho + BOX_STEP] to the next box point (sampled at its ends and middle)."""
+    h = grid[j + 1] - grid[j]
+    at, ahead = None, np.full(rho.shape, np.inf)
+    for off in (0.0, 0.5 * BOX_STEP, BOX_STEP):
+        rr = np.clip(rho + off, 0.0, 1.0)
+        u = np.where(rr == 1.0, grid[j + 1], grid[j] + rr * h)
+        r1, r2 = (path(u, nu, piece=piece) for nu in (1, 2))
+        val = box_b(limits, constraints, r1, r2, feed)
+        at = val if at is None else at
+        ahead = np.minimum(ahead, val)
+    return at, ahead
 
 
 def end_piece_cap(path, limits, constraints, h: float, at_end: bool, factor: float) -> float:
@@ -112,13 +139,14 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
     N = prof.N
     h = prof.h
     moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
-    j = np.repeat(np.arange(1, N - 1), 3)
-    rho = np.tile(np.array([0.0, 0.5, 1.0]), N - 2)
+    j = np.repeat(np.arange(1, N - 1), RHO.size)
+    rho = np.tile(RHO, N - 2)
     basis = prof.basis(j, rho)
     u = np.where(rho == 1.0, grid[j + 1], grid[j] + rho * h[j])
     piece = path.piece_index(0.5 * (grid[j] + grid[j + 1]))
     r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
     r1m, r2m, r3m = r1[:, moving], r2[:, moving], r3[:, moving]
+    box_only = (rho == 0.25) | (rho == 0.75)
     f = factor * (1.0 - margin)
     fb = factor * np.sqrt(1.0 - BOX_MARGIN)
     fb_node = np.where(rho == 0.0, np.minimum(fb[j - 1], fb[j]),
@@ -128,9 +156,9 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
     f_node = np.where(rho == 0.0, np.minimum(f[j - 1], f[j]), np.where(rho == 1.0, np.minimum(f[j], f[j + 1]), f[j]))
     L = (r3m[:, :, None] * basis.B[:, None, :] + 1.5 * r2m[:, :, None] * basis.D[:, None, :]
          + 0.5 * r1m[:, :, None] * basis.C[:, None, :])
-    Jl = limits.jerk[moving][None, :] * f_here[:, None]
+    Jl = np.where(box_only[:, None], np.inf, limits.jerk[moving][None, :] * f_here[:, None])
     Acc = r2m[:, :, None] * basis.B[:, None, :] + 0.5 * r1m[:, :, None] * basis.D[:, None, :]
-    node_rows = (rho < 1.0) | (j == N - 2)
+    node_rows = ((rho < 1.0) | (j == N - 2)) & ~box_only
     Al = np.where(node_rows[:, None], limits.acceleration[moving][None, :] * f_node[:, None], np.inf)
     Al = np.where(np.isfinite(limits.acceleration[moving])[None, :], Al, np.inf)
     feed = np.where(rho == 0.0,
@@ -138,7 +166,13 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
                     np.where(rho == 1.0, np.minimum(constraints.feed_at(u, "left"),
                                                     constraints.feed_at(u, "right")),
                              constraints.feed_at(u)))
-    U = np.where(node_rows, box_b(limits, constraints, r1, r2, feed) * fb_node**2, np.inf)
+    U, U_ahead = _box_rows(path, limits, constraints, grid, j, rho, piece, feed)
+    boxed = node_rows | box_only
+    U = np.where(boxed, U * fb_node**2, np.inf)
+    # tangent rows: b + b' BOX_STEP h at each box point below rho = 1 (b <= U on the
+    # stretch to the next box point, whether b is convex or concave there)
+    T = basis.B + basis.D * (BOX_STEP * h[j])[:, None]
+    Ut = np.where(boxed & (rho < 1.0), U_ahead * fb[j] ** 2, np.inf)
     first, last = 0, rho.size - 1
     U[first] = min(U[first], end_piece_cap(path, limits, constraints, h[0], False, f[0]))
     U[last] = min(U[last], end_piece_cap(path, limits, constraints, h[-1], True, f[-1]))
@@ -147,4 +181,5 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
     w[last] += 3.0 * h[-1]
     return Rows(prof, basis.base.astype(np.int64), np.ascontiguousarray(basis.B), w,
                 np.ascontiguousarray(L), np.ascontiguousarray(Jl), np.ascontiguousarray(Acc),
-                np.ascontiguousarray(Al), np.ascontiguousarray(U), j, rho)
+                np.ascontiguousarray(Al), np.ascontiguousarray(U), np.ascontiguousarray(T),
+                np.ascontiguousarray(Ut), j, rho)

@@ -17,7 +17,7 @@
    acceleration of the jerk-only S-curve over the whole path length.
 2. Its control polygon (:meth:`.profile.BProfile.from_nodes`), scaled down where a
    row fails, LOCAL_ROUNDS times, each unknown by the smallest feasible scale of the
-   points it touches (:func:`.kernels.point_scale`), floored at FLOOR of the mean.
+   points it touches (:func:`.kernels.point_scale`), floored at FLOOR of the largest.
 3. A uniform scale lam < 1 with margin START_MARGIN: every row is homogeneous in b
    (jerk ~ lam^1.5, acceleration and boxes ~ lam), so the result is strictly feasible
    (no collapsed nodes: the tangent jerk rows let b grow at most 3x per step where
@@ -37,8 +37,10 @@ LOCAL_ROUNDS = 3
 #: near the ends the opening window shrinks to this share of the time to the end
 EDGE_SHARE = 0.5
 CONE = 0.5
-FLOOR = 1e-3
+FLOOR = 1e-9
 START_MARGIN = 0.9
+#: the same for a restart from an earlier solution (:func:`from_timing`)
+RESTART_MARGIN = 0.99
 
 
 def _pseudo_accel(path, limits, moving):
@@ -155,7 +157,7 @@ def warm_start(rows: Rows, b_node: np.ndarray, t_node: np.ndarray, window: float
     prof = rows.profile
     x = prof.from_nodes(b_node)
     x = np.where(np.isfinite(x) & (x > 0), x, 0.0)
-    x = np.maximum(x, FLOOR * max(float(np.mean(x)), 1e-300))
+    x = np.maximum(x, FLOOR * max(float(np.max(x)), 1e-300))
     n = x.size
     # times of the unknowns (the midpoints of the interior intervals)
     t_x = 0.5 * (t_node[1:-2] + t_node[2:-1])
@@ -180,19 +182,23 @@ def warm_start(rows: Rows, b_node: np.ndarray, t_node: np.ndarray, window: float
 
 
 def _scale_args(rows: Rows):
-    return rows.base, rows.B, rows.L, rows.Jl, rows.A, rows.Al, rows.U
+    return rows.base, rows.B, rows.L, rows.Jl, rows.A, rows.Al, rows.U, rows.T, rows.Ut
 
 
 def from_timing(rows: Rows, timing) -> np.ndarray:
     """Strictly feasible unknowns on ``rows``' grid from an earlier solution
-    ``timing`` (a :class:`.phase_timing.PhaseTiming` on another grid): its b at the
-    new Greville points, scaled uniformly into the rows with START_MARGIN."""
+    ``timing`` (a :class:`.phase_timing.PhaseTiming`), scaled uniformly into the rows
+    with RESTART_MARGIN.  Where the new grid refines the old one (the tightening
+    splits intervals) this is exact knot insertion: the old b is a C1 quadratic
+    spline on the new grid too, and its coefficients there are
+    e_j = b(u_j) + b'(u_j) g_j / 2 (:mod:`.profile`), so the rows see the same
+    motion."""
     prof = rows.profile
     g = prof.grid
-    mid = 0.5 * (g[1:-2] + g[2:-1])
-    x = np.maximum(timing.b_form(mid)[0], 0.0)
-    x = np.maximum(x, FLOOR * max(float(np.mean(x)), 1e-300))
+    b, db, _ = timing.b_form(g[1:-2])
+    x = b + 0.5 * db * prof.g[1:-1]
+    x = np.maximum(x, FLOOR * max(float(np.max(x)), 1e-300))
     lam = float(np.min(kernels.point_scale(x, *_scale_args(rows))))
     if not lam > 0:
         raise ValueError("warm start: a point with b <= 0")
-    return x * (START_MARGIN * min(lam, 1.0))
+    return x * (RESTART_MARGIN * min(lam, 1.0))
