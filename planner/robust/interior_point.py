@@ -72,6 +72,7 @@ class IPResult:
 
 
 def n_rows(rows: Rows) -> int:
+    """Rows of the barrier (each sign of a jerk or acceleration row counts)."""
     return int(2 * np.isfinite(rows.Jl).sum() + 2 * np.isfinite(rows.Al).sum() + np.isfinite(rows.U).sum()
                + np.isfinite(rows.Ut).sum())
 
@@ -85,16 +86,17 @@ class _LineCache:
         self.de = np.empty(m)
         self.c = np.empty(P)
         self.dc = np.empty(P)
+        self.wr = np.empty(m)
 
 
 def _step_length(x, dx, rows, mu, cache) -> float:
     """alpha in (0, 1]: the minimiser of phi along dx within STEP_BACK of the
     boundary (phi' is increasing: phi is convex along a line)."""
-    nr, amax = kernels.line_rows(x, dx, *rows.args, cache.s0, cache.de, cache.c, cache.dc)
+    nr, amax = kernels.line_rows(x, dx, *rows.args, cache.s0, cache.de, cache.c, cache.dc, cache.wr)
     hi = min(1.0, STEP_BACK * amax)
 
     def deriv(a):
-        return kernels.line_derivs(a, nr, cache.s0, cache.de, rows.w, cache.c, cache.dc, mu)
+        return kernels.line_derivs(a, nr, cache.s0, cache.de, cache.wr, rows.w, cache.c, cache.dc, mu)
 
     d1, d2 = deriv(hi)
     if d1 <= 0.0:
@@ -119,7 +121,7 @@ def _predicted(x, centre_before, rows, cache):
     (x(mu) - x(f mu)) / f (the central path is about linear in mu near the optimum),
     cut back to STEP_BACK of the boundary of the rows linearised at x."""
     d = (x - centre_before) / MU_FACTOR
-    _, amax = kernels.line_rows(x, d, *rows.args, cache.s0, cache.de, cache.c, cache.dc)
+    _, amax = kernels.line_rows(x, d, *rows.args, cache.s0, cache.de, cache.c, cache.dc, cache.wr)
     return x + min(1.0, STEP_BACK * amax) * d
 
 

@@ -23,6 +23,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+#: barrier weight of the boxes (velocity, feed, chord) relative to the other rows
+#: (their slack at a given mu scales with it).  Measured on a feed-bound circle and
+#: benchmarks/bench_robust.py's 2,000-span case (cruise speed below the feed; Newton
+#: steps cold / restart): weight 1 and gap 1e-4: 1e-5, 32 / 11; 0.3 and 1e-5:
+#: 1.1e-6, 43 / 17; 0.1 and 1e-4: 1.4e-6, 44 / 16; 0.01 and 1e-4: < 1e-6, 101 / 28.
+#: The time lost at weight 1 is about 1e-5 of T: kept for the speed.
+BOX_WEIGHT = 1.0
+
 
 @njit(cache=True)
 def _gather(x, i0, out):
@@ -41,6 +49,7 @@ def _add_outer(hl, a, c):
 
 @njit(cache=True)
 def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
+    mub = mu * BOX_WEIGHT
     """Time proxy T(x), and the gradient g and banded Hessian (H0 diagonal, H1 and H2
     the first and second super-diagonals) of T - mu sum log(slack) with every jerk
     row linearised at x.  Returns inf if x is not strictly feasible."""
@@ -102,15 +111,15 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
             if not s > 0.0:
                 return np.inf
             for q in range(3):
-                gl[q] += mu * B[p, q] / s
-            _add_outer(hl, B[p], mu / (s * s))
+                gl[q] += mub * B[p, q] / s
+            _add_outer(hl, B[p], mub / (s * s))
         if Ut[p] < np.inf:
             s = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
             if not s > 0.0:
                 return np.inf
             for q in range(3):
-                gl[q] += mu * T_[p, q] / s
-            _add_outer(hl, T_[p], mu / (s * s))
+                gl[q] += mub * T_[p, q] / s
+            _add_outer(hl, T_[p], mub / (s * s))
         i0 = base[p]
         for r in range(3):
             i = i0 + r
@@ -126,9 +135,10 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
 
 
 @njit(cache=True)
-def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc):
+def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, wr):
     """Along dx from x, with every jerk row linearised at x: the slack s0[r] and its
-    rate de[r] (slack(alpha) = s0 - alpha de) of every row, b_p = c[p] and its rate
+    rate de[r] (slack(alpha) = s0 - alpha de) and barrier weight wr[r] of every
+    row, b_p = c[p] and its rate
     dc[p] at every point; returns the number of rows written and alpha_max, the
     first alpha at which a slack or a b_p reaches zero."""
     xl = np.zeros(3)
@@ -156,6 +166,8 @@ def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc):
                 de[r] = dlv + tdc
                 s0[r + 1] = rr + lv
                 de[r + 1] = -dlv + tdc
+                wr[r] = 1.0
+                wr[r + 1] = 1.0
                 r += 2
             Ak = Al[p, k]
             if Ak < np.inf:
@@ -165,14 +177,18 @@ def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc):
                 de[r] = dlv
                 s0[r + 1] = Ak + lv
                 de[r + 1] = -dlv
+                wr[r] = 1.0
+                wr[r + 1] = 1.0
                 r += 2
         if U[p] < np.inf:
             s0[r] = U[p] - cp
             de[r] = dcp
+            wr[r] = BOX_WEIGHT
             r += 1
         if Ut[p] < np.inf:
             s0[r] = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
             de[r] = T_[p, 0] * dl[0] + T_[p, 1] * dl[1] + T_[p, 2] * dl[2]
+            wr[r] = BOX_WEIGHT
             r += 1
     for q in range(r):
         if de[q] > 0.0:
@@ -181,7 +197,7 @@ def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc):
 
 
 @njit(cache=True)
-def line_derivs(alpha, nr, s0, de, w, c, dc, mu):
+def line_derivs(alpha, nr, s0, de, wr, w, c, dc, mu):
     """phi'(alpha) and phi''(alpha) from the arrays of :func:`line_rows` (phi is
     convex along the line)."""
     d1 = 0.0
@@ -195,8 +211,8 @@ def line_derivs(alpha, nr, s0, de, w, c, dc, mu):
     for q in range(nr):
         s = s0[q] - alpha * de[q]
         t = de[q] / s
-        d1 += mu * t
-        d2 += mu * t * t
+        d1 += mu * wr[q] * t
+        d2 += mu * wr[q] * t * t
     return d1, d2
 
 

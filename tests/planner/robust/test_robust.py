@@ -98,7 +98,9 @@ def test_circle_holds_feed_below_axis_bounds():
     u = np.linspace(0.2, 0.8, 5001)
     k = plan.kinematics(plan.time_at(u))
     speed = np.linalg.norm(k.velocity, axis=1)
-    np.testing.assert_allclose(speed, F, rtol=1e-6)
+    # the interior point ends inside its boxes by about 1e-5 at its default gap
+    # (kernels.BOX_WEIGHT, interior_point.GAP): the time that costs is 1e-5 of T
+    assert np.all(speed <= F * (1 + LIMIT_RTOL)) and np.all(speed >= F * (1 - 2e-5))
 
 
 def test_circle_with_high_feed_is_limited_by_the_axes():
