@@ -49,6 +49,12 @@ MIN_SPLIT_SPAN = 1e-9
 START_FRACTION = 0.02
 #: re-solves with locally tightened limits before the uniform fallback
 MAX_TIGHTEN = 4
+#: a dense check whose worst ratio is at most 1 + RESOLVE_FROM is answered by the
+#: uniform scaling alone (it costs at most 2/3 of this in T, for jerk); above it the
+#: offending intervals are tightened and the problem solved again.  Measured on
+#: benchmarks/bench_robust.py's 12,000-span case after the first solve: 2 of 24,313
+#: intervals at 1 + 1e-4 (jerk) and 13 at 1 + 1e-6 (feed)
+RESOLVE_FROM = 2e-4
 #: refinement rounds: intervals whose densely checked worst ratio stays below
 #: SLACK_SPLIT (where the active constraint switches: the time-optimal motion is
 #: bang-bang, some limit is active almost everywhere) are halved and the problem
@@ -192,7 +198,7 @@ def _plan_curve(path, limits, constraints):
         measured = measure(path, timing, limits, constraints, checked)
         checked = (timing,) + measured
         bad = measured[0] > 1.0
-        if not np.any(bad):
+        if not np.any(measured[0] > 1.0 + RESOLVE_FROM):
             break
         measured = None
         grid, factor = _split(grid, tightened(factor, checked[1], PLAN_MARGIN), bad)

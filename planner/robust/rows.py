@@ -16,9 +16,10 @@ and the path constraints (boxes on b)
 
 Points: on every interior interval j, the RHO with the path derivatives of the
 interval's own polynomial piece (one-sided at knots: VSC2).  The jerk rows are
-written at rho = 0, 1/2, 1 (b'' jumps at nodes); the acceleration rows and the time
-weights at rho = 0 and 1/2 (and at rho = 1 on the last interior interval), since b,
-b', r', r'' are continuous at nodes; the boxes there and at rho = 1/4, 3/4, each
+written at all of them (b'' jumps at nodes, so both sides of a node have one); the
+acceleration rows and the boxes at rho = 0, 1/4, 1/2, 3/4 (and at rho = 1 on the
+last interior interval), since b, b', r', r'' are continuous at nodes, the time
+weights at rho = 0, 1/2; each box
 with a tangent row b(rho) + b'(rho) h / 4 <= U (the least box over the stretch to the
 next box point): with b(rho) <= U at both ends of a stretch, b <= U holds on the
 whole stretch whether b is convex (below its chord) or concave (below its tangent).  The time proxy is Simpson's rule for
@@ -48,15 +49,17 @@ from .profile import BProfile
 
 #: samples of the start/end piece at which its boxes are taken
 END_PIECE_SAMPLES = 17
-#: points per interior interval: jerk rows at 0, 1/2 and 1, acceleration rows at
-#: 0 and 1/2, boxes also at 1/4 and 3/4 (measured: with boxes at 0 and 1/2 only, the
-#: feed was crossed between them by up to 9e-4 in 2,892 of 4,306 intervals of
-#: benchmarks/bench_robust.py's 2,000-span case)
+#: points per interior interval: jerk rows at all five, acceleration rows and
+#: boxes at 0, 1/4, 1/2, 3/4 (and 1 on the last interval).  Measured on
+#: benchmarks/bench_robust.py: with boxes at 0 and 1/2 only, the feed was crossed
+#: between them by up to 9e-4 in 2,892 of 4,306 intervals (2,000 spans); with jerk
+#: rows at 0, 1/2, 1 only, the jerk by up to 2e-3 in 13 of 24,313 (12,000 spans),
+#: 1e-4 in 2 with all five
 RHO = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
 #: spacing of the box points in rho
 BOX_STEP = 0.25
 #: relative margin of the boxes on b (velocity, feed, chord)
-BOX_MARGIN = 1e-6
+BOX_MARGIN = 5e-6
 
 
 @dataclass(frozen=True)
@@ -156,10 +159,10 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
     f_node = np.where(rho == 0.0, np.minimum(f[j - 1], f[j]), np.where(rho == 1.0, np.minimum(f[j], f[j + 1]), f[j]))
     L = (r3m[:, :, None] * basis.B[:, None, :] + 1.5 * r2m[:, :, None] * basis.D[:, None, :]
          + 0.5 * r1m[:, :, None] * basis.C[:, None, :])
-    Jl = np.where(box_only[:, None], np.inf, limits.jerk[moving][None, :] * f_here[:, None])
+    Jl = limits.jerk[moving][None, :] * f_here[:, None]
     Acc = r2m[:, :, None] * basis.B[:, None, :] + 0.5 * r1m[:, :, None] * basis.D[:, None, :]
     node_rows = ((rho < 1.0) | (j == N - 2)) & ~box_only
-    Al = np.where(node_rows[:, None], limits.acceleration[moving][None, :] * f_node[:, None], np.inf)
+    Al = np.where((node_rows | box_only)[:, None], limits.acceleration[moving][None, :] * f_node[:, None], np.inf)
     Al = np.where(np.isfinite(limits.acceleration[moving])[None, :], Al, np.inf)
     feed = np.where(rho == 0.0,
                     np.minimum(constraints.feed_at(u, "left"), constraints.feed_at(u, "right")),
