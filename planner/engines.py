@@ -31,7 +31,7 @@ from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
 from .plan import NoPlan, Plan
 from .tolerances import LIMIT_RTOL
-from .robust.engine import mandatory_nodes, plan_robust
+from .robust.engine import affine_direction, mandatory_nodes, plan_robust
 from .robust.lower_bound import lower_bound
 
 #: the certified lower bound is taken on the robust engine's mandatory nodes and at
@@ -71,8 +71,12 @@ def plan_segment(path: PiecewisePolyPath, limits: AxisLimits,
     """Plan one segment rest to rest with the chosen engine (see module docstring),
     with its certified lower bound."""
     plan = _plan_with(path, limits, constraints, engine)
-    grid = np.union1d(mandatory_nodes(path, constraints), np.linspace(0.0, 1.0, LOWER_BOUND_INTERVALS + 1))
-    return replace(plan, lower_bound=lower_bound(path, limits, constraints, grid).T_lower)
+    line = affine_direction(path)
+    if line is not None and constraints.feed is not None and np.unique(constraints.feed).size > 1:
+        line = None
+    grid = None if line is not None else np.union1d(mandatory_nodes(path, constraints),
+                                                     np.linspace(0.0, 1.0, LOWER_BOUND_INTERVALS + 1))
+    return replace(plan, lower_bound=lower_bound(path, limits, constraints, grid, line).T_lower)
 
 
 def _plan_with(path, limits, constraints, engine):

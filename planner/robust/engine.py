@@ -30,12 +30,11 @@ from ..limits import AxisLimits, PathConstraints
 from ..path import AXES, PiecewisePolyPath
 from ..plan import Plan, PlanPiece
 from ..scurve import LineTiming, SCurve, line_limits
-from . import interior_point
-from .dense_check import measure, pieces, scaled_to_limits, tightened
 from .grid import build_grid, even_points
 from .phase_timing import PhaseTiming
-from .rows import build_rows
-from .warm_start import from_timing, start_point
+
+# The modules below compile with numba; they are imported on the first curved
+# segment (:func:`_core`), so that a program of straight lines starts without numba.
 
 #: the rows plan against limits reduced by this relative margin
 PLAN_MARGIN = 2e-4
@@ -164,18 +163,33 @@ def _split(grid, factor, mask):
     return new_grid, factor[iv]
 
 
+def _core():
+    """The numba-compiled part of the engine (imported on first use)."""
+    from . import dense_check, interior_point, rows, warm_start
+
+    return dense_check, interior_point, rows, warm_start
+
+
+def measure(path, timing, limits, constraints, previous=None):
+    """:func:`.dense_check.measure`."""
+    return _core()[0].measure(path, timing, limits, constraints, previous)
+
+
 def _solve(path, limits, constraints, grid, factor, previous=None):
     """One interior-point solve on ``grid``: (PhaseTiming, IPResult)."""
-    rows = build_rows(path, limits, constraints, grid, factor, PLAN_MARGIN)
+    _, interior_point, rows_mod, warm_start = _core()
+    rows = rows_mod.build_rows(path, limits, constraints, grid, factor, PLAN_MARGIN)
     if previous is None:
-        res = interior_point.solve(rows, start_point(path, limits, constraints, grid, factor, rows))
+        res = interior_point.solve(rows, warm_start.start_point(path, limits, constraints, grid, factor, rows))
     else:
-        res = interior_point.solve(rows, from_timing(rows, previous), mu_start=interior_point.RESTART_MU)
+        res = interior_point.solve(rows, warm_start.from_timing(rows, previous),
+                                   mu_start=interior_point.RESTART_MU)
     b, d = rows.profile.nodes(res.x)
     return PhaseTiming(grid, b, d), res
 
 
 def _plan_curve(path, limits, constraints):
+    dense_check = _core()[0]
     us = end_piece_estimate(path, limits, constraints, False)
     ue = end_piece_estimate(path, limits, constraints, True)
     grid = build_grid(mandatory_nodes(path, constraints), HMAX, us, ue)
@@ -201,13 +215,15 @@ def _plan_curve(path, limits, constraints):
         if not np.any(measured[0] > 1.0 + RESOLVE_FROM):
             break
         measured = None
-        grid, factor = _split(grid, tightened(factor, checked[1], PLAN_MARGIN), bad)
+        grid, factor = _split(grid, dense_check.tightened(factor, checked[1], PLAN_MARGIN), bad)
         timing, res = _solve(path, limits, constraints, grid, factor, previous=timing)
         steps, solves, converged = steps + res.steps, solves + 1, converged and res.converged
         rounds.append(int(bad.sum()))
-    timing = scaled_to_limits(path, timing, limits, constraints, measured, checked, notes, "interior point")
+    timing = dense_check.scaled_to_limits(path, timing, limits, constraints, measured, checked, notes,
+                                          "interior point")
     report = CurveReport(grid.size - 1, steps, solves, converged, tuple(rounds))
-    return Plan(path, timing, "robust", pieces(path, timing, limits, constraints), (report.note(),) + tuple(notes))
+    return Plan(path, timing, "robust", dense_check.pieces(path, timing, limits, constraints),
+                (report.note(),) + tuple(notes))
 
 
 __all__ = ["plan_robust", "measure", "AXES"]

@@ -14,6 +14,8 @@ docs/design/robust-engine.md gives the argument in full):
   one switch of the jerk), 1/32 (both at rest: the S-curve).  With acceleration and
   velocity limits also tau >= 2 sqrt(D / A) and tau >= D / V; a piece from rest to
   rest gets the exact S-curve time.  T_axes = max over axes of the sum over pieces.
+  An axis moves no faster than the path, so the largest feed caps V_k too.  An affine
+  line is 1-D under the path limits: its S-curve time is the bound (and the plan).
 * ``T_accel`` (:func:`envelope_bound`): the acceleration, velocity and feed rows
   without jerk.  On each grid interval, interval bounds of r_k' and r_k'' (Taylor
   at the midpoint with every higher term bounded) give an upper bound W_i on
@@ -36,8 +38,7 @@ from math import factorial
 
 import numpy as np
 
-from . import kernels
-from ..scurve import SCurve
+from ..scurve import SCurve, line_limits
 
 #: max of integral x' over [0, 1] with x'(0) = x''(0) = 0, x'(1) = 0, |x'''| <= 1:
 #: jerk +1 until t1 = 1 - 1/sqrt(2), then -1 (checked against an LP: 0.0488155)
@@ -58,8 +59,15 @@ class LowerBound:
         return max(self.T_axes, self.T_accel)
 
 
-def lower_bound(path, limits, constraints, grid) -> LowerBound:
-    return LowerBound(axis_bound(path, limits), envelope_bound(path, limits, constraints, grid))
+def lower_bound(path, limits, constraints, grid, line_direction=None) -> LowerBound:
+    """Both bounds on ``grid``.  For an affine line (``line_direction`` = p1 - p0, one
+    feed) the motion is 1-D under the path limits of :func:`.scurve.line_limits`,
+    whose time-optimal rest-to-rest motion is the S-curve: T_axes is its time."""
+    if line_direction is not None:
+        feed = float(np.max(constraints.feed)) if constraints.feed is not None else np.inf
+        V, A, J = line_limits(line_direction, limits.velocity, limits.acceleration, limits.jerk, feed)
+        return LowerBound(SCurve.plan(float(np.linalg.norm(line_direction)), V, A, J).duration, 0.0)
+    return LowerBound(axis_bound(path, limits, constraints), envelope_bound(path, limits, constraints, grid))
 
 
 # -- each axis alone -------------------------------------------------------------------
@@ -101,16 +109,19 @@ def _piece_time(D, J, A, V, rest0, rest1):
     return t
 
 
-def axis_bound(path, limits) -> float:
-    """T_axes of the module docstring."""
+def axis_bound(path, limits, constraints) -> float:
+    """T_axes of the module docstring; an axis moves no faster than the path, so the
+    largest programmed feed caps every axis velocity too."""
+    fmax = float(np.max(constraints.feed)) if constraints.feed is not None else np.inf
     best = 0.0
     for k in np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]:
         e = np.concatenate([[0.0], _extrema(path, k), [1.0]])
         x = path(e)[:, k]
         D = np.abs(np.diff(x))
         n = D.size
-        T = sum(_piece_time(D[i], limits.jerk[k], limits.acceleration[k], limits.velocity[k],
-                            i == 0, i == n - 1) for i in range(n))
+        V = min(float(limits.velocity[k]), fmax)
+        T = sum(_piece_time(D[i], limits.jerk[k], limits.acceleration[k], V, i == 0, i == n - 1)
+                for i in range(n))
         best = max(best, T)
     return float(best)
 
@@ -149,6 +160,8 @@ def envelope_bound(path, limits, constraints, grid) -> float:
     box = np.where(np.isnan(box), np.inf, box)
     W = box.copy()
     if np.any(np.isfinite(slope_a)):
+        from . import kernels  # numba, on first use
+
         W = np.minimum(W, kernels.envelope(h, box, slope_a, fwd_c))
         W = np.minimum(W, kernels.envelope(h[::-1].copy(), box[::-1].copy(), slope_a[::-1].copy(),
                                            bwd_c[::-1].copy())[::-1])
