@@ -1,12 +1,16 @@
-"""Robust engine: planning time and peak memory against path length (knot spans).
+"""Robust engine: planning time, Newton steps and peak memory against grid size.
 
-Run by hand:  python3 benchmarks/bench_robust.py [--method discrete|slp|auto] [spans ...]
-Each size runs in a fresh subprocess so that its peak RSS is its own.  The default
-method is "discrete" (the fast path, jerkpost.planner.robust.discrete); "slp" times the sequential LP.  The curve is
-a seeded smooth 3-D wiggle through points 1 mm apart (cubic interpolating B-spline,
-chord-length parameter); all limits on: jerk 5e4 mm/s^3, acceleration 2e3 mm/s^2,
-velocity 300 mm/s per axis, a programmed feed that changes every 1/5 of the path
-(60, 120, 40, 100, 80 mm/s), chord error 1 um at Ts = 1 ms.
+Run by hand:  python3 benchmarks/bench_robust.py [spans ...]
+
+Each size runs in a fresh subprocess, so that its start-up and its peak RSS are its
+own.  Start-up is reported apart from planning: ``import`` (jerkpost with numba),
+``first plan`` (a 50-span plan: loading the cached numba kernels, or compiling them
+the first time) and then ``plan`` (the timed plan).  The curve is a seeded smooth 3-D
+wiggle through points 1 mm apart (cubic interpolating B-spline, chord-length
+parameter); all limits on: jerk 5e4 mm/s^3, acceleration 2e3 mm/s^2, velocity 300
+mm/s per axis, a programmed feed that changes every 1/5 of the path (60, 120, 40, 100,
+80 mm/s), chord error 1 um at Ts = 1 ms.  ``jerk share``: the share of the planned
+time during which a jerk limit is the active one (PlanPiece.limit).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import numpy as np
 # run from a checkout without installing: the repository root first
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-DEFAULT_SIZES = (100, 1000, 5000, 20000, 100000)
+DEFAULT_SIZES = (500, 2000, 12000, 50000, 200000, 500000)
 
 
 def make_case(spans: int, seed: int = 1234):
@@ -46,42 +50,51 @@ def make_case(spans: int, seed: int = 1234):
     return path, limits, pc
 
 
-def run_one(spans: int, method: str = "discrete") -> dict:
+def run_one(spans: int) -> dict:
+    t0 = time.perf_counter()
     from jerkpost.planner.robust.engine import plan_robust
+    from jerkpost.planner.robust.lower_bound import bound_grid, lower_bound
 
+    t_import = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plan_robust(*make_case(50))
+    t_first = time.perf_counter() - t0
     path, limits, pc = make_case(spans)
     t0 = time.perf_counter()
-    plan = plan_robust(path, limits, pc, method=method)
+    plan = plan_robust(path, limits, pc)
     t_plan = time.perf_counter() - t0
     t0 = time.perf_counter()
-    plan.state(np.linspace(0, plan.duration, 10**6))
-    t_eval = time.perf_counter() - t0
+    bound = lower_bound(path, limits, pc, bound_grid(plan.timing.u)).T_lower
+    t_bound = time.perf_counter() - t0
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    return {"spans": path.n_pieces, "length_mm": round(path.length(), 1), "plan_s": round(t_plan, 2),
-            "eval_1e6_s": round(t_eval, 2), "T_s": round(plan.duration, 4), "peak_rss_mb": round(peak_mb, 1),
-            "notes": plan.notes[0]}
+    jerk_time = sum(p.t1 - p.t0 for p in plan.pieces if p.limit == "jerk")
+    note = plan.notes[0]
+    steps = int(note.split(" Newton steps")[0].rsplit(" ", 1)[1]) if "Newton" in note else 0
+    return {"spans": path.n_pieces, "intervals": plan.timing.n, "import_s": round(t_import, 2),
+            "first_plan_s": round(t_first, 2), "plan_s": round(t_plan, 3), "bound_s": round(t_bound, 3),
+            "steps": steps, "T_s": round(plan.duration, 4), "gap": round(plan.duration / bound, 4),
+            "jerk_share": round(jerk_time / plan.duration, 3), "peak_rss_mb": round(peak_mb, 1),
+            "notes": "; ".join(plan.notes)}
 
 
 def main(argv):
-    method = "discrete"
-    if argv[:1] == ["--method"]:
-        method, argv = argv[1], argv[2:]
     if argv and argv[0] == "--one":
-        print(json.dumps(run_one(int(argv[1]), argv[2] if len(argv) > 2 else method)))
+        print(json.dumps(run_one(int(argv[1]))))
         return
     sizes = [int(a) for a in argv] or DEFAULT_SIZES
-    print(f"method: {method}")
-    print("| spans | length mm | plan s | s per 1000 spans | 10^6 samples s | T s | peak RSS MB |")
-    print("|---|---|---|---|---|---|---|")
+    print("| spans | intervals | import s | first plan s | plan s | us per interval | Newton steps | "
+          "T s | T / T_lower | jerk share | peak RSS MB |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in sizes:
-        out = subprocess.run([sys.executable, __file__, "--one", str(n), method], capture_output=True,
-                             text=True)
+        out = subprocess.run([sys.executable, __file__, "--one", str(n)], capture_output=True, text=True)
         if out.returncode != 0:
             print(f"| {n} | failed: {out.stderr.strip().splitlines()[-1]} |")
             continue
         r = json.loads(out.stdout)
-        print(f"| {r['spans']} | {r['length_mm']} | {r['plan_s']} | {1000 * r['plan_s'] / r['spans']:.2f} | "
-              f"{r['eval_1e6_s']} | {r['T_s']} | {r['peak_rss_mb']} |", flush=True)
+        print(f"| {r['spans']} | {r['intervals']} | {r['import_s']} | {r['first_plan_s']} | {r['plan_s']} | "
+              f"{1e6 * r['plan_s'] / r['intervals']:.1f} | {r['steps']} | {r['T_s']} | {r['gap']} | "
+              f"{r['jerk_share']} | {r['peak_rss_mb']} |", flush=True)
+        print(f"<!-- {r['notes']} -->", flush=True)
 
 
 if __name__ == "__main__":

@@ -46,7 +46,8 @@ def run_one(path: Path, machine: str, timeout: float, tmp: Path) -> str:
         return f"{name}: ERROR (exit {p.returncode}): {p.stderr.strip().splitlines()[-1][:300]}"
     r = json.loads(rep.read_text())
     ct = r["cycle_time"]
-    parts = [f"{name}: ok in {wall:.1f} s: planned {ct['planned_s']:.4g} s, programmed {ct['programmed_s']:.4g} s, "
+    bound = f", lower bound {ct['T_lower_s']:.4g} s (gap {ct['gap']:.4f})" if ct.get("gap") else ""
+    parts = [f"{name}: ok in {wall:.1f} s: planned {ct['planned_s']:.4g} s{bound}, programmed {ct['programmed_s']:.4g} s, "
              f"{r['segments']['feed']} feed + {r['segments']['rapid']} rapid segments, "
              f"max deviation {r['max_deviation']['mm']:.3g} mm"]
     if shutil.which("rs274"):

@@ -32,11 +32,7 @@ from .path import PiecewisePolyPath
 from .plan import NoPlan, Plan
 from .tolerances import LIMIT_RTOL
 from .robust.engine import affine_direction, mandatory_nodes, plan_robust
-from .robust.lower_bound import lower_bound
-
-#: the certified lower bound is taken on the robust engine's mandatory nodes and at
-#: least this many even intervals
-LOWER_BOUND_INTERVALS = 4096
+from .robust.lower_bound import bound_grid, lower_bound
 
 ENGINES = ("auto", "exact", "robust")
 
@@ -74,8 +70,7 @@ def plan_segment(path: PiecewisePolyPath, limits: AxisLimits,
     line = affine_direction(path)
     if line is not None and constraints.feed is not None and np.unique(constraints.feed).size > 1:
         line = None
-    grid = None if line is not None else np.union1d(mandatory_nodes(path, constraints),
-                                                     np.linspace(0.0, 1.0, LOWER_BOUND_INTERVALS + 1))
+    grid = None if line is not None else bound_grid(mandatory_nodes(path, constraints))
     return replace(plan, lower_bound=lower_bound(path, limits, constraints, grid, line).T_lower)
 
 

@@ -118,15 +118,17 @@ def measure(path, timing, limits, constraints, previous=None):
 
 
 def node_mismatch(timing) -> np.ndarray:
-    """Per interval, whether the time-domain law disagrees with the nodes: state(t)
-    at the interval's end time must give the node's u and v = sqrt(b) (to NODE_RTOL
-    of the interval width and of the largest v).  An interval whose time was solved
-    on a wrong branch fails here."""
-    st = timing.state(timing.t[1:])
+    """Per interval, whether the time-domain law disagrees with the nodes: the closed
+    form of each interior interval, run from its start node for its duration, must
+    end on the next node (u and v = sqrt(b) to NODE_RTOL of the interval width and
+    of the largest v).  An interval whose time was solved on a wrong branch fails."""
+    bad = ~np.isfinite(timing.durations)
+    i = np.arange(1, timing.n - 1)
+    w, v, _, _ = timing._interior_state(i, timing.durations[i])
     vmax = float(np.max(timing.v_node)) or 1.0
-    bad_u = np.abs(st.u - timing.u[1:]) > NODE_RTOL * np.maximum(timing.h, 1e-300) + 1e-15
-    bad_v = np.abs(st.v - timing.v_node[1:]) > NODE_RTOL * vmax
-    return bad_u | bad_v | ~np.isfinite(timing.durations)
+    bad[i] |= np.abs(w - timing.h[i]) > NODE_RTOL * timing.h[i] + 1e-15
+    bad[i] |= np.abs(v - timing.v_node[i + 1]) > NODE_RTOL * vmax
+    return bad
 
 
 def tightened(factor: np.ndarray, ratio: np.ndarray, margin: float) -> np.ndarray:

@@ -59,6 +59,25 @@ class LowerBound:
         return max(self.T_axes, self.T_accel)
 
 
+#: the bound's grid: these many even intervals, and geometric ladders of END_LADDER
+#: points from 1e-10 to END_REACH at both ends (where b -> 0 and the per-interval
+#: bound is loosest: on a line with A and V, 4,096 even intervals give 0.986 of the
+#: acceleration-only time, with the ladders 0.998)
+EVEN_INTERVALS = 4096
+END_LADDER = 400
+END_REACH = 0.05
+
+
+def bound_grid(nodes=None) -> np.ndarray:
+    """The grid of :func:`lower_bound`: ``nodes`` (e.g. the knots), even intervals and
+    the end ladders."""
+    e = np.geomspace(1e-10, END_REACH, END_LADDER)
+    parts = [np.linspace(0.0, 1.0, EVEN_INTERVALS + 1), e, 1.0 - e]
+    if nodes is not None:
+        parts.append(np.asarray(nodes, dtype=float))
+    return np.unique(np.clip(np.concatenate(parts), 0.0, 1.0))
+
+
 def lower_bound(path, limits, constraints, grid, line_direction=None) -> LowerBound:
     """Both bounds on ``grid``.  For an affine line (``line_direction`` = p1 - p0, one
     feed) the motion is 1-D under the path limits of :func:`.scurve.line_limits`,
