@@ -103,7 +103,7 @@ def test_dense_check_kernel_bounds_the_sampled_ratios():
     plan = engine.plan_robust(path, lim, pc)
     tm = plan.timing
     got = dense_check._measure_chunk(path, tm, lim, pc, np.arange(tm.n))
-    r, _ = dense_check._ratios(path, tm, lim, pc, np.linspace(0, 1, 33))
+    r, _ = dense_check._ratios(path, tm, lim, pc, np.linspace(0, 1, dense_check.CHECK_POINTS))
     sampled = r.max(axis=(1, 3))
     assert np.all(got >= sampled * (1 - 1e-12) - 1e-15)
     assert np.max(got.max(axis=1)) <= 1.0
