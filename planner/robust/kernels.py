@@ -482,43 +482,50 @@ def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, J
 def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, J, A, V, F, eps, Ts,
                  points, zoom_from, zooms):
     """Per interval in ``ivs``, the worst ratio of each kind (shape (len(ivs), 5)) over
-    ``points`` even samples, then ``zooms`` times over 9 samples around the worst one
-    (each time 4x closer) where the samples reach ``zoom_from``."""
+    ``points`` even samples, then around every local maximum of a kind's samples
+    that reaches ``zoom_from``, ``zooms`` times over 9 samples (each time 4x closer)
+    around the best of the previous ones.  (Zooming around the worst sample alone
+    missed a peak 3e-5 above the limit between two samples that were both at the
+    rows' 1 - 2e-4, because another sample of the interval was 1e-7 higher.)"""
     N = u.size - 1
     out = np.zeros((ivs.size, 5))
     tmp = np.empty(5)
     r1 = np.empty(3)
     r2 = np.empty(3)
     r3 = np.empty(3)
+    coarse = np.empty((points, 5))
     for q in range(ivs.size):
         i = ivs[q]
         h = u[i + 1] - u[i]
-        best = -1.0
-        brho = 0.0
         for m in range(points):
             rho = m / (points - 1)
             uu = u[i + 1] if m == points - 1 else u[i] + rho * h
             _ratios_at(coeffs, breaks, pieces[i], i, N, uu, u[i], b[i], d[i], k[i], K0, K1, s0, s1,
                        J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
             for c in range(5):
+                coarse[m, c] = tmp[c]
                 out[q, c] = max(out[q, c], tmp[c])
-                if tmp[c] > best:
-                    best = tmp[c]
-                    brho = rho
-        if best < zoom_from:
-            continue
-        step = 1.0 / (points - 1)
-        for z in range(zooms):
-            centre = brho
-            best = -1.0
-            for m in range(9):
-                rho = min(max(centre + step * (m - 4) / 4.0, 0.0), 1.0)
-                _ratios_at(coeffs, breaks, pieces[i], i, N, u[i] + rho * h, u[i], b[i], d[i], k[i],
-                           K0, K1, s0, s1, J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
-                for c in range(5):
-                    out[q, c] = max(out[q, c], tmp[c])
-                    if tmp[c] > best:
-                        best = tmp[c]
-                        brho = rho
-            step /= 4.0
+        for c in range(5):
+            if out[q, c] < zoom_from:
+                continue
+            for m in range(points):
+                v = coarse[m, c]
+                if v < zoom_from or (m > 0 and coarse[m - 1, c] > v) or (m < points - 1 and coarse[m + 1, c] > v):
+                    continue
+                step = 1.0 / (points - 1)
+                centre = m / (points - 1)
+                for z in range(zooms):
+                    best = -1.0
+                    bc = centre
+                    for mm in range(9):
+                        rho = min(max(centre + step * (mm - 4) / 4.0, 0.0), 1.0)
+                        _ratios_at(coeffs, breaks, pieces[i], i, N, u[i] + rho * h, u[i], b[i], d[i], k[i],
+                                   K0, K1, s0, s1, J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
+                        for cc in range(5):
+                            out[q, cc] = max(out[q, cc], tmp[cc])
+                        if tmp[c] > best:
+                            best = tmp[c]
+                            bc = rho
+                    centre = bc
+                    step /= 4.0
     return out

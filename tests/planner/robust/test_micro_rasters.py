@@ -47,20 +47,23 @@ def test_every_segment_holds_every_limit_and_its_bound(job):
 
 
 @pytest.mark.slow
-def test_within_one_percent_of_the_slp_on_the_same_grid(job):
+def test_within_one_percent_of_the_slp_on_the_same_grid(job, monkeypatch):
+    """On a coarser grid than the default (the SLP's LPs grow too slow beyond about
+    1,500 intervals), the interior point's plan against the SLP's on that grid."""
     sys.path.insert(0, str(BENCHMARKS / "slp_oracle"))
     from windowing import solve_windows
 
+    monkeypatch.setattr(engine, "HMAX", 1.0 / 300.0)
+    monkeypatch.setattr(engine, "SPAN_PARTS", 1)
     checked = 0
-    for seg, plan in _feed_segments(job):
-        if plan.notes and plan.notes[0].startswith("closed-form"):
-            continue
+    for seg, _ in _feed_segments(job):
         pc = seg.constraints(None, None)
+        plan = engine.plan_robust(seg.path, LIMITS, pc)
+        if plan.notes[0].startswith("closed-form"):
+            continue
         grid = plan.timing.u
-        if grid.size > 1500:
-            continue  # the SLP's LPs grow too slow beyond this
         b, d, _ = solve_windows(seg.path, LIMITS, pc, grid, np.ones(grid.size - 1), engine.PLAN_MARGIN)
         T_slp = PhaseTiming(grid, b, d).duration
-        assert plan.duration <= 1.01 * T_slp, (plan.duration, T_slp)
+        assert plan.duration <= 1.01 * T_slp, (plan.duration, T_slp, grid.size)
         checked += 1
     assert checked
