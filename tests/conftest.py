@@ -5,9 +5,7 @@ the same examples; set HYPOTHESIS_PROFILE=explore for fresh random examples.
 """
 
 import os
-import shutil
 
-import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -19,8 +17,3 @@ settings.register_profile(
 settings.register_profile("explore", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
-
-requires_rs274 = pytest.mark.skipif(
-    shutil.which("rs274") is None,
-    reason="LinuxCNC's rs274 interpreter is not installed (Debian package linuxcnc-uspace)",
-)

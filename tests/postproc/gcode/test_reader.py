@@ -342,14 +342,24 @@ def test_g62_nurbs():
     assert p.motions[-1].start.tolist() == [30, 10, 1]
 
 
-def test_butterfly_corpus_shape():
-    from pathlib import Path
-    path = Path("/work/shared/corpus/linuxcnc__nc_files__nurbs__G6__Curva_Farfalla_n1.ngc")
-    if not path.exists():
-        pytest.skip("shared corpus not present")
-    m = [x for x in read_file(path).motions if x.kind == "nurbs"][0]
-    assert len(m.geometry.control) == 51 and m.geometry.degree == 4
-    assert 340 < m.geometry.length < 375  # the corpus README says about 358 mm
+def test_g62_degree_four_closed_curve_shape():
+    """A closed order-5 (degree 4) G6.2 curve with 11 weighted control points, the form of
+    the butterfly curve feed-rate planners are benchmarked on: every control point, the
+    degree, the clamped knots, and the curve through its first and last control point."""
+    ctrl = [(10 * np.cos(a), 6 * np.sin(2 * a), 0.0) for a in np.linspace(0, 2 * np.pi, 11)]
+    ctrl[-1] = ctrl[0]
+    knots = [0] * 5 + [1, 2, 3, 4, 5, 6] + [7] * 5
+    lines = [f"G6.2 P5 K{knots[0]} X{ctrl[0][0]:.6f} Y{ctrl[0][1]:.6f} R1"]
+    for k, c in zip(knots[1:], ctrl[1:]):
+        lines.append(f"K{k} X{c[0]:.6f} Y{c[1]:.6f} R{1.5 if k % 2 else 1}")
+    lines += [f"K{k}" for k in knots[len(ctrl):]]
+    text = HEAD + f"G0 X{ctrl[0][0]:.6f} Y{ctrl[0][1]:.6f}\nF600\n" + "\n".join(lines) + "\nG1 X0\n"
+    m = [x for x in read_program(text, "g6.ngc").motions if x.kind == "nurbs"][0]
+    g = m.geometry
+    assert len(g.control) == 11 and g.degree == 4
+    assert g.knots.tolist() == knots
+    np.testing.assert_allclose(g.evaluate(np.array(1.0)), g.evaluate(np.array(0.0)), atol=1e-6)
+    assert g.length > 2 * 12.0  # it goes round: longer than twice the widest chord
 
 
 # ------------------------------------------------------------------ Nurbs evaluation

@@ -363,7 +363,7 @@ def test_speed_is_uniform_on_mixed_segment():
 # ----------------------------------------------------------------------------------
 # through the reader, and every fixture
 # ----------------------------------------------------------------------------------
-gcode_reader = pytest.importorskip("jerkpost.postproc.gcode.reader")
+from jerkpost.postproc.gcode import reader as gcode_reader  # noqa: E402
 
 GCODE = """G21 G90 G17 G64 F600
 G0 X0 Y0 Z0
@@ -407,15 +407,15 @@ def test_read_program_end_to_end_rules():
         check_c2(seg)
 
 
-FIXTURES = sorted(glob.glob(os.path.join(ROOT, "fixtures", "**", "*.ngc"), recursive=True))
+#: every fixture program except the ones written to be refused (``bad_*.ngc``, whose
+#: messages the reader tests check): each must read, so a wrong refusal fails here
+FIXTURES = sorted(p for p in glob.glob(os.path.join(ROOT, "fixtures", "**", "*.ngc"), recursive=True)
+                  if not os.path.basename(p).startswith("bad_"))
 
 
 @pytest.mark.parametrize("path", FIXTURES, ids=[os.path.relpath(p, ROOT) for p in FIXTURES])
 def test_every_fixture_within_tolerance_both_ways(path):
-    try:
-        prog = gcode_reader.read_file(path)
-    except InputError:
-        pytest.skip("the reader refuses this fixture (a reader test checks the message)")
+    prog = gcode_reader.read_file(path)
     for seg in segments_of(build_segments(prog)):
         check_within(seg)
         check_c2(seg)

@@ -273,7 +273,6 @@ def test_bad_options(tmp_path):
 
 
 def test_program_option_reads_gcode(tmp_path):
-    pytest.importorskip("jerkpost.postproc.gcode.reader")
     t, pos, _ = _scurve_samples()
     csv = _write_csv(tmp_path / "s.csv", t, pos, "%.12g")
     end = START + D * DIRECTION
