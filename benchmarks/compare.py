@@ -1,4 +1,4 @@
-"""jerkpost against the tangential S-curve baseline, side by side (issue 6).
+"""jerkpost against the tangential S-curve baseline, side by side.
 
     python3 benchmarks/compare.py [--out benchmarks/results] [--only NAME ...] [--no-reference]
 

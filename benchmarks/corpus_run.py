@@ -1,4 +1,5 @@
-"""Run every program of ../shared/corpus/ as a user would and check what comes out.
+"""Run every program of a corpus of real G-code (default: ``../shared/corpus`` next to the
+repository, programs written by others) as a user would, and check what comes out.
 
     python3 benchmarks/corpus_run.py [--timeout 600] [--machine linuxcnc_scurve] [FILES...]
 

@@ -14,7 +14,7 @@ Two limit sets per curve (``cases()``):
   feed cap (on some curves a feed that changes inside the segment).
 
 Machine-scale curves (mm) use the LinuxCNC S-curve sample configuration of
-``shared/design/machines.md`` (J 10,000 mm/s^3, A 1,000 mm/s^2) with the Y and Z axes lighter than X so that
+``docs/design/machines.md`` (J 10,000 mm/s^3, A 1,000 mm/s^2) with the Y and Z axes lighter than X so that
 the axes differ, axis velocities of 200/150/100 mm/s and a feed of 180 mm/s
 (F10800), so that on the larger curves the feed and the axis velocities bind at
 different places; the paper's dimensionless example keeps Jx = Jy = 1.

@@ -6,7 +6,7 @@ curve (:class:`jerkpost.planner.path.PiecewisePolyPath`) and the limit objects
 tool, not a runtime dependency: it needs CasADi (``pip install casadi``, which ships
 IPOPT with MUMPS).
 
-Method (design README, "Answers known in advance")
+Method (docs/design/exact-engine.md, "Answers known in advance")
 ----------------------------------------------------
 The path is cut into *phases* at every knot (VSC2, where r''' jumps) and at every
 feed-block boundary.  Each phase p has a free duration T_p and a uniform time grid of

@@ -9,7 +9,7 @@
   with "closed-form S-curve".
 * ``"auto"`` (default): the exact engine when the segment has jerk limits only and no
   chord-error constraint, has at most ``EXACT_AUTO_MAX_PIECES`` knot spans (the exact
-  engine costs seconds per bottleneck: greedy-findings.md, lesson 8), that engine
+  engine costs seconds per bottleneck: docs/design/exact-engine.md), that engine
   returns a plan, and the plan's path speed stays within the programmed feed
   (checked densely: the exact engine does not know feeds, so a feed that never
   binds does not force the robust engine); the robust engine otherwise (also when

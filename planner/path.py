@@ -201,7 +201,7 @@ class PiecewisePolyPath:
 
     def reversed(self) -> "PiecewisePolyPath":
         """The same curve run backwards: r(1 - u).  The backward pass of the greedy
-        algorithm is the forward pass on this path (design README, section 3.4)."""
+        algorithm is the forward pass on this path (paper section 3.4)."""
         m, deg = self.n_pieces, self.degree
         new_breaks = 1.0 - self._breaks[::-1]
         coeffs = np.empty_like(self._coeffs)

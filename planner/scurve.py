@@ -16,7 +16,7 @@ acceleration half, a symmetric profile, whose distance is vp * (2 Tj + Ta) / 2):
   vp = (-A^2/J + sqrt(A^4/J^2 + 4 D A)) / 2 (root of vp^2/A + vp A/J = D), Tv = 0.
 * 4 phases (3 when the two middle -J phases are counted as one): neither reached,
   vp = (D sqrt(J) / 2)^(2/3), Tj = sqrt(vp/J) = (D / (2 J))^(1/3), T = 4 Tj
-  = (32 D / J)^(1/3) (design README, "Answers known in advance").
+  = (32 D / J)^(1/3) (docs/design/exact-engine.md, "Answers known in advance").
 
 Straight segments and rapids use it: a line's axes move in proportion to the unit
 direction t, so the path limits are min over axes of limit_k / |t_k|

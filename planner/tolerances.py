@@ -9,7 +9,7 @@ LIMIT_RTOL = 1e-6
 
 #: Relative slack in event functions so that the axis that just became the control
 #: axis (sitting exactly on its bound) does not re-trigger at once
-#: (greedy-findings.md, lesson 6).
+#: (docs/design/exact-engine.md, bookkeeping).
 EVENT_RTOL = 1e-9
 
 #: Knots closer than this (in u) are merged when a path is built.

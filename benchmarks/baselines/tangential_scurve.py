@@ -1,6 +1,6 @@
 """Baseline: the tangential S-curve planning of today's jerk-limited controllers.
 
-This is the planner jerkpost is compared with (issue 6), modelled on the documented
+This is the planner jerkpost is compared with side by side, modelled on the documented
 behaviour of LinuxCNC 2.10's S-curve planner (``[TRAJ] PLANNER_TYPE = 1`` with one path
 jerk ``MAX_LINEAR_JERK``; per-segment S-curves with a look-ahead that lowers each
 segment's start speed so the next can still slow down; arcs and blends with a speed

@@ -1,5 +1,4 @@
-"""Closed-form bang-bang arcs (paper section 3.2, eqs. 19-27; design README "Arcs in
-closed form") and the timing law made of them.
+"""Closed-form bang-bang arcs (paper section 3.2, eqs. 19-27; docs/design/exact-engine.md) and the timing law made of them.
 
 While axis k holds j_k = sigma J_k, that axis moves as a cubic in time,
 
@@ -15,7 +14,7 @@ anchor.  u(t) is the root of r_k(u) = r_k(t) on the branch where r_k' keeps one 
 Eqs. 19-27 are the same relation with u as the variable (their integration constants
 C1, C2 are functions of the anchor state).  Each arc is evaluated from its own anchor,
 never by accumulating, so a long plan does not drift; where r_k' -> 0 (VSC1) the cubic
-simply reaches its extremum (greedy-findings.md, lesson 4).
+simply reaches its extremum (docs/design/exact-engine.md).
 """
 
 from __future__ import annotations
@@ -230,7 +229,7 @@ class Arc:
 
     def time_reversed(self, T: float) -> "Arc":
         """The same motion run backwards, t -> T - t, on the reversed path r(1 - u):
-        positions unchanged, velocity and jerk change sign (design README, step 3)."""
+        positions unchanged, velocity and jerk change sign (docs/design/exact-engine.md, step 3)."""
         return Arc(T - self.t1, T - self.t0, 1.0 - self.u1, 1.0 - self.u0, self.axis, -self.jerk,
                    T - self.ta, self.xa, -self.xda, self.xdda)
 
@@ -260,7 +259,7 @@ def arc_states(jet: PathJet, t, ta, xa, xda, xdda, jerk, axis, ulo, uhi, u_guess
 
 
 def _param_state(jet, axis, u, Xd, Xdd, jerk, derivs=None):
-    """v, a, s from u and the control-axis cubic (design README "Arcs in closed form")."""
+    """v, a, s from u and the control-axis cubic (docs/design/exact-engine.md, "Arcs in closed form")."""
     if derivs is None:
         _, r1, r2, r3 = jet.axis(axis, u, nmax=3)
     else:

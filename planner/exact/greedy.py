@@ -4,7 +4,7 @@
 bang-bang arcs (:mod:`jerkpost.planner.exact.arcs`) or a :class:`jerkpost.planner.plan.NoPlan` saying where
 and why the greedy rule has no continuation.
 
-Algorithm (design README "The greedy algorithm"; greedy-findings.md lessons):
+Algorithm (docs/design/exact-engine.md):
 
 1. *Forward pass.*  From rest at u = 0 run s = J+ (the control axis is the one whose
    upper bound on s is smallest, eq. 15; it changes where another axis reaches its
@@ -21,7 +21,7 @@ Algorithm (design README "The greedy algorithm"; greedy-findings.md lessons):
    of the VLS; crossing the lower side, stalling (v -> 0) or reaching the end counts as
    too early.  The bracket starts at the last tangency point Q and moves back to
    earlier ones (and to the start) while that is still too late: the latest feasible
-   switch can lie on an earlier arc (design README).  The J- trajectory from the
+   switch can lie on an earlier arc.  The J- trajectory from the
    converged switch point P grazes the upper side at Q (VSC3 tangency, a knot = VSC2, or
    the path end = VSC1): Q is the minimum of a_hi - a along it.  From Q, J+ again.
 3. *Backward pass* = forward pass on ``path.reversed()``.
@@ -38,7 +38,7 @@ not have).  Within _END_ZONE of u = 1 the pass is closed there; the connection (
 replaces that end of each pass by the other pass, and the final check samples the plan.
 
 Where step 1 or 2 finds no continuation (a J+ arc crossing the *lower* side of the VLS,
-the S-curve of greedy-findings.md; a stall; a cascade of ever shorter bottlenecks), the
+the inflection of docs/design/exact-engine.md; a stall; a cascade of ever shorter bottlenecks), the
 engine returns NoPlan.  Every plan is sampled and checked against the limits before it
 is returned; a plan that fails the check is reported as NoPlan, never returned.
 """
@@ -67,7 +67,7 @@ _MAX_BOTTLENECKS = 200
 _MAX_CHATTER = 12  # CASS switches within 1e-3 in u before the run is declared sliding
 _END_ZONE = 1e-3  # chattering this close to u = 1 ends a pass there (see _pass)
 _CHATTER = ("the control axis chatters across a CASS (two axes at their bounds at once: a "
-            "sliding mode the J+/J- rule cannot follow, greedy-findings.md lesson 7)")
+            "sliding mode the J+/J- rule cannot follow: riding the VLS)")
 
 
 class _Fail(Exception):
@@ -494,7 +494,7 @@ def _pass(ctx: _Ctx) -> PassResult:
             raise _Fail(
                 "a J+ arc crosses the lower side of the VLS (the smallest feasible acceleration "
                 "rises faster than the largest s can follow, e.g. before an inflection): the "
-                "greedy rule has no continuation (greedy-findings.md, S-curve)", ev.u)
+                "greedy rule has no continuation (an inflection)", ev.u)
         if ev.kind != "vls_hi":
             raise _Fail(f"the J+ trajectory ends in a {ev.kind} (v -> 0 or r' -> 0) before u = 1", ev.u)
         log.append(("vls_hi", ev.u_b))

@@ -1,6 +1,6 @@
 """Bounds on the parametric jerk s = d3u/dt3 from per-axis jerk limits (paper section 3.1).
 
-Notation (design README): r_k', r_k'', r_k''' are the u-derivatives of axis k at u;
+Notation (docs/design/exact-engine.md): r_k', r_k'', r_k''' are the u-derivatives of axis k at u;
 v = du/dt, a = d2u/dt2.  The jerk of axis k is (paper eq. 5)
 
     j_k = r_k''' v^3 + 3 r_k'' v a + r_k' s = c_k + r_k' s,
@@ -10,7 +10,7 @@ with the *drift* c_k = r_k''' v^3 + 3 r_k'' v a, the part that does not depend o
 Every function takes the derivatives as arrays of shape ``(..., 3)`` (axis last), v and a
 as arrays of shape ``(...)`` and the per-axis jerk limits J as shape ``(3,)``.  An axis
 that is not limited or does not move is passed with J = 0 and zero derivatives: it then
-bounds nothing (the caller drops it, issue 3: "an axis that does not move drops out").
+bounds nothing (the caller drops it: an axis that does not move drops out).
 """
 
 from __future__ import annotations

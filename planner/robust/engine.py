@@ -50,7 +50,7 @@ PLAN_MARGIN = 2e-4
 HMAX = 1.0 / 240.0
 #: the discrete pass splits a knot span that held block boundaries into at most
 #: this many intervals (:func:`_mandatory`).  Measured on the 100,000-block
-#: program's two big segments (session 3, about 16 blocks per span): 1 per span
+#: program's two big segments (about 16 blocks per span): 1 per span
 #: gives 516.3 + 288.1 s of cycle time, 4 gives 287.6 + 264.7 s in 9.3 + 7.0 s of
 #: planning, 8 gives 285.9 + 262.2 s in 26 + 14 s, 16 stalls more (296.1 + 282.7 s)
 SPAN_SPLIT = 4

@@ -54,7 +54,7 @@ and the fitted curve's speed |r'(u)| stays close to the path length everywhere).
 
 Units: mm.  Pure numpy / scipy, vectorised and O(N) per round: fitting and checking the
 100,000-block benchmark program takes about 2.7 s of CPU (benchmarks/bench_toolpath.py);
-geomdl's pure-Python fitting took 390 s for 2,000 points (design/pitfalls.md).
+geomdl's pure-Python fitting took 390 s for 2,000 points (docs/design/dependencies.md).
 """
 
 from __future__ import annotations

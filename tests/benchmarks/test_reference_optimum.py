@@ -21,7 +21,7 @@ import reference_optimum as ro  # noqa: E402
 from jerkpost.planner.limits import AxisLimits, PathConstraints  # noqa: E402
 from jerkpost.planner.path import PiecewisePolyPath  # noqa: E402
 
-#: The paper's example, design README: greedy T = 3.6808806 s; an independent
+#: The paper's example (docs/design/exact-engine.md): greedy T = 3.6808806 s; an independent
 #: transcription 3.68088 +- 1e-5 s.
 PAPER_T = 3.6808806
 

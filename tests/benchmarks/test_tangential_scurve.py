@@ -46,7 +46,7 @@ def test_curve_plan_covers_the_path_from_rest_to_rest():
     st = plan.state(np.array([0.0, plan.duration]))
     np.testing.assert_allclose(st.u, [0.0, 1.0], atol=1e-12)
     np.testing.assert_allclose(st.v, [0.0, 0.0], atol=1e-12)
-    # slower than the optimum 3.6808806 s (design README), as a tangential planner is
+    # slower than the optimum 3.6808806 s (docs/design/exact-engine.md), as a tangential planner is
     assert plan.duration > 3.6808806
     t = np.linspace(0.0, plan.duration, 2001)
     assert np.all(np.diff(plan.state(t).u) >= -1e-12)

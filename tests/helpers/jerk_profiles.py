@@ -56,6 +56,6 @@ def scurve_phases(distance, V, A, J):
 
 def jerk_only_phases(distance, J):
     """Rest-to-rest time-optimal motion under a jerk limit only: +J, -J, +J for T/4,
-    T/2, T/4 with T = (32 D / J)^(1/3) (design README)."""
+    T/2, T/4 with T = (32 D / J)^(1/3) (docs/design/exact-engine.md)."""
     T = (32 * distance / J) ** (1 / 3)
     return [T / 4, T / 2, T / 4], [J, -J, J]

@@ -7,7 +7,7 @@ from scipy.interpolate import make_interp_spline
 from jerkpost.planner import AxisLimits, PathConstraints, PiecewisePolyPath
 from jerkpost.planner.tolerances import LIMIT_RTOL
 
-T_PAPER = 3.6808806  # design README: the paper's example, exact optimum
+T_PAPER = 3.6808806  # the paper's example, exact optimum (docs/design/exact-engine.md)
 
 
 def spline_path(points, k=3):

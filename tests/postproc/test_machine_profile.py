@@ -39,7 +39,7 @@ def test_bundled_profiles_load_and_are_realistic():
         prof = load_profile(path)
         lim = merge_limits(prof)
         assert np.all(np.isfinite(lim.jerk)) and np.all(np.isfinite(lim.acceleration))
-        assert np.all((lim.jerk >= 1000) & (lim.jerk <= 70000))  # design/machines.md ranges
+        assert np.all((lim.jerk >= 1000) & (lim.jerk <= 70000))  # docs/design/machines.md ranges
         assert np.all((lim.acceleration >= 500) & (lim.acceleration <= 6000))
         assert prof.name and prof.source
     assert resolve_profile_path("linuxcnc_scurve") == profiles["linuxcnc_scurve"]

@@ -15,7 +15,7 @@ PAPER_T = 3.6808806
 
 
 def assert_plan_valid(plan, J, n=20001):
-    """Dense, independent check of a returned plan (issue 3): every axis |j_k| <= J_k
+    """Dense, independent check of a returned plan: every axis |j_k| <= J_k
     (1 + 1e-6); a continuous; v >= 0; v and a vanish at both ends; at every sampled
     instant some axis at its bound (bang-bang)."""
     assert isinstance(plan, Plan) and plan.engine == "exact"

@@ -40,7 +40,7 @@ def _jerk_at(R, i, h, b, d, c, where):
 
 def test_jerk_rows_never_admit_a_c_beyond_the_bound():
     """At random states, also steeply falling ones (where b at the interval's end is
-    not positive at the first linearisation point, which the rows before session 3
+    not positive at the first linearisation point, which earlier rows
     took as half of sqrt(b_i) and then admitted up to 1.9 x the jerk bound), every c
     of the interval the rows return keeps the exact jerk at the interval's middle and
     end within the bound."""

@@ -21,7 +21,7 @@ READER_FIXTURES = sorted((FIXTURE_DIR / "reader").glob("*.ngc"))
 pytestmark = pytest.mark.skipif(RS274 is None, reason="rs274 (Debian package linuxcnc-uspace) "
                                 "is not installed; it is LinuxCNC's reference interpreter")
 
-#: programs rs274 2.9 accepts and jerkpost refuses on purpose (issue 2, section 2)
+#: programs rs274 2.9 accepts and jerkpost refuses on purpose
 DELIBERATE = {
     "bad_axis_a.ngc": "axes other than X Y Z are refused",
     "bad_cutter_comp.ngc": "cutter compensation G41/G42 is refused",
