@@ -27,7 +27,7 @@ from .errors import JerkpostError
 from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
 from .plan import NoPlan, Plan
-from .tolerances import LIMIT_RTOL
+from .tolerances import EDGE_SAMPLE_RTOL, LIMIT_RTOL
 from .robust.engine import plan_robust
 
 ENGINES = ("auto", "exact", "robust")
@@ -110,7 +110,7 @@ def _within_feed(plan: Plan, constraints: PathConstraints) -> bool:
     T = plan.duration
     t = np.linspace(0.0, T, _FEED_CHECK_SAMPLES)
     edges = np.array([p.t0 for p in plan.pieces] + [T])
-    eps = 1e-9 * T
+    eps = EDGE_SAMPLE_RTOL * T
     t = np.concatenate([t, np.clip(edges - eps, 0, T), np.clip(edges + eps, 0, T)])
     st = plan.state(t)
     speed = np.linalg.norm(plan.path(st.u, 1), axis=-1) * st.v

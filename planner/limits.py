@@ -14,6 +14,7 @@ import numpy as np
 
 from .errors import LimitError
 from .path import AXES, N_AXES
+from .tolerances import UNIT_INTERVAL_TOL
 
 
 def _axis_array(name: str, value) -> np.ndarray:
@@ -97,7 +98,7 @@ class PathConstraints:
             b = np.array(self.feed_breaks, dtype=float).reshape(-1)
             if b.size != f.size + 1:
                 raise LimitError("feed_breaks must have one more value than feed")
-            if np.any(np.diff(b) < 0) or abs(b[0]) > 1e-12 or abs(b[-1] - 1) > 1e-12:
+            if np.any(np.diff(b) < 0) or abs(b[0]) > UNIT_INTERVAL_TOL or abs(b[-1] - 1) > UNIT_INTERVAL_TOL:
                 raise LimitError("feed_breaks must run non-decreasing from 0 to 1")
             for i, v in enumerate(f):
                 if np.isnan(v) or not v > 0:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import PathError
-from .tolerances import KNOT_MERGE_TOL, STILL_AXIS_TOL
+from .tolerances import KNOT_MERGE_TOL, STILL_AXIS_TOL, UNIT_INTERVAL_TOL
 
 AXES = ("X", "Y", "Z")
 N_AXES = 3
@@ -49,7 +49,7 @@ class PiecewisePolyPath:
             raise PathError("breaks must be a 1-D array of at least 2 values")
         if not np.all(np.isfinite(breaks)) or np.any(np.diff(breaks) <= 0):
             raise PathError("breaks must be finite and strictly increasing")
-        if abs(breaks[0]) > 1e-12 or abs(breaks[-1] - 1.0) > 1e-12:
+        if abs(breaks[0]) > UNIT_INTERVAL_TOL or abs(breaks[-1] - 1.0) > UNIT_INTERVAL_TOL:
             raise PathError(f"breaks must run from 0 to 1, got {breaks[0]!r} .. {breaks[-1]!r}")
         if coeffs.ndim != 3 or coeffs.shape[0] != breaks.size - 1:
             raise PathError(

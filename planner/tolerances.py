@@ -20,3 +20,19 @@ KNOT_MERGE_TOL = 1e-14
 #: Far above the rounding noise of a fitted curve at any work offset (an XY program at
 #: Z5.3 carries z-coefficients of about 1e-15 mm), far below a real move.
 STILL_AXIS_TOL = 1e-9
+
+#: The ends of a unit interval (a path's breaks, a segment's feed breaks) may miss 0 and 1
+#: by this much and are then set to 0 and 1 exactly.
+UNIT_INTERVAL_TOL = 1e-12
+
+#: A derivative whose jump at a knot is below this, relative to the largest coefficient,
+#: counts as continuous (the exact engine plans C2 paths only).
+C2_JUMP_RTOL = 1e-9
+
+#: Dense checks sample both sides of every piece boundary, this far (relative to the
+#: plan's duration) from it, so that a quantity that jumps there is seen on both sides.
+EDGE_SAMPLE_RTOL = 1e-9
+
+#: A duration within this (relative) of a whole number of periods counts as that number
+#: (the sample count of the stream and of inverse-time G-code).
+CLOCK_RTOL = 1e-9

@@ -53,7 +53,7 @@ from .arcs import Arc, ArcTiming, PathJet, arc_states, cubic, solve_monotone
 from ..limits import AxisLimits
 from ..path import AXES, PiecewisePolyPath
 from ..plan import NoPlan, ParamState, Plan, axis_kinematics
-from ..tolerances import EVENT_RTOL, LIMIT_RTOL
+from ..tolerances import C2_JUMP_RTOL, EDGE_SAMPLE_RTOL, EVENT_RTOL, LIMIT_RTOL, UNIT_INTERVAL_TOL
 from .vls import accel_interval, jerk_drift, s_bounds
 
 ENGINE = "exact"
@@ -66,6 +66,15 @@ _BISECT_RTOL = 1e-14  # switch times to this relative precision
 _MAX_BOTTLENECKS = 200
 _MAX_CHATTER = 12  # CASS switches within 1e-3 in u before the run is declared sliding
 _END_ZONE = 1e-3  # chattering this close to u = 1 ends a pass there (see _pass)
+#: a margin (jerk units, relative) or a gap in v below this counts as touching: the J-
+#: trajectory grazing the VLS at Q, the connection touching the backward pass
+_TOUCH_TOL = 1e-6
+#: a tangency point that does not advance by this much in u is no progress (a cascade)
+_PROGRESS_TOL = 1e-12
+#: the connection's bisection stops once the gap is this small
+_GAP_EXACT = 1e-15
+#: a plan that starts and ends at rest: |v| at the ends within this of the peak v
+_REST_RTOL = 1e-7
 _CHATTER = ("the control axis chatters across a CASS (two axes at their bounds at once: a "
             "sliding mode the J+/J- rule cannot follow: riding the VLS)")
 
@@ -527,7 +536,7 @@ def _pass(ctx: _Ctx) -> PassResult:
         st_p = _traj_state(traj, t_lo)
         m_arcs, m_ev, recs = _run(ctx, t_lo, *st_p, -1, record=True)
         val, ri, t_q = _refine_extremum(ctx, recs, hi_margin, +1)
-        touch = ri >= 0 and abs(val) < 1e-6
+        touch = ri >= 0 and abs(val) < _TOUCH_TOL
         if touch and m_ev.kind == "end" and ri == len(recs) - 1 and t_q >= recs[-1].t[-1]:
             touch = False  # the touching point is the path end (VSC1 there)
         arcs = _truncate(traj_arcs, t_lo, st_p[0])
@@ -553,7 +562,7 @@ def _pass(ctx: _Ctx) -> PassResult:
             elif a.t0 < t_q:
                 arcs.append(a.with_end(t_q, u_q))
         log.append(("Q", u_q))
-        if u_q <= u_q_prev + 1e-12:
+        if u_q <= u_q_prev + _PROGRESS_TOL:
             raise _Fail("a cascade of ever shorter bottlenecks (no progress past a tangency)", u_q)
         u_q_prev = u_q
         q_times.append(t_q)
@@ -612,12 +621,12 @@ def _connect(ctx: _Ctx, F: ArcTiming, B: ArcTiming, path: PiecewisePolyPath) -> 
             if side == -1 and np.isfinite(g_hi):
                 g_hi *= 0.5
             side = -1
-        if abs(gm) <= 1e-15:
+        if abs(gm) <= _GAP_EXACT:
             break
     st_p = _traj_state(F, t_lo)
     m_arcs, ev, recs = run(t_lo, True)
     g, ri, t_q = _refine_extremum(ctx, recs, gap, -1)
-    if ri < 0 or not abs(g) < 1e-6:
+    if ri < 0 or not abs(g) < _TOUCH_TOL:
         raise _Fail(f"the connecting J- trajectory does not touch the backward pass (gap {g:.3g})", st_p[0])
     r = recs[ri]
     u_q = float(ctx.eval_arc(r.arc, r.ub, np.array([t_q])).u[0])
@@ -642,7 +651,7 @@ def check_limits(plan: Plan, J, n: int = 4001, rtol: float = LIMIT_RTOL) -> str 
     wrong with it, or None: |j_k| <= J_k (1 + rtol), v >= 0, rest at both ends."""
     T = plan.duration
     tb = np.array([p.t0 for p in plan.pieces] + [T])
-    d = 1e-9 * T
+    d = EDGE_SAMPLE_RTOL * T
     t = np.unique(np.clip(np.concatenate([np.linspace(0, T, n), tb - d, tb + d]), 0, T))
     st = plan.state(t)
     kin = axis_kinematics(plan.path, st)
@@ -652,10 +661,10 @@ def check_limits(plan: Plan, J, n: int = 4001, rtol: float = LIMIT_RTOL) -> str 
         i = int(np.nanargmax(np.max(over, axis=-1)))
         return f"jerk {np.max(over[i]):.9g} x limit at t = {t[i]:.6g} (u = {st.u[i]:.6g})"
     v_scale = np.max(st.v)
-    if np.min(st.v) < -1e-9 * v_scale:
+    if np.min(st.v) < -_REST_RTOL * v_scale:
         return f"v < 0 at u = {st.u[int(np.argmin(st.v))]:.6g}"
     end = plan.state(np.array([0.0, T]))
-    if np.max(np.abs(end.v)) > 1e-7 * v_scale or abs(end.u[0]) > 1e-12 or abs(end.u[1] - 1) > 1e-9:
+    if np.max(np.abs(end.v)) > _REST_RTOL * v_scale or abs(end.u[0]) > UNIT_INTERVAL_TOL or abs(end.u[1] - 1) > C2_JUMP_RTOL:
         return "the plan does not start and end at rest at u = 0 and u = 1"
     return None
 
@@ -686,7 +695,7 @@ def plan_exact(path: PiecewisePolyPath, limits: AxisLimits) -> Plan | NoPlan:
     limits.require_jerk(moving)
     for nu in (0, 1, 2):
         jump = path.continuity_jumps(nu)
-        if jump.size and np.max(jump) > 1e-9 * max(1.0, np.max(np.abs(path.coeffs))):
+        if jump.size and np.max(jump) > C2_JUMP_RTOL * max(1.0, np.max(np.abs(path.coeffs))):
             return NoPlan(ENGINE, f"the path is not C2 (derivative {nu} jumps at a knot)",
                           float(path.knots[np.argmax(np.max(jump, axis=1))]))
     rev = path.reversed()

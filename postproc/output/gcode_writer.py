@@ -37,6 +37,8 @@ from typing import TextIO
 
 import numpy as np
 
+from jerkpost.planner.tolerances import CLOCK_RTOL
+
 from ..gcode.program import Motion
 
 MODES = ("blocks", "inverse-time")
@@ -311,7 +313,7 @@ def _write_resampled(job, k, span_blocks, out: TextIO, period: float, feed: "_Fe
     scale = _units_scale(first)
     lo, hi = first.source.line, (last.extra_lines[-1].line if last.extra_lines else last.source.line)
     T = plan.duration
-    n = max(1, int(math.ceil(T / period - 1e-9)))
+    n = max(1, int(math.ceil(T / period - CLOCK_RTOL)))
     out.write(
         f"(jerkpost: lines {lo}-{hi} resampled every {format_feed(period * 1000.0)} ms, "
         f"{format_feed(T) if T > 0 else 0} s, engine {plan.engine})\n"

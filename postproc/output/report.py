@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from jerkpost.planner.path import AXES
+from jerkpost.planner.tolerances import EDGE_SAMPLE_RTOL
 
 from ..geometry.sampling import block_length
 from ..gcode.program import Verbatim
@@ -56,7 +57,7 @@ def _sample_times(plan, period: float) -> np.ndarray:
     # piece boundaries (switches) and just either side, where peaks sit
     if plan.pieces:
         edges = np.array([p.t0 for p in plan.pieces] + [plan.pieces[-1].t1])
-        eps = 1e-9 * max(T, 1e-9)
+        eps = EDGE_SAMPLE_RTOL * max(T, EDGE_SAMPLE_RTOL)
         t = np.union1d(t, np.clip(np.concatenate([edges - eps, edges + eps]), 0.0, T))
     return t
 

@@ -28,6 +28,7 @@ from typing import Iterator, NamedTuple
 import numpy as np
 
 from jerkpost.planner.plan import Plan
+from jerkpost.planner.tolerances import CLOCK_RTOL
 
 #: Samples per chunk when walking the fixed-period grid (about 64k x 14 doubles).
 CHUNK = 65536
@@ -116,7 +117,7 @@ class Timeline:
         one at or after the end, where the machine is at rest."""
         if self._duration <= 0:
             return 1
-        return int(math.ceil(self._duration / period - 1e-9)) + 1
+        return int(math.ceil(self._duration / period - CLOCK_RTOL)) + 1
 
     def sample(self, t, derivatives: int = 0, lines: bool = False) -> Sample:
         """Axis position (and derivatives up to ``derivatives``, 0..3, and source line)
