@@ -32,7 +32,7 @@ from jerkpost.planner.plan import Plan
 
 from .errors import InputError
 from .gcode.program import Motion, Program, Verbatim
-from .output.timeline import Timeline, build_timeline
+from .output.timeline import EventItem, MoveItem, RestItem, Timeline, build_timeline
 
 #: ``retime(polish=None)`` polishes the robust plans only in programs with at most this
 #: many feed segments (the polish costs about 5-12 s per segment of a few hundred
@@ -143,41 +143,61 @@ def _read_text(path: str) -> str:
 POOL_MIN_PIECES = 64
 
 
-def _plan_one(task):
-    """Plan one segment: ``(plan, None)``, or ``(None, (kind, message, traceback))``
-    with kind "input" (a missing limit; a forced engine without a plan) or "bug".
-    Plain data either way, so that it crosses a process boundary unchanged."""
+@dataclass(frozen=True)
+class PlanTask:
+    """One segment to plan, as plain data that crosses a process boundary."""
+
+    path: object
+    limits: AxisLimits
+    constraints: PathConstraints
+    planner: str
+    polish: bool
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """What planning one segment gave: the plan, or the failure.  ``failure`` is
+    "input" (a missing limit; a forced engine without a plan) or "bug"; ``message`` and,
+    for a bug, the worker's ``trace`` say what happened."""
+
+    plan: Plan | None = None
+    failure: str | None = None
+    message: str = ""
+    trace: str | None = None
+
+
+def _plan_one(task: PlanTask) -> PlanOutcome:
+    """Plan one segment; never raises (a worker process reports failures as data)."""
     from jerkpost.planner.engines import ExactEngineError, plan_segment
 
-    path, limits, constraints, planner, polish = task
     try:
-        return plan_segment(path, limits, constraints, engine=planner, polish=polish), None
+        return PlanOutcome(plan_segment(task.path, task.limits, task.constraints, engine=task.planner,
+                                        polish=task.polish))
     except (LimitError, ExactEngineError) as e:
-        return None, ("input", str(e), None)
+        return PlanOutcome(failure="input", message=str(e))
     except Exception as e:  # noqa: BLE001  the planner failed: a bug, reported where it happened
-        return None, ("bug", f"{type(e).__name__}: {e}", traceback.format_exc())
+        return PlanOutcome(failure="bug", message=f"{type(e).__name__}: {e}", trace=traceback.format_exc())
 
 
-def _plan_segments(tasks, jobs, progress):
-    """The results of :func:`_plan_one` for ``tasks``, in order, up to the first
-    failure (a list).  With ``jobs`` > 1 the segments of at least POOL_MIN_PIECES
-    knot spans go to a pool of worker processes, largest first, while this process
-    plans the small ones; ``progress(done, total)`` is called after each segment, in
-    order."""
-    heavy = [k for k, t in enumerate(tasks) if t[0].n_pieces >= POOL_MIN_PIECES]
+def _plan_segments(tasks: list[PlanTask], jobs: int, progress) -> list[PlanOutcome]:
+    """The outcomes of :func:`_plan_one` for ``tasks``, in order, up to the first
+    failure.  With ``jobs`` > 1 the segments of at least POOL_MIN_PIECES knot spans go to
+    a pool of worker processes, largest first, while this process plans the small ones;
+    ``progress(done, total)`` is called after each segment, in order."""
+    heavy = [k for k, t in enumerate(tasks) if t.path.n_pieces >= POOL_MIN_PIECES]
     pool = None
     futures = {}
     if jobs > 1 and len(heavy) > 1:
         from concurrent.futures import ProcessPoolExecutor
 
         pool = ProcessPoolExecutor(max_workers=min(jobs, len(heavy)))
-        for k in sorted(heavy, key=lambda k: -tasks[k][0].n_pieces):
+        for k in sorted(heavy, key=lambda k: -tasks[k].path.n_pieces):
             futures[k] = pool.submit(_plan_one, tasks[k])
     out = []
     try:
         for k, task in enumerate(tasks):
             out.append(futures[k].result() if k in futures else _plan_one(task))
-            if out[-1][1] is not None:
+            if out[-1].failure is not None:
                 break
             if progress is not None:
                 progress(k + 1, len(tasks))
@@ -185,6 +205,111 @@ def _plan_segments(tasks, jobs, progress):
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
+
+
+def _check_arguments(planner, period, tolerance, jobs) -> None:
+    if planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, not {planner!r}")
+    if not (period > 0 and np.isfinite(period)):
+        raise ValueError(f"period = {period!r} s must be > 0")
+    if tolerance is not None and not (tolerance > 0 and np.isfinite(tolerance)):
+        raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs = {jobs!r} must be an integer >= 1")
+
+
+def _segment_tasks(segments, limits: AxisLimits, options: Options) -> list[PlanTask]:
+    """A :class:`PlanTask` per segment (pauses have none); a moving axis without a jerk
+    limit is bad input, named at the segment's first line."""
+    from .geometry.toolpath import Segment
+
+    tasks = []
+    for seg in segments:
+        if not isinstance(seg, Segment):
+            continue
+        first = seg.blocks[0].source
+        moving = seg.path.moving_axes()
+        for k in range(3):
+            if moving[k] and not np.isfinite(limits.jerk[k]):
+                raise InputError(first.file, first.line,
+                                 f"this move drives axis {AXES[k]} but no jerk limit is given for it "
+                                 f"(--j{AXES[k].lower()} or a --machine profile)")
+        if seg.kind == "rapid":
+            constraints = PathConstraints()
+        else:
+            chord = options.chord_error
+            constraints = seg.constraints(chord, options.period if chord is not None else None)
+        tasks.append(PlanTask(seg.path, limits, constraints, options.planner, bool(options.polish)))
+    return tasks
+
+
+def _checked_plan(seg, outcome: PlanOutcome) -> Plan:
+    """The outcome's plan, or the error that names the segment's first source line."""
+    first = seg.blocks[0].source
+    if outcome.failure == "input":
+        raise InputError(first.file, first.line, f"cannot plan the segment starting here: {outcome.message}")
+    if outcome.failure is not None:
+        raise PlanningFailure(
+            f"planning the {seg.kind} segment at {first.file}:{first.line} failed: {outcome.message}"
+        ) from RuntimeError(f"in the planner:\n{outcome.trace}")
+    plan = outcome.plan
+    if not isinstance(plan, Plan):
+        raise PlanningFailure(f"planner returned {plan!r} for the segment at {first.file}:{first.line}")
+    if not (np.isfinite(plan.duration) and plan.duration > 0):
+        raise PlanningFailure(f"{plan.engine} engine returned a plan of duration {plan.duration!r} s for the "
+                              f"{seg.kind} segment at {first.file}:{first.line}")
+    return plan
+
+
+class _Clock:
+    """Lays the segments and pauses of a program out on one clock, in program order, and
+    puts each verbatim block at the instant the motion reaches it (between two segments
+    at the boundary; inside a segment where the plan passes the blocks around it)."""
+
+    def __init__(self, program: Program):
+        self.program = program
+        self.items: list = []
+        self.block_index: dict = {}
+        self.starts: list[float] = []
+        self.t = 0.0
+        self._pos = {id(b): i for i, b in enumerate(program.blocks)}
+        self._placed = -1  # index in program.blocks of the last block placed on the clock
+
+    def _events(self, t: float, upto: int, exclude=frozenset()) -> None:
+        """Verbatim blocks not placed yet, before program.blocks[upto], happen at t."""
+        between = tuple(x for x in self.program.blocks[self._placed + 1: upto]
+                        if isinstance(x, Verbatim) and id(x) not in exclude)
+        if between:
+            self.items.append(EventItem(t, between))
+
+    def move(self, seg, plan: Plan) -> None:
+        self.starts.append(self.t)
+        u_blocks = np.asarray(seg.block_u, dtype=float)
+        span_t = np.array(plan.time_at(u_blocks), dtype=float)
+        span_t[0], span_t[-1] = 0.0, plan.duration
+        span_t = np.minimum(np.maximum.accumulate(span_t), plan.duration)
+        for j, b in enumerate(seg.blocks):
+            pos = self._pos.get(id(b))
+            if pos is None:
+                continue
+            self._events(self.t + float(span_t[j]), pos)
+            self._placed = max(self._placed, pos)
+            self.block_index[id(b)] = (self.t + float(span_t[j]), self.t + float(span_t[j + 1]))
+        self.items.append(MoveItem(plan, u_blocks, [b.source.line for b in seg.blocks], seg.kind))
+        self.t += plan.duration
+
+    def rest(self, pause) -> None:
+        self.starts.append(self.t)
+        blocks = tuple(pause.blocks)
+        pos = max((self._pos.get(id(b), -1) for b in blocks), default=-1)
+        self._events(self.t, pos + 1, exclude={id(b) for b in blocks})
+        self._placed = max(self._placed, pos)
+        self.items.append(RestItem(float(pause.dwell or 0.0), blocks[0].source.line if blocks else 0, blocks))
+        self.t += float(pause.dwell or 0.0)
+
+    def timeline(self) -> Timeline:
+        self._events(self.t, len(self.program.blocks))
+        return build_timeline(self.items)
 
 
 def retime(
@@ -234,115 +359,26 @@ def retime(
     """
     from .geometry import toolpath
 
-    if planner not in PLANNERS:
-        raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, not {planner!r}")
-    if not (period > 0 and np.isfinite(period)):
-        raise ValueError(f"period = {period!r} s must be > 0")
-    if tolerance is not None and not (tolerance > 0 and np.isfinite(tolerance)):
-        raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
+    _check_arguments(planner, period, tolerance, jobs)
     prog = read_program_input(program, name)
     segments = tuple(toolpath.build_segments(prog, tolerance))
     curved = sum(1 for s in segments if isinstance(s, toolpath.Segment) and s.kind == "feed")
     polish_now = curved <= POLISH_MAX_SEGMENTS if polish is None else bool(polish)
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       polish=polish_now)
-
-    if not (isinstance(jobs, int) and jobs >= 1):
-        raise ValueError(f"jobs = {jobs!r} must be an integer >= 1")
-    tasks = []
+    outcomes = iter(_plan_segments(_segment_tasks(segments, limits, options), jobs, progress))
+    clock = _Clock(prog)
+    plans = []
     for seg in segments:
         if isinstance(seg, toolpath.Segment):
-            first = seg.blocks[0].source
-            moving = seg.path.moving_axes()
-            for k in range(3):
-                if moving[k] and not np.isfinite(limits.jerk[k]):
-                    raise InputError(
-                        first.file,
-                        first.line,
-                        f"this move drives axis {AXES[k]} but no jerk limit is given for it "
-                        f"(--j{AXES[k].lower()} or a --machine profile)",
-                    )
-            if seg.kind == "rapid":
-                constraints = PathConstraints()
-            else:
-                constraints = seg.constraints(chord_error, period if chord_error is not None else None)
-            tasks.append((seg.path, limits, constraints, planner, polish_now))
-    planned = iter(_plan_segments(tasks, jobs, progress))
-
-    plans, items, warnings = [], [], []
-    block_index: dict = {}
-    motion_pos = {id(b): i for i, b in enumerate(prog.blocks)}
-    t_now = 0.0
-    placed_upto = -1  # index in prog.blocks of the last block placed on the clock
-    starts = []
-    for seg in segments:
-        starts.append(t_now)
-        if isinstance(seg, toolpath.Segment):
-            first = seg.blocks[0].source
-            plan, failure = next(planned)
-            if failure is not None:
-                kind, text, where = failure
-                if kind == "input":  # a missing limit; a forced engine without a plan
-                    raise InputError(first.file, first.line, f"cannot plan the segment starting here: {text}")
-                raise PlanningFailure(
-                    f"planning the {seg.kind} segment at {first.file}:{first.line} failed: {text}"
-                ) from RuntimeError(f"in the planner:\n{where}")
-            if not isinstance(plan, Plan):
-                raise PlanningFailure(f"planner returned {plan!r} for the segment at {first.file}:{first.line}")
-            if not (np.isfinite(plan.duration) and plan.duration > 0):
-                raise PlanningFailure(
-                    f"{plan.engine} engine returned a plan of duration {plan.duration!r} s for the "
-                    f"{seg.kind} segment at {first.file}:{first.line}"
-                )
-            plans.append(plan)
-            lines = [b.source.line for b in seg.blocks]
-            u_blocks = np.asarray(seg.block_u, dtype=float)
-            # verbatim blocks between the blocks of this segment, at their instants
-            span_t = np.array(plan.time_at(u_blocks), dtype=float)
-            span_t[0], span_t[-1] = 0.0, plan.duration
-            span_t = np.minimum(np.maximum.accumulate(span_t), plan.duration)
-            for j, b in enumerate(seg.blocks):
-                pos = motion_pos.get(id(b))
-                if pos is None:
-                    continue
-                between = [x for x in prog.blocks[placed_upto + 1 : pos] if isinstance(x, Verbatim)]
-                if between:
-                    items.append(("event_at", t_now + float(span_t[j]), between))
-                placed_upto = max(placed_upto, pos)
-                block_index[id(b)] = (t_now + float(span_t[j]), t_now + float(span_t[j + 1]))
-            items.append(("move", plan, u_blocks, lines, seg.kind))
-            t_now += plan.duration
+            plans.append(_checked_plan(seg, next(outcomes)))
+            clock.move(seg, plans[-1])
         else:
             plans.append(None)
-            blocks = tuple(seg.blocks)
-            pos = max((motion_pos.get(id(b), -1) for b in blocks), default=-1)
-            own = {id(b) for b in blocks}
-            between = [
-                x for x in prog.blocks[placed_upto + 1 : pos + 1] if isinstance(x, Verbatim) and id(x) not in own
-            ]
-            if between:
-                items.append(("event_at", t_now, between))
-            placed_upto = max(placed_upto, pos)
-            line = blocks[0].source.line if blocks else 0
-            items.append(("rest", float(seg.dwell or 0.0), line, blocks))
-            t_now += float(seg.dwell or 0.0)
-    tail = [x for x in prog.blocks[placed_upto + 1 :] if isinstance(x, Verbatim)]
-    if tail:
-        items.append(("event_at", t_now, tail))
-    timeline = build_timeline(items)
-    for b in prog.opaque:
-        warnings.append(
-            f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
-            "the motion after it depends on the machine's own state (G-code output only, no stream)"
-        )
-    return JobResult(
-        program=prog,
-        segments=segments,
-        plans=tuple(plans),
-        timeline=timeline,
-        limits=limits,
-        options=options,
-        warnings=tuple(warnings),
-        block_index=block_index,
-        starts=tuple(starts),
-    )
+            clock.rest(seg)
+    warnings = tuple(
+        f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
+        "the motion after it depends on the machine's own state (G-code output only, no stream)"
+        for b in prog.opaque)
+    return JobResult(program=prog, segments=segments, plans=tuple(plans), timeline=clock.timeline(), limits=limits,
+                     options=options, warnings=warnings, block_index=clock.block_index, starts=tuple(clock.starts))

@@ -176,33 +176,62 @@ def _pad(ders):
     return ders[:3]
 
 
+@dataclass(frozen=True, eq=False)
+class MoveItem:
+    """A planned segment, for :func:`build_timeline`: its plan, the u of its source blocks'
+    boundaries, their source lines, and whether it is a "feed" or a "rapid" segment."""
+
+    plan: Plan
+    u_blocks: np.ndarray
+    lines: np.ndarray
+    kind: str = "feed"
+
+
+@dataclass(frozen=True, eq=False)
+class RestItem:
+    """The machine at rest for ``duration`` s (a dwell; 0 for a stop), held there by the
+    block at ``line``; ``blocks`` are the verbatim blocks that happen at its start."""
+
+    duration: float
+    line: int
+    blocks: tuple = ()
+
+
+@dataclass(frozen=True, eq=False)
+class EventItem:
+    """Verbatim blocks that need no rest, at global time ``t``."""
+
+    t: float
+    blocks: tuple
+
+
 def build_timeline(items) -> Timeline:
     """Lay out planned segments and pauses back to back.
 
-    ``items`` is an iterable of ``("move", plan, u_blocks, lines, kind)`` and
-    ``("rest", duration, line, blocks)`` tuples in program order, and
-    ``("event_at", t, blocks)`` for verbatim blocks that need no rest, at global time t.  A rest takes its position from the end of the move before it (or the
-    start of the first move).  Returns the :class:`Timeline` with its events.
+    ``items``: :class:`MoveItem`, :class:`RestItem` and :class:`EventItem` in program
+    order.  A rest takes its position from the end of the move before it (or the start of
+    the first move).  Returns the :class:`Timeline` with its events.
     """
     items = list(items)
-    first_move = next((it for it in items if it[0] == "move"), None)
-    position = np.asarray(first_move[1].path(np.array(0.0)), dtype=float) if first_move else np.zeros(3)
+    first_move = next((it for it in items if isinstance(it, MoveItem)), None)
+    position = np.asarray(first_move.plan.path(np.array(0.0)), dtype=float) if first_move else np.zeros(3)
     start = position.copy()
     spans, events = [], []
     t = 0.0
     for it in items:
-        if it[0] == "move":
-            _, plan, u_blocks, lines, kind = it
-            span = MoveSpan(t, plan, np.asarray(u_blocks, dtype=float), np.asarray(lines, dtype=np.int64), kind)
+        if isinstance(it, MoveItem):
+            span = MoveSpan(t, it.plan, np.asarray(it.u_blocks, dtype=float), np.asarray(it.lines, dtype=np.int64),
+                            it.kind)
             spans.append(span)
             t = span.t1
-            position = np.asarray(plan.path(np.array(1.0)), dtype=float)
-        elif it[0] == "rest":
-            _, duration, line, blocks = it
-            events.extend((t, b) for b in blocks)
-            spans.append(RestSpan(t, float(duration), position.copy(), int(line)))
-            t += float(duration)
+            position = np.asarray(it.plan.path(np.array(1.0)), dtype=float)
+        elif isinstance(it, RestItem):
+            events.extend((t, b) for b in it.blocks)
+            spans.append(RestSpan(t, float(it.duration), position.copy(), int(it.line)))
+            t += float(it.duration)
+        elif isinstance(it, EventItem):
+            events.extend((float(it.t), b) for b in it.blocks)
         else:
-            events.extend((float(it[1]), b) for b in it[2])
+            raise TypeError(f"not a timeline item: {it!r}")
     events.sort(key=lambda e: e[0])  # stable: program order among equal times
     return Timeline(spans, events, start)

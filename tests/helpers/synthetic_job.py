@@ -16,7 +16,7 @@ from jerkpost.planner.path import PiecewisePolyPath
 from jerkpost.planner.plan import ParamState, Plan, PlanPiece
 from jerkpost.postproc.api import JobResult, Options
 from jerkpost.postproc.gcode.program import Line, Modal, Motion, Program, Source, Verbatim
-from jerkpost.postproc.output.timeline import build_timeline
+from jerkpost.postproc.output.timeline import EventItem, MoveItem, RestItem, build_timeline
 
 _U = np.polynomial.Polynomial([0, 0, 0, 0, 35, -84, 70, -20])
 
@@ -92,7 +92,7 @@ def line_job(lines_text, points, T, feeds_mm_s, units="mm", dwell=None, jerk=500
     path, breaks = polyline_path(p)
     seg = FakeSegment("feed", path, tuple(motions), breaks, breaks, np.asarray(feeds_mm_s, dtype=float))
     plan = Plan(path, SepticTiming(T), "test", (PlanPiece(0.0, T, 0.0, 1.0, 0, 1, "jerk"),))
-    items = [("move", plan, breaks, [m.source.line for m in motions], "feed")]
+    items = [MoveItem(plan, breaks, [m.source.line for m in motions], "feed")]
     segments, plans = [seg], [plan]
     block_index = {}
     tb = plan.time_at(breaks)
@@ -105,12 +105,12 @@ def line_job(lines_text, points, T, feeds_mm_s, units="mm", dwell=None, jerk=500
         blocks.append(d)
         segments.append(FakePause((d,), dwell))
         plans.append(None)
-        items.append(("rest", dwell, ln, (d,)))
+        items.append(RestItem(dwell, ln, (d,)))
         starts.append(T)
     ln += 1
     end = Verbatim("stop", Source(name, ln, "M2"), modal)
     blocks.append(end)
-    items.append(("event_at", T + (dwell or 0.0), [end]))
+    items.append(EventItem(T + (dwell or 0.0), (end,)))
     prog = Program(name, tuple(blocks))
     return JobResult(
         program=prog,

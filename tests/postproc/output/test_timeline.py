@@ -5,7 +5,7 @@ import pytest
 
 from jerkpost.planner.path import PiecewisePolyPath
 from jerkpost.planner.plan import Plan
-from jerkpost.postproc.output.timeline import MoveSpan, RestSpan, build_timeline
+from jerkpost.postproc.output.timeline import EventItem, MoveItem, MoveSpan, RestItem, RestSpan, build_timeline
 from tests.helpers.synthetic_job import SepticTiming, _U
 
 
@@ -19,11 +19,11 @@ def tl():
     a = _plan([0, 0, 0], [2, 0, 0], 1.0)
     b = _plan([2, 0, 0], [2, 3, 0], 2.0)
     items = [
-        ("move", a, [0.0, 0.5, 1.0], [10, 11], "feed"),
-        ("rest", 0.5, 12, ("dwell",)),
-        ("event_at", 1.5, ["mode"]),
-        ("move", b, [0.0, 1.0], [13], "rapid"),
-        ("rest", 0.0, 14, ("stop",)),
+        MoveItem(a, [0.0, 0.5, 1.0], [10, 11], "feed"),
+        RestItem(0.5, 12, ("dwell",)),
+        EventItem(1.5, ("mode",)),
+        MoveItem(b, [0.0, 1.0], [13], "rapid"),
+        RestItem(0.0, 14, ("stop",)),
     ]
     return build_timeline(items)
 
