@@ -57,6 +57,49 @@ def _stumpff(z):
     return S, C, Ch
 
 
+#: Newton/bisection steps of :meth:`PhaseTiming._interval_time` at most.  The bracket
+#: at least halves every second step, so 2 x 64 steps reach the rounding of any float
+#: bracket; from the exact start value it takes 2 (every plan of blur_torus).
+_ITERATIONS = 160
+#: Largest |w(tau) - w_target| / w_target accepted: a 1e-10 miss on a 4 mm interval is
+#: 4e-10 mm, whose third difference at Ts = 1 ms is 0.4 mm/s^3.  Measured after the
+#: solve: at most 1.1e-14 on the 48,741 interior intervals of blur_torus's plan, 8.9e-13
+#: on 168,000 random intervals with sqrt(|b''| / 2) tau up to 16.
+_LANDING = 1e-10
+#: Relative miss (of w) or Newton correction (of tau) at which the solve has converged.
+_SETTLED = 1e-14
+#: Newton steps where there is no bracket (b reaches 0 on the interval), as before.
+_UNBRACKETED_ITERATIONS = 60
+
+
+def _time_integral(b0, d0, k, bw, dw, w):
+    """integral_0^w du / sqrt(b), b = b0 + d0 x + k x^2 > 0 on [0, w], in closed form
+    (bw = b(w), dw = b'(w) = d0 + 2 k w), vectorised; NaN or inf where b is not > 0
+    throughout or k = 0 (the caller falls back).  Forms without cancellation:
+
+    * k > 0: ln(X(w) / X(0)) / sqrt(k) with X = 2 sqrt(k b) + b' (d ln X / dx =
+      sqrt(k / b)); for b' < 0, X = q / (2 sqrt(k b) - b'), q = 4 k b - b'^2 (the same
+      at every x), so a near-stop (X(0) ~ 0) is not lost to rounding;
+    * k < 0: (theta(w) - theta(0)) / sqrt(-k) with theta = atan2(-b', 2 sqrt(-k b)).
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        r = np.sqrt(np.abs(k))
+        # k > 0
+        kp = np.maximum(k, 0.0)
+        p0 = 2.0 * np.sqrt(kp * b0) + np.abs(d0)
+        pw = 2.0 * np.sqrt(kp * bw) + np.abs(dw)
+        q = 4.0 * kp * b0 - d0 * d0
+        ratio = np.where(d0 >= 0, pw / p0,                      # both b' >= 0
+                         np.where(dw < 0, p0 / pw,              # both b' < 0
+                                  pw * p0 / q))                 # b' changes sign
+        t_pos = np.log(ratio) / r
+        # k < 0
+        km = np.maximum(-k, 0.0)
+        t_neg = (np.arctan2(-dw, 2.0 * np.sqrt(km * bw)) - np.arctan2(-d0, 2.0 * np.sqrt(km * b0))) / r
+        t = np.where(k > 0, t_pos, np.where(k < 0, t_neg, np.nan))
+        return np.where(w > 0, t, 0.0)
+
+
 class PhaseTiming:
     """u(t) from nodes (u_i, b_i, d_i); see the module docstring.
 
@@ -142,17 +185,29 @@ class PhaseTiming:
         return w, v, a, k * v
 
     def _interval_time(self, i, w_target):
-        """tau with w(tau) = w_target on interior interval(s) i: Newton on the closed
-        form (w' = v > 0), started from the linear-b value 2 w / (v0 + v(w)), kept in
-        the bracket [0, w_target / sqrt(b_min)] (b_min the least b on [0, w_target]:
-        there w' = v >= sqrt(b_min)) and halved where a step leaves it.  Where b
-        sinks towards a turning point a plain Newton step can overshoot it (v < 0
-        beyond) and diverge, or land on the closed form's second crossing after the
-        turning point; the bracket, which counts a point with v <= 0 as beyond the
-        crossing, keeps it on the first one."""
+        """tau with w(tau) = w_target on interior interval(s) i.
+
+        Started from the exact time integral_0^w du / sqrt(b) (:func:`_time_integral`)
+        and polished by Newton on the closed form w(tau) (w' = v > 0), so that
+        :meth:`state` at t_i + tau lands on u_i + w_target to rounding.  Safeguarded
+        (``rtsafe``): kept in the bracket [0, w_target / sqrt(b_min)] (b_min the least b
+        on [0, w_target]: there w' = v >= sqrt(b_min)), for b'' < 0 also within half a
+        period of the closed form's oscillation; the bracket counts a point with
+        v <= 0 as beyond the crossing (the closed form turns there and may come back
+        below w_target), and is halved wherever a Newton step leaves it or does not
+        halve the step before it, so the bracket shrinks geometrically and the
+        iteration ends converged, never at an iteration cap.  An iterate within
+        _SETTLED of the root is final (never bisected away from).  Where b reaches 0 on
+        [0, w_target] (b_min <= 0: no bracket) plain Newton from the linear-b value
+        2 w / (v0 + v(w)) is run for 60 steps as before; such an interval either
+        starts at rest or is never crossed (inf: the planner refuses it, or its b < 0
+        fails the dense check).  A bracketed time whose closed form misses w_target
+        by more than _LANDING is returned as inf (see there)."""
         w_target = np.asarray(w_target, dtype=float)
+        i = np.asarray(i)
         b0, d0, k = self.b[i], self.d[i], self._k[i]
         bw = np.maximum(b0 + d0 * w_target + k * w_target**2, 0.0)
+        dw = d0 + 2.0 * k * w_target
         # least b on [0, w_target]: an end, or the vertex of the parabola inside
         with np.errstate(divide="ignore", invalid="ignore"):
             wv = -d0 / (2.0 * k)
@@ -164,25 +219,58 @@ class PhaseTiming:
         # is not finite (robust.py).  Silence the inf/NaN arithmetic that leads there.
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lo = np.zeros_like(w_target)
-            hi = np.where(bmin > 0, w_target / np.sqrt(np.maximum(bmin, 1e-300)), np.inf)
-            tau = 2.0 * w_target / (np.sqrt(b0) + np.sqrt(bw))
-            tau = np.where(np.isfinite(hi), np.clip(tau, lo, hi), tau)
-            for _ in range(60):
+            bracketed = (bmin > 0) & (w_target > 0)
+            hi = np.where(bracketed, w_target / np.sqrt(np.maximum(bmin, 1e-300)), np.inf)
+            # b'' < 0: the closed form oscillates (period 2 pi / sqrt(-k)) and comes back
+            # below w_target with v > 0 a period later; the crossing lies within half a
+            # period, where every point past it has w > w_target or v <= 0
+            hi = np.where(k < 0, np.minimum(hi, np.pi / np.sqrt(np.maximum(-k, 1e-300))), hi)
+            linear = 2.0 * w_target / (np.sqrt(b0) + np.sqrt(bw))
+            exact = _time_integral(b0, d0, k, bw, dw, w_target)
+            good = bracketed & np.isfinite(exact) & (exact > lo) & (exact < hi)
+            tau = np.where(good, exact, np.where(bracketed, np.clip(linear, lo, hi), linear))
+            tau = np.where(w_target > 0, tau, 0.0)
+            done = w_target <= 0
+            last = hi - lo  # length of the step before (rtsafe's dxold)
+            for it in range(_ITERATIONS):
+                if it == _UNBRACKETED_ITERATIONS:
+                    done = done | ~bracketed
                 w, v, _, _ = self._interior_state(i, tau)
+                f = w - w_target
                 # before the first crossing v > 0 (b > 0 on the interval); beyond it the
                 # closed form may turn (v < 0) and come back below w_target: that is
                 # "beyond", not "before"
-                below = (w < w_target) & (v > 0)
-                lo = np.where(below, np.maximum(lo, tau), lo)
-                hi = np.where(below, hi, np.minimum(hi, tau))
-                new = tau - (w - w_target) / np.maximum(v, 1e-300)
-                out = ~((new > lo) & (new < hi)) & np.isfinite(hi)
-                new = np.where(out, 0.5 * (lo + hi), new)
-                done = np.abs(new - tau) <= 1e-15 * np.maximum(tau, 1e-300)
-                tau = new
+                below = (f < 0) & (v > 0)
+                lo = np.where(~done & below, np.maximum(lo, tau), lo)
+                hi = np.where(~done & ~below, np.minimum(hi, tau), hi)
+                step = f / np.maximum(v, 1e-300)
+                newton = tau - step
+                inside_ = (newton > lo) & (newton < hi)
+                # converged: the miss, or Newton's next correction, is below _SETTLED
+                # of the interval (the closed form's own rounding can be a few ulps of
+                # w_target: a tighter test would never settle and would bisect away
+                # from the root); the last step is taken if it stays in the bracket
+                settled = (v > 0) & ((np.abs(f) <= _SETTLED * w_target) | (np.abs(step) <= _SETTLED * tau))
+                bis = bracketed & ~settled & (~inside_ | (np.abs(step) > 0.5 * last))
+                new = np.where(settled, np.where(inside_ | ~bracketed, newton, tau),
+                               np.where(bis, 0.5 * (lo + hi), newton))
+                last = np.where(bis, 0.5 * (hi - lo), np.abs(step))
+                # also converged: a bracket collapsed to the rounding of its ends, or
+                # (no bracket) a step at the rounding of tau, as before
+                conv = (settled | (bracketed & (hi - lo <= 4e-16 * hi))
+                        | (~bracketed & (np.abs(new - tau) <= 1e-15 * np.maximum(tau, 1e-300))))
+                tau = np.where(done, tau, new)
+                done = done | conv
                 if np.all(done | ~np.isfinite(tau)):
                     break
-            return np.where(np.isfinite(tau), tau, np.inf)
+            # The time law must land on the node it was solved for: state(t_i + tau)
+            # is this same closed form, and a miss is a jump of u at the next node that
+            # no check in the u domain sees.  A miss over _LANDING x w_target is a time
+            # not found: inf, which the planner refuses, rather than a stream that
+            # jumps.
+            w, _, _, _ = self._interior_state(i, tau)
+            miss = bracketed & ~(np.abs(w - w_target) <= _LANDING * w_target)
+            return np.where(np.isfinite(tau) & ~miss, tau, np.inf)
 
     @property
     def duration(self) -> float:
