@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scipy.interpolate import make_interp_spline
 
 from jerkpost.planner import AxisLimits, LimitError, NoPlan, PiecewisePolyPath, Plan, axis_kinematics
-from jerkpost.planner.exact.greedy import greedy_pass, plan_exact
+from jerkpost.planner.exact.greedy import forward_pass, plan_exact
 
 PARABOLA = PiecewisePolyPath.polynomial([[0, 0], [1, 0], [0, 1]])
 PAPER_SWITCHES = [0.05, 0.1893031, 0.4335903, 0.9579592]
@@ -97,7 +97,7 @@ def test_paper_backward_pass_meets_the_vls_at_08104():
     """Section 4, step 3: the backward J+ trajectory is controlled by y, crosses the CASS
     at u = 0.9253, meets the VLS at u = 0.8104; the J- trajectory that replaces it runs
     to the VSC1 at u = 0, reaching (u, v) = (0, 0.7528)."""
-    res = greedy_pass(PARABOLA.reversed(), AxisLimits(jerk=1.0))
+    res = forward_pass(PARABOLA.reversed(), AxisLimits(jerk=1.0))
     kinds = [k for k, _ in res.events]
     assert kinds[:2] == ["cass", "vls_hi"]
     assert abs(1 - res.events[0][1] - 0.9253) < 1e-4
@@ -113,7 +113,7 @@ def test_paper_backward_pass_meets_the_vls_at_08104():
 
 
 def test_paper_forward_pass_switches_at_005():
-    res = greedy_pass(PARABOLA, AxisLimits(jerk=1.0))
+    res = forward_pass(PARABOLA, AxisLimits(jerk=1.0))
     assert [k for k, _ in res.events] == ["cass"]
     assert abs(res.events[0][1] - 0.05) < 1e-8
     assert res.timing.u1[-1] == 1.0
