@@ -27,7 +27,7 @@ from .errors import JerkpostError
 from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
 from .plan import NoPlan, Plan
-from .tolerances import EDGE_SAMPLE_RTOL, LIMIT_RTOL
+from .tolerances import LIMIT_RTOL
 from .robust.engine import plan_robust
 
 ENGINES = ("auto", "exact", "robust")
@@ -107,12 +107,7 @@ def _within_feed(plan: Plan, constraints: PathConstraints) -> bool:
     boundary the lower of the two feeds applies (limits.PathConstraints)."""
     if constraints.feed is None:
         return True
-    T = plan.duration
-    t = np.linspace(0.0, T, _FEED_CHECK_SAMPLES)
-    edges = np.array([p.t0 for p in plan.pieces] + [T])
-    eps = EDGE_SAMPLE_RTOL * T
-    t = np.concatenate([t, np.clip(edges - eps, 0, T), np.clip(edges + eps, 0, T)])
-    st = plan.state(t)
+    st = plan.state(plan.sample_times(_FEED_CHECK_SAMPLES))
     speed = np.linalg.norm(plan.path(st.u, 1), axis=-1) * st.v
     cap = np.minimum(constraints.feed_at(st.u, "left"), constraints.feed_at(st.u, "right"))
     return bool(np.all(speed <= cap * (1.0 + LIMIT_RTOL)))

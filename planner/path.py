@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import PathError
+from .quadrature import arc_length
 from .tolerances import KNOT_MERGE_TOL, STILL_AXIS_TOL, UNIT_INTERVAL_TOL
 
 AXES = ("X", "Y", "Z")
@@ -223,15 +224,10 @@ class PiecewisePolyPath:
         """Arc length between u0 and u1: Gauss-Legendre, 8 nodes on each quarter of
         every piece (|r'| is smooth on a piece; the test holds it to 1e-12 relative on
         the parabola, whose length is known in closed form)."""
-        xg, wg = np.polynomial.legendre.leggauss(8)
         b = np.clip(self._breaks, u0, u1)
-        sub = np.linspace(0.0, 1.0, 5)
-        edges = (b[:-1, None] + (b[1:] - b[:-1])[:, None] * sub[None, :])
-        a, c = edges[:, :-1].ravel(), edges[:, 1:].ravel()
-        half = 0.5 * (c - a)
-        uu = (0.5 * (a + c))[:, None] + half[:, None] * xg[None, :]
-        speed = np.linalg.norm(self(uu, 1), axis=-1)
-        return float(np.sum(half[:, None] * wg[None, :] * speed))
+        quarters = b[:-1, None] + (b[1:] - b[:-1])[:, None] * np.linspace(0.0, 1.0, 5)[None, :]
+        edges = np.concatenate([quarters[:, :-1].ravel(), b[-1:]])
+        return arc_length(lambda u: self(u, 1), edges, 8)
 
     def moving_axes(self, tol: float = STILL_AXIS_TOL) -> np.ndarray:
         """Booleans of 3: which axes move along the path, by more than ``tol`` (mm).

@@ -20,6 +20,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from .path import PiecewisePolyPath
+from .tolerances import EDGE_SAMPLE_RTOL
 
 
 class ParamState(NamedTuple):
@@ -127,6 +128,17 @@ class Plan:
 
     def time_at(self, u) -> np.ndarray:
         return self.timing.time_at(np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
+
+    def sample_times(self, n: int) -> np.ndarray:
+        """Times for a dense check: n uniform samples over [0, T] plus both sides of every
+        piece boundary (EDGE_SAMPLE_RTOL T from it), where a quantity may jump or peak."""
+        T = self.duration
+        t = np.linspace(0.0, T, n)
+        if self.pieces:
+            edges = np.array([p.t0 for p in self.pieces] + [T])
+            eps = EDGE_SAMPLE_RTOL * T
+            t = np.union1d(t, np.clip(np.concatenate([edges - eps, edges + eps]), 0.0, T))
+        return t
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ import numpy as np
 from ..limits import AxisLimits
 from ..path import AXES, PiecewisePolyPath
 from ..plan import NoPlan, ParamState, Plan, axis_kinematics
-from ..tolerances import C2_JUMP_RTOL, EDGE_SAMPLE_RTOL, LIMIT_RTOL, UNIT_INTERVAL_TOL
+from ..tolerances import C2_JUMP_RTOL, LIMIT_RTOL, UNIT_INTERVAL_TOL
 from .arcs import Arc, ArcTiming
 from .events import ArcContext, NoContinuation, refine_extremum, run_arcs
 
@@ -287,9 +287,7 @@ def check_limits(plan: Plan, J, n: int = 4001, rtol: float = LIMIT_RTOL) -> str 
     """Sample a plan (uniformly and just inside every arc boundary) and return what is
     wrong with it, or None: |j_k| <= J_k (1 + rtol), v >= 0, rest at both ends."""
     T = plan.duration
-    tb = np.array([p.t0 for p in plan.pieces] + [T])
-    d = EDGE_SAMPLE_RTOL * T
-    t = np.unique(np.clip(np.concatenate([np.linspace(0, T, n), tb - d, tb + d]), 0, T))
+    t = plan.sample_times(n)
     st = plan.state(t)
     kin = axis_kinematics(plan.path, st)
     J = np.asarray(J, dtype=float)

@@ -15,6 +15,8 @@ from functools import cached_property
 
 import numpy as np
 
+from jerkpost.planner.quadrature import arc_length
+
 # Arc planes: (first axis, second axis, normal axis).  G2/G3 turn from the first
 # towards the second axis (G3 counter-clockwise seen from +normal), as in RS274/NGC:
 # G17 XY, G18 ZX, G19 YZ.
@@ -105,9 +107,8 @@ class Arc:
 
     @cached_property
     def length(self) -> float:
-        xg, wg = np.polynomial.legendre.leggauss(16)
-        s = 0.5 * (xg + 1.0)
-        return float(0.5 * np.sum(wg * np.linalg.norm(self.derivative(s), axis=-1)))
+        """Arc length: 16-point Gauss-Legendre over s in [0, 1]."""
+        return arc_length(self.derivative, (0.0, 1.0), 16)
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,9 +151,8 @@ class Bezier:
 
     @cached_property
     def length(self) -> float:
-        xg, wg = np.polynomial.legendre.leggauss(16)
-        s = 0.5 * (xg + 1.0)
-        return float(0.5 * np.sum(wg * np.linalg.norm(self.derivative(s), axis=-1)))
+        """Arc length: 16-point Gauss-Legendre over s in [0, 1]."""
+        return arc_length(self.derivative, (0.0, 1.0), 16)
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,14 +229,10 @@ class Nurbs:
     def length(self) -> float:
         """Arc length: 16-point Gauss-Legendre on each quarter of every knot span
         (|C'| of a rational curve is not polynomial; quarters keep it accurate)."""
-        xg, wg = np.polynomial.legendre.leggauss(16)
         sp = self.spans
         b = np.unique(np.concatenate([sp[:-1, None] + np.diff(sp)[:, None] * np.arange(4) / 4,
                                       sp[-1:, None]], axis=None))
-        a0, a1 = b[:-1, None], b[1:, None]
-        s = a0 + 0.5 * (xg + 1.0) * (a1 - a0)
-        speed = np.linalg.norm(self.derivative(s), axis=-1)
-        return float(np.sum(0.5 * (a1 - a0) * wg * speed))
+        return arc_length(self.derivative, b, 16)
 
 
 Geometry = Line | Arc | Bezier | Nurbs

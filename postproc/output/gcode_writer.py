@@ -40,10 +40,10 @@ import numpy as np
 from jerkpost.planner.tolerances import CLOCK_RTOL
 
 from ..gcode.program import Motion
+from ..units import LENGTH_SCALE
 
 MODES = ("blocks", "inverse-time")
 _F_DIGITS = 6
-_MM = 25.4
 
 
 def format_feed(value: float) -> str:
@@ -137,7 +137,7 @@ def _block_texts(block) -> list[str]:
 
 
 def _units_scale(block) -> float:
-    return _MM if block.modal.units == "inch" else 1.0
+    return LENGTH_SCALE[block.modal.units]
 
 
 def _block_length(job, block) -> float:

@@ -28,7 +28,6 @@ import math
 import numpy as np
 
 from jerkpost.planner.path import AXES
-from jerkpost.planner.tolerances import EDGE_SAMPLE_RTOL
 
 from ..geometry.sampling import block_length
 from ..gcode.program import Verbatim
@@ -51,15 +50,8 @@ def _vec(v):
 
 
 def _sample_times(plan, period: float) -> np.ndarray:
-    T = plan.duration
-    n = max(_SAMPLES_MIN, int(math.ceil(T / period)) + 1)
-    t = np.linspace(0.0, T, n)
-    # piece boundaries (switches) and just either side, where peaks sit
-    if plan.pieces:
-        edges = np.array([p.t0 for p in plan.pieces] + [plan.pieces[-1].t1])
-        eps = EDGE_SAMPLE_RTOL * max(T, EDGE_SAMPLE_RTOL)
-        t = np.union1d(t, np.clip(np.concatenate([edges - eps, edges + eps]), 0.0, T))
-    return t
+    """At least one sample per period, and both sides of every piece boundary."""
+    return plan.sample_times(max(_SAMPLES_MIN, int(math.ceil(plan.duration / period)) + 1))
 
 
 def axis_peaks(job) -> np.ndarray:
