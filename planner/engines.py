@@ -9,7 +9,7 @@
   with "closed-form S-curve".
 * ``"auto"`` (default): the exact engine when the segment has jerk limits only and no
   chord-error constraint, has at most ``EXACT_AUTO_MAX_PIECES`` knot spans (the exact
-  engine costs seconds per bottleneck: greedy-findings.md, lesson 8), that engine
+  engine costs seconds per bottleneck: docs/design/exact-engine.md), that engine
   returns a plan, and the plan's path speed stays within the programmed feed
   (checked densely: the exact engine does not know feeds, so a feed that never
   binds does not force the robust engine); the robust engine otherwise (also when
@@ -117,12 +117,7 @@ def _within_feed(plan: Plan, constraints: PathConstraints) -> bool:
     boundary the lower of the two feeds applies (limits.PathConstraints)."""
     if constraints.feed is None:
         return True
-    T = plan.duration
-    t = np.linspace(0.0, T, _FEED_CHECK_SAMPLES)
-    edges = np.array([p.t0 for p in plan.pieces] + [T])
-    eps = 1e-9 * T
-    t = np.concatenate([t, np.clip(edges - eps, 0, T), np.clip(edges + eps, 0, T)])
-    st = plan.state(t)
+    st = plan.state(plan.sample_times(_FEED_CHECK_SAMPLES))
     speed = np.linalg.norm(plan.path(st.u, 1), axis=-1) * st.v
     cap = np.minimum(constraints.feed_at(st.u, "left"), constraints.feed_at(st.u, "right"))
     return bool(np.all(speed <= cap * (1.0 + LIMIT_RTOL)))
