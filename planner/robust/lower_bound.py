@@ -90,28 +90,51 @@ def lower_bound(path, limits, constraints, grid, line_direction=None) -> LowerBo
 
 
 # -- each axis alone -------------------------------------------------------------------
-def _extrema(path, k):
-    """u of the sign changes of r_k' (the interior extrema of x_k), sorted."""
+def _roots_in_pieces(path, k):
+    """u of the roots of r_k' inside the pieces (0 < w < width), unsorted: the
+    quadratic formula on every piece at once for degree <= 3, numpy.roots per piece
+    for higher degrees."""
     c = path.coeffs[:, :, k]
     deg = c.shape[1] - 1
-    out = []
-    if deg < 1:
+    lo, width = path.breaks[:-1], np.diff(path.breaks)
+    if deg <= 1:
         return np.zeros(0)
     dc = c[:, 1:] * np.arange(1, deg + 1)  # r_k' in the local variable, ascending powers
-    lo, hi = path.breaks[:-1], path.breaks[1:]
+    if deg <= 3:
+        c0, c1 = dc[:, 0], dc[:, 1]
+        c2 = dc[:, 2] if deg == 3 else np.zeros_like(c0)
+        out = []
+        lin = c2 == 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out.append(np.where(lin & (c1 != 0), lo - c0 / c1, np.nan))
+            disc = c1 * c1 - 4.0 * c2 * c0
+            sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+            # the stable pair of roots: q = -(c1 + sign(c1) sq) / 2, w = q / c2, c0 / q
+            q = -0.5 * (c1 + np.where(c1 >= 0, 1.0, -1.0) * sq)
+            out.append(np.where(~lin, lo + q / c2, np.nan))
+            out.append(np.where(~lin & (q != 0), lo + c0 / q, np.nan))
+        w = np.stack(out, axis=1) - lo[:, None]
+        ok = np.isfinite(w) & (w > 0) & (w < width[:, None])
+        return (lo[:, None] + w)[ok]
+    roots = []
     for i in np.nonzero(np.any(dc != 0, axis=1))[0]:
-        roots = np.roots(dc[i, ::-1]) if dc.shape[1] > 1 else np.zeros(0)
-        for r in roots:
-            if abs(r.imag) < 1e-12 and 0 < r.real < hi[i] - lo[i]:
-                out.append(lo[i] + r.real)
-    out = np.array(sorted(out))
-    if out.size == 0:
-        return out
-    # keep the sign changes only: r_k' on both sides of a root
-    eps = 1e-9 * np.maximum(np.diff(np.concatenate([[0.0], out, [1.0]])).min(), 1e-300)
-    left = path(np.clip(out - eps, 0, 1), 1)[:, k]
-    right = path(np.clip(out + eps, 0, 1), 1)[:, k]
-    return out[np.sign(left) * np.sign(right) < 0]
+        for r in np.roots(dc[i, ::-1]):
+            if abs(r.imag) < 1e-12 and 0 < r.real < width[i]:
+                roots.append(lo[i] + r.real)
+    return np.array(roots)
+
+
+def _extrema(path, k):
+    """u of the sign changes of r_k' (the interior extrema of x_k), sorted: the roots
+    inside the pieces and the knots, kept where r_k' has opposite signs on either side."""
+    cand = np.unique(np.concatenate([_roots_in_pieces(path, k), path.breaks[1:-1]]))
+    if cand.size == 0:
+        return cand
+    gaps = np.diff(np.concatenate([[0.0], cand, [1.0]]))
+    eps = 1e-9 * np.maximum(np.minimum(gaps[:-1], gaps[1:]), 1e-300)
+    left = path(np.clip(cand - eps, 0, 1), 1, side="left")[:, k]
+    right = path(np.clip(cand + eps, 0, 1), 1)[:, k]
+    return cand[np.sign(left) * np.sign(right) < 0]
 
 
 def _piece_time(D, J, A, V, rest0, rest1):
