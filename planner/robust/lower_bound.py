@@ -91,7 +91,7 @@ def lower_bound(path, limits, constraints, grid, line_direction=None) -> LowerBo
 
 # -- each axis alone -------------------------------------------------------------------
 def _roots_in_pieces(path, k):
-    """u of the roots of r_k' inside the pieces (0 < w < width), unsorted: the
+    """u of the roots of r_k' in the pieces (0 <= w <= width), unsorted: the
     quadratic formula on every piece at once for degree <= 3, numpy.roots per piece
     for higher degrees."""
     c = path.coeffs[:, :, k]
@@ -114,27 +114,33 @@ def _roots_in_pieces(path, k):
             out.append(np.where(~lin, lo + q / c2, np.nan))
             out.append(np.where(~lin & (q != 0), lo + c0 / q, np.nan))
         w = np.stack(out, axis=1) - lo[:, None]
-        ok = np.isfinite(w) & (w > 0) & (w < width[:, None])
+        ok = np.isfinite(w) & (w >= 0) & (w <= width[:, None])
         return (lo[:, None] + w)[ok]
     roots = []
     for i in np.nonzero(np.any(dc != 0, axis=1))[0]:
         for r in np.roots(dc[i, ::-1]):
-            if abs(r.imag) < 1e-12 and 0 < r.real < width[i]:
+            if abs(r.imag) < 1e-12 and 0 <= r.real <= width[i]:
                 roots.append(lo[i] + r.real)
     return np.array(roots)
 
 
 def _extrema(path, k):
-    """u of the sign changes of r_k' (the interior extrema of x_k), sorted: the roots
-    inside the pieces and the knots, kept where r_k' has opposite signs on either side."""
-    cand = np.unique(np.concatenate([_roots_in_pieces(path, k), path.breaks[1:-1]]))
+    """u of the sign changes of r_k' (the interior extrema of x_k), sorted.  The
+    candidates are the roots in the pieces (closer ones than 1e-12 merged); the sign
+    of r_k' is taken at the middle of every stretch between candidates, and a
+    candidate is an extremum where the last nonzero signs on its two sides differ."""
+    cand = np.unique(_roots_in_pieces(path, k))
+    cand = cand[(cand > 0.0) & (cand < 1.0)]
     if cand.size == 0:
         return cand
-    gaps = np.diff(np.concatenate([[0.0], cand, [1.0]]))
-    eps = 1e-9 * np.maximum(np.minimum(gaps[:-1], gaps[1:]), 1e-300)
-    left = path(np.clip(cand - eps, 0, 1), 1, side="left")[:, k]
-    right = path(np.clip(cand + eps, 0, 1), 1)[:, k]
-    return cand[np.sign(left) * np.sign(right) < 0]
+    cand = cand[np.concatenate([[True], np.diff(cand) > 1e-12])]
+    edges = np.concatenate([[0.0], cand, [1.0]])
+    sign = np.sign(path(0.5 * (edges[:-1] + edges[1:]), 1)[:, k])
+    # carry the last nonzero sign forward over stretches where the axis stands still
+    idx = np.where(sign != 0, np.arange(sign.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    carried = sign[idx]
+    return cand[carried[:-1] * sign[1:] < 0]
 
 
 def _piece_time(D, J, A, V, rest0, rest1):
