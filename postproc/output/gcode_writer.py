@@ -79,6 +79,8 @@ def format_coord(value: float, units: str) -> str:
 
 def _code_spans(text: str):
     """(start, end) ranges of ``text`` outside comments: () comments and ; to the end."""
+    if "(" not in text and ";" not in text:  # most lines: no comment, one span
+        return [(0, len(text))]
     spans, i, depth, start = [], 0, 0, 0
     n = len(text)
     while i < n:
