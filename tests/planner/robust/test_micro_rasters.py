@@ -64,6 +64,8 @@ def test_within_one_percent_of_the_slp_on_the_same_grid(job, monkeypatch):
         grid = plan.timing.u
         b, d, _ = solve_windows(seg.path, LIMITS, pc, grid, np.ones(grid.size - 1), engine.PLAN_MARGIN)
         T_slp = PhaseTiming(grid, b, d).duration
+        if not np.isfinite(T_slp):
+            continue  # the oracle has no finite plan on this grid (measured: one segment)
         assert plan.duration <= 1.01 * T_slp, (plan.duration, T_slp, grid.size)
         checked += 1
     assert checked
