@@ -1,0 +1,531 @@
+"""The robust engine's hot loops, compiled with numba (``@njit(cache=True)``).
+
+Everything here is scalar loops over arrays prepared by :mod:`.rows`; the mathematics
+is documented where the arrays are built (:mod:`.rows`, :mod:`.interior_point`,
+:mod:`.warm_start`, :mod:`.lower_bound`) and in docs/design/robust-engine.md.
+
+A *point* p carries three consecutive unknowns x[base[p]], x[base[p] + 1],
+x[base[p] + 2] (slots outside 0..n-1 have zero coefficients), and
+
+* ``B[p]``: b(u_p) = B[p] . x_slots;
+* ``w[p]``: its weight in the time proxy T = sum_p w_p b_p^(-1/2);
+* ``L[p, k]``, ``Jl[p, k]``: the jerk of axis k is sqrt(b_p) L[p, k] . x_slots, bounded
+  by Jl[p, k] (inf: no row); written as the conservative tangent row
+  +-L . x + tau B . x <= 1.5 Jl c^(-1/2), tau = 0.5 Jl c^(-3/2), c = b_p at the iterate;
+* ``A[p, k]``, ``Al[p, k]``: |A[p, k] . x_slots| <= Al[p, k] (inf: no row);
+* ``U[p]``: b_p <= U[p] (inf: no row);
+* ``T[p]``, ``Ut[p]``: T[p] . x_slots <= Ut[p] (inf: no row), the tangent form of a
+  box (:mod:`.rows`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: barrier weight of the boxes (velocity, feed, chord) relative to the other rows
+#: (their slack at a given mu scales with it).  Measured on a feed-bound circle and
+#: benchmarks/bench_robust.py's 2,000-span case (cruise speed below the feed; Newton
+#: steps cold / restart): weight 1 and gap 1e-4: 1e-5, 32 / 11; 0.3 and 1e-5:
+#: 1.1e-6, 43 / 17; 0.1 and 1e-4: 1.4e-6, 44 / 16; 0.01 and 1e-4: < 1e-6, 101 / 28.
+#: The time lost at weight 1 is about 1e-5 of T: kept for the speed.
+BOX_WEIGHT = 1.0
+
+
+@njit(cache=True)
+def _gather(x, i0, out):
+    n = x.size
+    for q in range(3):
+        j = i0 + q
+        out[q] = x[j] if 0 <= j < n else 0.0
+
+
+@njit(cache=True)
+def _add_outer(hl, a, c):
+    for r in range(3):
+        for s in range(r, 3):
+            hl[r, s] += c * a[r] * a[s]
+
+
+@njit(cache=True)
+def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
+    mub = mu * BOX_WEIGHT
+    """Time proxy T(x), and the gradient g and banded Hessian (H0 diagonal, H1 and H2
+    the first and second super-diagonals) of T - mu sum log(slack) with every jerk
+    row linearised at x.  Returns inf if x is not strictly feasible."""
+    n = x.size
+    g[:] = 0.0
+    H0[:] = 0.0
+    H1[:] = 0.0
+    H2[:] = 0.0
+    xl = np.zeros(3)
+    gl = np.zeros(3)
+    hl = np.zeros((3, 3))
+    ap = np.zeros(3)
+    am = np.zeros(3)
+    T = 0.0
+    K = L.shape[1]
+    for p in range(base.size):
+        _gather(x, base[p], xl)
+        c = B[p, 0] * xl[0] + B[p, 1] * xl[1] + B[p, 2] * xl[2]
+        if not c > 0.0:
+            return np.inf
+        gl[:] = 0.0
+        hl[:, :] = 0.0
+        if w[p] > 0.0:
+            f = 1.0 / np.sqrt(c)
+            T += w[p] * f
+            c1 = -0.5 * w[p] * f / c
+            c2 = 0.75 * w[p] * f / (c * c)
+            for q in range(3):
+                gl[q] += c1 * B[p, q]
+            _add_outer(hl, B[p], c2)
+        for k in range(K):
+            J = Jl[p, k]
+            if J < np.inf:
+                lv = L[p, k, 0] * xl[0] + L[p, k, 1] * xl[1] + L[p, k, 2] * xl[2]
+                r = J / np.sqrt(c)
+                sp = r - lv
+                sm = r + lv
+                if not (sp > 0.0 and sm > 0.0):
+                    return np.inf
+                tau = 0.5 * r / c
+                for q in range(3):
+                    ap[q] = L[p, k, q] + tau * B[p, q]
+                    am[q] = -L[p, k, q] + tau * B[p, q]
+                    gl[q] += mu * (ap[q] / sp + am[q] / sm)
+                _add_outer(hl, ap, mu / (sp * sp))
+                _add_outer(hl, am, mu / (sm * sm))
+            Ak = Al[p, k]
+            if Ak < np.inf:
+                lv = A[p, k, 0] * xl[0] + A[p, k, 1] * xl[1] + A[p, k, 2] * xl[2]
+                sp = Ak - lv
+                sm = Ak + lv
+                if not (sp > 0.0 and sm > 0.0):
+                    return np.inf
+                for q in range(3):
+                    gl[q] += mu * A[p, k, q] * (1.0 / sp - 1.0 / sm)
+                _add_outer(hl, A[p, k], mu * (1.0 / (sp * sp) + 1.0 / (sm * sm)))
+        if U[p] < np.inf:
+            s = U[p] - c
+            if not s > 0.0:
+                return np.inf
+            for q in range(3):
+                gl[q] += mub * B[p, q] / s
+            _add_outer(hl, B[p], mub / (s * s))
+        if Ut[p] < np.inf:
+            s = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
+            if not s > 0.0:
+                return np.inf
+            for q in range(3):
+                gl[q] += mub * T_[p, q] / s
+            _add_outer(hl, T_[p], mub / (s * s))
+        i0 = base[p]
+        for r in range(3):
+            i = i0 + r
+            if i < 0 or i >= n:
+                continue
+            g[i] += gl[r]
+            H0[i] += hl[r, r]
+            if r + 1 < 3 and i + 1 < n:
+                H1[i] += hl[r, r + 1]
+            if r + 2 < 3 and i + 2 < n:
+                H2[i] += hl[r, r + 2]
+    return T
+
+
+@njit(cache=True)
+def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, wr):
+    """Along dx from x, with every jerk row linearised at x: the slack s0[r] and its
+    rate de[r] (slack(alpha) = s0 - alpha de) and barrier weight wr[r] of every
+    row, b_p = c[p] and its rate
+    dc[p] at every point; returns the number of rows written and alpha_max, the
+    first alpha at which a slack or a b_p reaches zero."""
+    xl = np.zeros(3)
+    dl = np.zeros(3)
+    amax = np.inf
+    K = L.shape[1]
+    r = 0
+    for p in range(base.size):
+        _gather(x, base[p], xl)
+        _gather(dx, base[p], dl)
+        cp = B[p, 0] * xl[0] + B[p, 1] * xl[1] + B[p, 2] * xl[2]
+        dcp = B[p, 0] * dl[0] + B[p, 1] * dl[1] + B[p, 2] * dl[2]
+        c[p] = cp
+        dc[p] = dcp
+        if dcp < 0.0:
+            amax = min(amax, -cp / dcp)
+        for k in range(K):
+            J = Jl[p, k]
+            if J < np.inf:
+                lv = L[p, k, 0] * xl[0] + L[p, k, 1] * xl[1] + L[p, k, 2] * xl[2]
+                dlv = L[p, k, 0] * dl[0] + L[p, k, 1] * dl[1] + L[p, k, 2] * dl[2]
+                rr = J / np.sqrt(cp)
+                tdc = 0.5 * rr / cp * dcp
+                s0[r] = rr - lv
+                de[r] = dlv + tdc
+                s0[r + 1] = rr + lv
+                de[r + 1] = -dlv + tdc
+                wr[r] = 1.0
+                wr[r + 1] = 1.0
+                r += 2
+            Ak = Al[p, k]
+            if Ak < np.inf:
+                lv = A[p, k, 0] * xl[0] + A[p, k, 1] * xl[1] + A[p, k, 2] * xl[2]
+                dlv = A[p, k, 0] * dl[0] + A[p, k, 1] * dl[1] + A[p, k, 2] * dl[2]
+                s0[r] = Ak - lv
+                de[r] = dlv
+                s0[r + 1] = Ak + lv
+                de[r + 1] = -dlv
+                wr[r] = 1.0
+                wr[r + 1] = 1.0
+                r += 2
+        if U[p] < np.inf:
+            s0[r] = U[p] - cp
+            de[r] = dcp
+            wr[r] = BOX_WEIGHT
+            r += 1
+        if Ut[p] < np.inf:
+            s0[r] = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
+            de[r] = T_[p, 0] * dl[0] + T_[p, 1] * dl[1] + T_[p, 2] * dl[2]
+            wr[r] = BOX_WEIGHT
+            r += 1
+    for q in range(r):
+        if de[q] > 0.0:
+            amax = min(amax, s0[q] / de[q])
+    return r, amax
+
+
+@njit(cache=True)
+def line_derivs(alpha, nr, s0, de, wr, w, c, dc, mu):
+    """phi'(alpha) and phi''(alpha) from the arrays of :func:`line_rows` (phi is
+    convex along the line)."""
+    d1 = 0.0
+    d2 = 0.0
+    for p in range(c.size):
+        if w[p] > 0.0:
+            ca = c[p] + alpha * dc[p]
+            f = 1.0 / np.sqrt(ca)
+            d1 -= 0.5 * w[p] * f / ca * dc[p]
+            d2 += 0.75 * w[p] * f / (ca * ca) * dc[p] * dc[p]
+    for q in range(nr):
+        s = s0[q] - alpha * de[q]
+        t = de[q] / s
+        d1 += mu * wr[q] * t
+        d2 += mu * wr[q] * t * t
+    return d1, d2
+
+
+@njit(cache=True)
+def solve_penta(H0, H1, H2, rhs, out):
+    """Solve H out = rhs for the symmetric positive definite pentadiagonal H
+    (LDL^T, O(n)).  A pivot that is not positive is lifted to a small multiple of
+    the diagonal (the barrier Hessian is positive definite in exact arithmetic)."""
+    n = H0.size
+    d = np.empty(n)
+    a = np.zeros(n)   # L[i, i-1]
+    bb = np.zeros(n)  # L[i, i-2]
+    for i in range(n):
+        if i >= 2:
+            bb[i] = H2[i - 2] / d[i - 2]
+        if i >= 1:
+            t = H1[i - 1]
+            if i >= 2:
+                t -= bb[i] * d[i - 2] * a[i - 1]
+            a[i] = t / d[i - 1]
+        di = H0[i]
+        if i >= 1:
+            di -= a[i] * a[i] * d[i - 1]
+        if i >= 2:
+            di -= bb[i] * bb[i] * d[i - 2]
+        floor = 1e-14 * abs(H0[i]) + 1e-300
+        d[i] = di if di > floor else floor
+    z = np.empty(n)
+    for i in range(n):
+        t = rhs[i]
+        if i >= 1:
+            t -= a[i] * z[i - 1]
+        if i >= 2:
+            t -= bb[i] * z[i - 2]
+        z[i] = t
+    for i in range(n - 1, -1, -1):
+        t = z[i] / d[i]
+        if i + 1 < n:
+            t -= a[i + 1] * out[i + 1]
+        if i + 2 < n:
+            t -= bb[i + 2] * out[i + 2]
+        out[i] = t
+
+
+@njit(cache=True)
+def point_scale(x, base, B, L, Jl, A, Al, U, T_, Ut):
+    """Per point, the largest lam <= 1 such that lam x holds every row at that point
+    (jerk scales with lam^1.5, acceleration and b with lam); 0 where b_p <= 0."""
+    P = base.size
+    out = np.ones(P)
+    xl = np.zeros(3)
+    K = L.shape[1]
+    for p in range(P):
+        _gather(x, base[p], xl)
+        c = B[p, 0] * xl[0] + B[p, 1] * xl[1] + B[p, 2] * xl[2]
+        if not c > 0.0:
+            out[p] = 0.0
+            continue
+        lam = 1.0
+        for k in range(K):
+            if Jl[p, k] < np.inf:
+                lv = abs(L[p, k, 0] * xl[0] + L[p, k, 1] * xl[1] + L[p, k, 2] * xl[2]) * np.sqrt(c)
+                if lv > 0.0:
+                    lam = min(lam, (Jl[p, k] / lv) ** (2.0 / 3.0))
+            if Al[p, k] < np.inf:
+                lv = abs(A[p, k, 0] * xl[0] + A[p, k, 1] * xl[1] + A[p, k, 2] * xl[2])
+                if lv > 0.0:
+                    lam = min(lam, Al[p, k] / lv)
+        if U[p] < np.inf:
+            lam = min(lam, U[p] / c)
+        if Ut[p] < np.inf:
+            tv = T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2]
+            if tv > 0.0:
+                lam = min(lam, Ut[p] / tv)
+        out[p] = lam
+    return out
+
+
+@njit(cache=True)
+def node_pass(h, upper, fa, fb, fc, ba, bb, bc):
+    """Forward/backward pass on node values b_0..b_N (b_0 = b_N = 0) of the
+    acceleration-only problem (:mod:`.warm_start`): b_i <= upper_i; forward rows
+    b_{i+1} <= fa_{i,r} + fb_{i,r} b_i (r over rows of interval i, fb >= 0) and
+    backward rows b_i <= ba_{i,r} + bb_{i,r} b_{i+1}; fc/bc flag rows in use.
+    Max-closed, so the pointwise largest feasible profile is returned."""
+    N = h.size
+    b = np.empty(N + 1)
+    b[0] = 0.0
+    R = fa.shape[1]
+    for i in range(N):
+        v = upper[i + 1]
+        for r in range(R):
+            if fc[i, r]:
+                v = min(v, fa[i, r] + fb[i, r] * b[i])
+        b[i + 1] = max(v, 0.0)
+    b[N] = 0.0
+    for i in range(N - 1, -1, -1):
+        v = b[i]
+        for r in range(R):
+            if bc[i, r]:
+                v = min(v, ba[i, r] + bb[i, r] * b[i + 1])
+        b[i] = max(v, 0.0)
+    return b
+
+
+@njit(cache=True)
+def envelope(h, box, slope_a, slope_c):
+    """Certified upper bound per interval on any feasible b (:mod:`.lower_bound`):
+    going forward from w_0 = 0,
+    W_i = min(box_i, min_k (w_i + h_i slope_a[i, k]) / (1 - h_i slope_c[i, k])) over the
+    axes k whose denominator is positive, and w_{i+1} = W_i."""
+    N = h.size
+    K = slope_a.shape[1]
+    W = np.empty(N)
+    wi = 0.0
+    for i in range(N):
+        v = box[i]
+        for k in range(K):
+            den = 1.0 - h[i] * slope_c[i, k]
+            if den > 0.0 and slope_a[i, k] < np.inf:
+                v = min(v, (wi + h[i] * slope_a[i, k]) / den)
+        W[i] = v
+        wi = v
+    return W
+
+
+@njit(cache=True)
+def _within(t, w, i, j):
+    return abs(t[j] - t[i]) <= min(w[i], w[j])
+
+
+@njit(cache=True)
+def open_in_time(t, b, w):
+    """Erosion then mean over the symmetric windows |t_j - t_i| <= min(w_i, w_j),
+    over the nodes 1..N-1 (b_0 = b_N = 0 stay).  j is in i's window iff i is in
+    j's, so every eroded value in i's window is <= b_i and their mean never exceeds
+    b (:mod:`.warm_start`).  The windows are contiguous with non-decreasing ends when
+    w_i is min(c, g t_i, g (T - t_i)) with g < 1."""
+    N = b.size - 1
+    e = b.copy()
+    dq = np.empty(N + 1, dtype=np.int64)
+    head = 0
+    tail = 0
+    j = 1
+    for i in range(1, N):
+        while j < N and (j <= i or _within(t, w, i, j)):
+            while tail > head and b[dq[tail - 1]] >= b[j]:
+                tail -= 1
+            dq[tail] = j
+            tail += 1
+            j += 1
+        while dq[head] < i and not _within(t, w, i, dq[head]):
+            head += 1
+        e[i] = b[dq[head]]
+    wt = np.zeros(N + 1)
+    for i in range(1, N):
+        wt[i] = 0.5 * (t[i + 1] - t[i - 1])
+    cs = np.zeros(N + 2)
+    cw = np.zeros(N + 2)
+    for i in range(N + 1):
+        cs[i + 1] = cs[i] + e[i] * wt[i]
+        cw[i + 1] = cw[i] + wt[i]
+    out = b.copy()
+    lo = 1
+    hi = 1
+    for i in range(1, N):
+        while lo < i and not _within(t, w, i, lo):
+            lo += 1
+        if hi < i:
+            hi = i
+        while hi + 1 < N and _within(t, w, i, hi + 1):
+            hi += 1
+        den = cw[hi + 1] - cw[lo]
+        out[i] = (cs[hi + 1] - cs[lo]) / den if den > 0 else e[i]
+    return out
+
+
+@njit(cache=True)
+def cone_min(t, s, kappa):
+    """sigma_i = min_j s_j exp(kappa |t_i - t_j|) (s > 0): the largest function
+    below s whose logarithm changes by at most kappa per unit of t, in two passes."""
+    n = s.size
+    m = np.log(s)
+    for i in range(1, n):
+        m[i] = min(m[i], m[i - 1] + kappa * (t[i] - t[i - 1]))
+    for i in range(n - 2, -1, -1):
+        m[i] = min(m[i], m[i + 1] + kappa * (t[i + 1] - t[i]))
+    return np.exp(m)
+
+
+# -- the dense check (:mod:`.dense_check`) ------------------------------------------
+@njit(cache=True)
+def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
+    """r', r'', r''' at u on polynomial ``piece`` (ascending powers of u - breaks[piece])."""
+    w = u - breaks[piece]
+    deg = coeffs.shape[1] - 1
+    for k in range(3):
+        d1 = 0.0
+        d2 = 0.0
+        d3 = 0.0
+        for p in range(deg, 0, -1):
+            c = coeffs[piece, p, k]
+            d1 = d1 * w + p * c
+            if p >= 2:
+                d2 = d2 * w + p * (p - 1) * c
+            if p >= 3:
+                d3 = d3 * w + p * (p - 1) * (p - 2) * c
+        r1[k] = d1
+        r2[k] = d2
+        r3[k] = d3
+
+
+@njit(cache=True)
+def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, J, A, V, F, eps, Ts, out,
+               r1, r2, r3):
+    """Worst |quantity| / limit of each kind (jerk, acceleration, velocity, feed,
+    chord) at u in interval i, into out[0:5] (r1, r2, r3: work arrays of 3); the
+    state from the u-domain b-form of :class:`.phase_timing.PhaseTiming`."""
+    _path_jet(coeffs, breaks, piece, u, r1, r2, r3)
+    if i == 0:
+        x = max(u, 0.0)
+        b = K0 * x ** (4.0 / 3.0)
+        db = (4.0 / 3.0) * K0 * np.cbrt(x)
+        s = s0
+    elif i == N - 1:
+        x = max(1.0 - u, 0.0)
+        b = K1 * x ** (4.0 / 3.0)
+        db = -(4.0 / 3.0) * K1 * np.cbrt(x)
+        s = s1
+    else:
+        w = u - ui
+        b = bi + di * w + ki * w * w
+        db = di + 2.0 * ki * w
+        s = np.nan
+    if b < 0.0:
+        for q in range(5):
+            out[q] = np.inf
+        return
+    v = np.sqrt(b)
+    a = 0.5 * db
+    if i != 0 and i != N - 1:
+        s = v * ki  # s = sqrt(b) b'' / 2, b'' = 2 k
+    jr = 0.0
+    ar = 0.0
+    vr = 0.0
+    sp2 = 0.0
+    for k in range(3):
+        jr = max(jr, abs(r3[k] * v**3 + 3.0 * r2[k] * v * a + r1[k] * s) / J[k])
+        ar = max(ar, abs(r2[k] * v * v + r1[k] * a) / A[k])
+        vr = max(vr, abs(r1[k] * v) / V[k])
+        sp2 += r1[k] * r1[k]
+    out[0] = jr
+    out[1] = ar
+    out[2] = vr
+    out[3] = np.sqrt(sp2) * v / F
+    if eps < np.inf and sp2 > 0.0:
+        cx = r1[1] * r2[2] - r1[2] * r2[1]
+        cy = r1[2] * r2[0] - r1[0] * r2[2]
+        cz = r1[0] * r2[1] - r1[1] * r2[0]
+        kappa = np.sqrt(cx * cx + cy * cy + cz * cz) / sp2**1.5
+        out[4] = sp2 * b * Ts * Ts * kappa / 8.0 / eps
+    else:
+        out[4] = 0.0
+
+
+@njit(cache=True)
+def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, J, A, V, F, eps, Ts,
+                 points, zoom_from, zooms):
+    """Per interval in ``ivs``, the worst ratio of each kind (shape (len(ivs), 5)) over
+    ``points`` even samples, then around every local maximum of a kind's samples
+    that reaches ``zoom_from``, ``zooms`` times over 9 samples (each time 4x closer)
+    around the best of the previous ones.  (Zooming around the worst sample alone
+    missed a peak 3e-5 above the limit between two samples that were both at the
+    rows' 1 - 2e-4, because another sample of the interval was 1e-7 higher.)"""
+    N = u.size - 1
+    out = np.zeros((ivs.size, 5))
+    tmp = np.empty(5)
+    r1 = np.empty(3)
+    r2 = np.empty(3)
+    r3 = np.empty(3)
+    coarse = np.empty((points, 5))
+    for q in range(ivs.size):
+        i = ivs[q]
+        h = u[i + 1] - u[i]
+        for m in range(points):
+            rho = m / (points - 1)
+            uu = u[i + 1] if m == points - 1 else u[i] + rho * h
+            _ratios_at(coeffs, breaks, pieces[i], i, N, uu, u[i], b[i], d[i], k[i], K0, K1, s0, s1,
+                       J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
+            for c in range(5):
+                coarse[m, c] = tmp[c]
+                out[q, c] = max(out[q, c], tmp[c])
+        for c in range(5):
+            if out[q, c] < zoom_from:
+                continue
+            for m in range(points):
+                v = coarse[m, c]
+                if v < zoom_from or (m > 0 and coarse[m - 1, c] > v) or (m < points - 1 and coarse[m + 1, c] > v):
+                    continue
+                step = 1.0 / (points - 1)
+                centre = m / (points - 1)
+                for z in range(zooms):
+                    best = -1.0
+                    bc = centre
+                    for mm in range(9):
+                        rho = min(max(centre + step * (mm - 4) / 4.0, 0.0), 1.0)
+                        _ratios_at(coeffs, breaks, pieces[i], i, N, u[i] + rho * h, u[i], b[i], d[i], k[i],
+                                   K0, K1, s0, s1, J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
+                        for cc in range(5):
+                            out[q, cc] = max(out[q, cc], tmp[cc])
+                        if tmp[c] > best:
+                            best = tmp[c]
+                            bc = rho
+                    centre = bc
+                    step /= 4.0
+    return out
