@@ -54,6 +54,8 @@ class Options:
     planner: str = "auto"
     chord_error: float | None = None
     machine: str | None = None
+    #: cap on the path speed of every move (mm/s), e.g. a LinuxCNC machine's MAX_LINEAR_VELOCITY
+    path_speed: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,8 +236,26 @@ def _segment_tasks(segments, limits: AxisLimits, options: Options) -> list[PlanT
         else:
             chord = options.chord_error
             constraints = seg.constraints(chord, options.period if chord is not None else None)
+        constraints = _capped(constraints, options.path_speed)
         tasks.append(PlanTask(seg.path, limits, constraints, options.planner))
     return tasks
+
+
+# --- path speed cap (LinuxCNC [TRAJ] MAX_LINEAR_VELOCITY) ---------------------------
+def _capped(constraints: PathConstraints, path_speed: float | None) -> PathConstraints:
+    """``constraints`` with the feed cap lowered to ``path_speed`` (mm/s) everywhere;
+    a move without a feed (a rapid) gets ``path_speed`` as its only feed."""
+    if path_speed is None:
+        return constraints
+    if not (path_speed > 0 and np.isfinite(path_speed)):
+        raise ValueError(f"path_speed = {path_speed!r} mm/s must be > 0")
+    if constraints.feed is None:
+        breaks, feed = np.array([0.0, 1.0]), np.array([path_speed])
+    else:
+        breaks, feed = constraints.feed_breaks, np.minimum(constraints.feed, path_speed)
+    return PathConstraints(feed_breaks=breaks, feed=feed, chord_error=constraints.chord_error,
+                           period=constraints.period)
+# --- end path speed cap ----------------------------------------------------------------
 
 
 def _checked_plan(seg, outcome: PlanOutcome) -> Plan:
@@ -319,6 +339,7 @@ def retime(
     machine: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     jobs: int | None = None,
+    path_speed: float | None = None,
 ) -> JobResult:
     """Re-time a G-code program so that every axis stays within its limits.
 
@@ -341,6 +362,9 @@ def retime(
     jobs : worker processes that plan the segments (they are independent: each one
         runs rest to rest); None (default): :data:`DEFAULT_JOBS`; 1 plans them in this
         process.  The result does not depend on it.
+    path_speed : cap (mm/s) on the path speed of every move, rapids included, on top
+        of the programmed feed (a LinuxCNC machine's [TRAJ] MAX_LINEAR_VELOCITY);
+        None: no cap.
 
     Returns
     -------
@@ -351,9 +375,11 @@ def retime(
 
     jobs = DEFAULT_JOBS if jobs is None else jobs
     _check_arguments(planner, period, tolerance, jobs)
+    _capped(PathConstraints(), path_speed)  # checks path_speed
     prog = read_program_input(program, name)
     segments = tuple(toolpath.build_segments(prog, tolerance))
-    options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine)
+    options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
+                      path_speed=path_speed)
     outcomes = iter(_plan_segments(_segment_tasks(segments, limits, options), jobs, progress))
     clock = _Clock(prog)
     plans = []

@@ -3,9 +3,12 @@
     jerkpost IN -o OUT [limits] [--machine PROFILE] [--report R.json] [--plot P.png] [--jobs N] ...
     jerkpost IN... --out-dir DIR [--jobs N] ...
     jerkpost verify STREAM ...
+    jerkpost filter IN --machine machine.ini      (LinuxCNC's [FILTER] program)
 
 The output format follows OUT's suffix (.nc .ngc .gcode .tap: G-code; .csv, .npy: a
-stream) unless --format says otherwise.  Exit status: 0 success, 2 bad input or usage
+stream) unless --format says otherwise (``--format hal``: LinuxCNC's halstreamer).
+``--machine`` takes a TOML profile, a bundled profile's name or a LinuxCNC machine INI
+file, whose [EMCMOT] SERVO_PERIOD is then the default ``--period``.  Exit status: 0 success, 2 bad input or usage
 (message ``FILE:LINE: ...`` on stderr), 1 internal error (a bug: short message, the
 traceback with --debug).  Every output is written to a temporary file in the target's
 folder and renamed into place once all of them are complete, so a failure leaves
@@ -32,7 +35,9 @@ from .errors import InputError
 from .verify.check import DEFAULT_ALLOWANCE
 
 GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap")
-FORMATS = ("gcode", "csv", "npy")
+FORMATS = ("gcode", "csv", "npy", "hal")
+#: file name ending of each stream format in batch mode (a .hal file is a HAL command file)
+_BATCH_EXT = {"csv": ".csv", "npy": ".npy", "hal": ".txt"}
 _SUFFIX_FORMAT = {**{s: "gcode" for s in GCODE_SUFFIXES}, ".csv": "csv", ".npy": "npy"}
 _LIMIT_OPTIONS = [
     (f"--{q[0]}{ax}", q, k, unit)
@@ -53,7 +58,8 @@ class RunSettings:
     overrides: dict
     machine: str | None
     tolerance: float | None
-    period: float
+    #: None: the machine INI's servo period, else DEFAULT_PERIOD
+    period: float | None
     planner: str
     chord_error: float | None
     fmt: str | None
@@ -90,13 +96,42 @@ def _same_file(a: str, b: str) -> bool:
     return os.path.realpath(a) == os.path.realpath(b)
 
 
-def resolve_limits(machine: str | None, overrides: dict, require: bool = False):
-    """(AxisLimits, profile name or None) from a ``--machine`` profile and the per-axis
-    options (``overrides[(quantity, axis)]``, which win).  ``require``: no limit at all
-    is an error (``jerkpost verify``)."""
-    from .machine_profile import load_profile, merge_limits, resolve_profile_path
+# --- machine: TOML profile or LinuxCNC INI, limits, default period ---------------------
+@dataclass(frozen=True)
+class Machine:
+    """What ``--machine`` and the limit options resolve to: the profile (None without
+    ``--machine``), the limits in mm and s, and the period (``--period``, else the
+    profile's servo period, else the default)."""
 
-    profile = load_profile(resolve_profile_path(machine)) if machine else None
+    profile: object
+    limits: object
+    period: float
+
+    @property
+    def name(self) -> str | None:
+        return self.profile.name if self.profile is not None else None
+
+    @property
+    def path_speed(self) -> float | None:
+        return self.profile.path_caps.velocity if self.profile is not None else None
+
+
+def load_machine(machine: str | None):
+    """The :class:`MachineProfile` named by ``--machine`` (None: none given)."""
+    from .machine_profile import load_profile, resolve_profile_path
+
+    return load_profile(resolve_profile_path(machine)) if machine else None
+
+
+def resolve_machine(machine: str | None, overrides: dict, period: float | None = None,
+                    require: bool = False) -> Machine:
+    """The :class:`Machine` of ``--machine`` and the per-axis options
+    (``overrides[(quantity, axis)]``, which win).  ``require``: no limit at all is an
+    error (``jerkpost verify``)."""
+    from .api import DEFAULT_PERIOD
+    from .machine_profile import merge_limits
+
+    profile = load_machine(machine)
     if require and profile is None and not overrides:
         raise InputError("limits", None, "no limits given: use --jx/--jy/--jz (and --ax.., --vx..) or --machine")
     try:
@@ -104,7 +139,16 @@ def resolve_limits(machine: str | None, overrides: dict, require: bool = False):
     except LimitError as e:
         where = profile.path if profile else "limits"
         raise InputError(where, None, str(e)) from None
-    return limits, (profile.name if profile else None)
+    if period is None:
+        period = profile.servo_period if profile is not None and profile.servo_period else DEFAULT_PERIOD
+    return Machine(profile, limits, period)
+
+
+def resolve_limits(machine: str | None, overrides: dict, require: bool = False):
+    """(AxisLimits, profile name or None): :func:`resolve_machine` without the period."""
+    m = resolve_machine(machine, overrides, require=require)
+    return m.limits, m.name
+# --- end machine -----------------------------------------------------------------------
 
 
 def _overrides(limit_values: dict) -> dict:
@@ -175,13 +219,17 @@ def _progress_callback(enabled: bool):
     return cb, close
 
 
-def plan_job(in_path: str, settings: RunSettings, stream: bool = False):
+def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress=None):
     """Read and plan one program (``-`` = stdin) as the command line does: the
     :class:`jerkpost.postproc.api.JobResult`.  With ``stream`` a program that cannot be
-    streamed is refused after reading, before any planning."""
+    streamed is refused after reading, before any planning.  ``progress(done, total)``
+    replaces the progress bar."""
     from .api import read_program_input, retime
 
-    limits, machine_name = resolve_limits(settings.machine, settings.overrides)
+    machine = resolve_machine(settings.machine, settings.overrides, settings.period)
+    if machine.profile is not None and not settings.quiet:
+        for w in machine.profile.warnings:
+            click.echo(f"jerkpost: warning: {w}", err=True)
     if in_path == "-":
         program, name = sys.stdin.read(), "<stdin>"
     else:
@@ -193,19 +241,20 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False):
         from .output.stream_writer import check_streamable
 
         check_streamable(program)
-    cb, close = _progress_callback(settings.progress)
+    cb, close = (progress, lambda: None) if progress is not None else _progress_callback(settings.progress)
     try:
         return retime(
             program,
-            limits,
+            machine.limits,
             tolerance=settings.tolerance,
-            period=settings.period,
+            period=machine.period,
             planner=settings.planner,
             chord_error=settings.chord_error,
             name=name,
-            machine=machine_name,
+            machine=machine.name,
             progress=cb,
             jobs=settings.jobs,
+            path_speed=machine.path_speed,
         )
     finally:
         close()
@@ -221,6 +270,13 @@ def write_outputs(job, out_path: str, settings: RunSettings, report_path=None, p
 
             with outputs.open(out_path, binary=False) as f:
                 write_gcode(job, f, settings.mode)
+        elif fmt == "hal":  # LinuxCNC halstreamer, in the machine's units
+            from .output.stream_writer import write_hal_stream
+
+            profile = load_machine(settings.machine)
+            with outputs.open(out_path, binary=True) as f:
+                write_hal_stream(job, f, mm_per_unit=profile.mm_per_unit if profile else 1.0,
+                                 units=profile.units if profile else "mm")
         else:
             from .output.stream_writer import write_stream
 
@@ -263,7 +319,7 @@ def _batch_output(in_path: str, out_dir: str, fmt: str | None) -> tuple[str, str
     if fmt == "gcode":
         ext = p.suffix if p.suffix.lower() in GCODE_SUFFIXES else ".ngc"
     else:
-        ext = "." + fmt
+        ext = _BATCH_EXT[fmt]
     return str(Path(out_dir) / (p.stem + ext)), str(Path(out_dir) / (p.stem + ".json"))
 
 
@@ -325,10 +381,12 @@ def _limit_opts(f):
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="worker processes: one input's segments are planned in parallel; with several inputs, one file per worker")
 @_limit_opts
-@click.option("--machine", metavar="PROFILE", help="machine profile (TOML file, or a bundled name)")
+@click.option("--machine", metavar="PROFILE", help="machine profile: TOML file, a bundled name, or a LinuxCNC machine INI file")
 @click.option("--tolerance", type=float, callback=_positive, help="path tolerance of the fitted curves (mm)")
-@click.option("--period", type=float, default=0.001, show_default=True, callback=_positive, help="interpolation period Ts (s)")
-@click.option("--format", "fmt", type=click.Choice(FORMATS), help="output format (default: from OUT's suffix)")
+@click.option("--period", type=float, default=None, callback=_positive,
+              help="interpolation period Ts (s)  [default: the INI's [EMCMOT] SERVO_PERIOD, else 0.001]")
+@click.option("--format", "fmt", type=click.Choice(FORMATS),
+              help="output format (default: from OUT's suffix); hal: LinuxCNC halstreamer input")
 @click.option("--mode", type=click.Choice(("blocks", "inverse-time")), default="blocks", show_default=True, help="G-code output mode")
 @click.option("--columns", default="", metavar="LIST", help="extra stream columns: velocity,acceleration,jerk,line or all")
 @click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
@@ -349,6 +407,8 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
         cols = parse_columns(columns)
     except ValueError as e:
         raise click.BadParameter(str(e), param_hint="--columns") from None
+    if fmt == "hal" and cols:
+        raise click.UsageError("--columns is for csv/npy streams: a hal stream is X Y Z, one line per period")
     settings = RunSettings(
         overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
         chord_error=chord_error, fmt=fmt, mode=mode, columns=cols, quiet=quiet,
@@ -430,7 +490,7 @@ def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
 
 @main.command("verify")
 @click.argument("stream", type=click.Path(dir_okay=False))
-@click.option("--machine", metavar="PROFILE", help="machine profile (TOML file, or a bundled name)")
+@click.option("--machine", metavar="PROFILE", help="machine profile: TOML file, a bundled name, or a LinuxCNC machine INI file")
 @_limit_opts
 @click.option("--program", "program_file", type=click.Path(dir_okay=False), default=None,
               help="the G-code program: source lines and deviation from its path")
@@ -466,6 +526,59 @@ def verify_command(stream, machine, program_file, allowance, ends, json_out, **l
                 click.echo(f"jerkpost verify: {json_out}: cannot write: {e.strerror}", err=True)
                 sys.exit(2)
     sys.exit(0 if rep.ok else 3)
+
+
+# --- filter: LinuxCNC's [FILTER] program ------------------------------------------------
+class _OneLineUsage(click.UsageError):
+    """A usage error shown as one line (LinuxCNC shows the filter's stderr to the user)."""
+
+    def show(self, file=None):
+        click.echo(f"jerkpost filter: {self.format_message()}", err=True)
+
+
+class _FilterCommand(click.Command):
+    def parse_args(self, ctx, args):
+        try:
+            return super().parse_args(ctx, args)
+        except click.UsageError as e:
+            raise _OneLineUsage(e.format_message()) from None
+
+
+@main.command("filter", cls=_FilterCommand)
+@click.argument("program", metavar="FILE")
+@click.option("--machine", metavar="INI", required=True,
+              help="the machine's LinuxCNC INI file (or a TOML profile)")
+@_limit_opts
+@click.option("--tolerance", type=float, callback=_positive, help="path tolerance of the fitted curves (mm)")
+@click.option("--period", type=float, default=None, callback=_positive,
+              help="period of the limit check (s)  [default: the INI's [EMCMOT] SERVO_PERIOD, else 0.001]")
+@click.option("--mode", type=click.Choice(("blocks", "inverse-time")), default="blocks", show_default=True,
+              help="G-code output mode")
+@click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
+@click.option("--polish/--no-polish", default=None, help="as for jerkpost run")
+@click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="worker processes")
+def filter_command(program, machine, tolerance, period, mode, planner, polish, chord_error, jobs, **limit_values):
+    """Re-time FILE for LinuxCNC: G-code on stdout, FILTER_PROGRESS=N on stderr.
+
+    For the machine's INI file::
+
+        [FILTER]
+        PROGRAM_EXTENSION = .ngc Jerk-limited G-code
+        ngc = jerkpost filter --machine /path/machine.ini
+
+    On failure nothing is written to stdout, one line to stderr, and the exit status
+    is 2 (bad input) or 1 (internal error).
+    """
+    from .linuxcnc_filter import run_filter
+
+    settings = RunSettings(
+        overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
+        chord_error=chord_error, fmt="gcode", mode=mode, columns=(), quiet=True, progress=False, polish=polish,
+        jobs=jobs,
+    )
+    sys.exit(run_filter(program, settings))
+# --- end filter ------------------------------------------------------------------------
 
 
 if __name__ == "__main__":  # python -m jerkpost.postproc.cli

@@ -21,6 +21,10 @@ A value that is zero, negative, not a number (or a boolean, or a string), or a k
 that jerkpost does not know is an error naming the file and the key: never a silent
 fallback.  Command-line options override profile values axis by axis
 (:func:`merge_limits`).  Internally everything is converted to mm and s once, here.
+
+A LinuxCNC machine INI file (``*.ini``) is a profile too: :mod:`.machine_ini` reads it
+into the same :class:`MachineProfile`, with what only an INI file says (path caps,
+servo period, the interpreter's parameter file and subroutine folders).
 """
 
 from __future__ import annotations
@@ -42,11 +46,25 @@ _TOP_KEYS = {"name", "description", "source", "units", "axis"}
 
 
 @dataclass(frozen=True)
+class PathCaps:
+    """Caps on the motion along the path (mm/s, mm/s^2, mm/s^3; None: none), as
+    LinuxCNC's [TRAJ] MAX_LINEAR_VELOCITY, MAX_LINEAR_ACCELERATION, MAX_LINEAR_JERK."""
+
+    velocity: float | None = None
+    acceleration: float | None = None
+    jerk: float | None = None
+
+
+@dataclass(frozen=True)
 class MachineProfile:
     """A machine's name and limits, in mm and s.
 
     ``limits[q][k]`` is the limit of quantity q ("jerk", "acceleration", "velocity")
-    on axis k (0, 1, 2), or None where the profile gives none.
+    on axis k (0, 1, 2), or None where the profile gives none.  ``units`` and
+    ``mm_per_unit`` are the machine's length unit ("mm" or "inch"; a stream for the
+    controller is written in it); ``servo_period`` (s) the controller's period, None
+    when the profile does not say; ``parameter_file`` and ``subroutine_path`` the
+    interpreter's files (absolute paths) from an INI file.
     """
 
     name: str
@@ -54,27 +72,48 @@ class MachineProfile:
     limits: dict = field(default_factory=dict)
     description: str = ""
     source: str = ""
+    units: str = "mm"
+    mm_per_unit: float = 1.0
+    path_caps: PathCaps = PathCaps()
+    servo_period: float | None = None
+    parameter_file: str | None = None
+    subroutine_path: tuple[str, ...] = ()
+    #: things the user should know about the file ("FILE:LINE: what"), e.g. a skipped #INCLUDE
+    warnings: tuple[str, ...] = ()
 
     def value(self, quantity: str, axis: int) -> float | None:
         return self.limits.get(quantity, (None, None, None))[axis]
 
 
-def _positive(where: str, key: str, value, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(where, None, f"{key} = {value!r} is not a number ({unit})")
+def positive_limit(file: str, line: int | None, key: str, value: float, unit: str, shown: str | None = None) -> float:
+    """``value`` if it is a positive finite number, else the profile error naming
+    file, line and key (the same messages for TOML and INI profiles); ``shown`` is
+    the value as the file writes it."""
     v = float(value)
+    shown = repr(value) if shown is None else shown
     if math.isnan(v):
-        raise InputError(where, None, f"{key} is not a number ({unit})")
+        raise InputError(file, line, f"{key} is not a number ({unit})")
     if not math.isfinite(v):
-        raise InputError(where, None, f"{key} = {v} is not finite; leave the key out for no limit")
+        raise InputError(file, line, f"{key} = {v} is not finite; leave the key out for no limit")
     if v <= 0:
-        raise InputError(where, None, f"{key} = {value!r} {unit} must be > 0")
+        raise InputError(file, line, f"{key} = {shown} {unit} must be > 0")
     return v
 
 
+def _positive(where: str, key: str, value, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(where, None, f"{key} = {value!r} is not a number ({unit})")
+    return positive_limit(where, None, key, value, unit)
+
+
 def load_profile(path) -> MachineProfile:
-    """Read and validate a machine profile; raise :class:`InputError` ("FILE: what")."""
+    """Read and validate a machine profile, TOML or LinuxCNC INI (by the suffix
+    ``.ini``); raise :class:`InputError` ("FILE: what")."""
     where = str(path)
+    if where.lower().endswith(".ini"):
+        from .machine_ini import load_ini_profile
+
+        return load_ini_profile(path)
     try:
         with open(path, "rb") as f:
             data = tomllib.load(f)
@@ -126,6 +165,8 @@ def load_profile(path) -> MachineProfile:
         limits={q: tuple(v) for q, v in limits.items()},
         description=str(data.get("description", "")),
         source=str(data.get("source", "")),
+        units=length,
+        mm_per_unit=scale,
     )
 
 

@@ -12,6 +12,11 @@ csv : header ``t,x,y,z`` then the optional columns, one row per sample; position
 npy : a structured array with the same field names (float64, ``line`` int64); the
       header is written first (the sample count is known from the duration), then the
       samples chunk by chunk.
+hal : what LinuxCNC's ``halstreamer`` reads for ``loadrt streamer cfg=fff``: one line
+      per period, ``X Y Z`` separated by blanks (pins ``streamer.N.pin.0`` .. ``2``),
+      15 significant digits, in the machine's units (``mm_per_unit``: 25.4 for an inch
+      machine), after ``#`` comment lines (halstreamer skips them) that say so.  No
+      time column and no optional columns: the streamer plays one line per period.
 
 Optional columns (``columns``): "velocity" -> vx,vy,vz (mm/s), "acceleration" ->
 ax,ay,az (mm/s^2), "jerk" -> jx,jy,jz (mm/s^3), "line" -> the source line being executed
@@ -120,12 +125,47 @@ def _csv_row_format(columns) -> str:
     return ",".join(fmts) + "\n"
 
 
+# --- hal: LinuxCNC halstreamer input ---------------------------------------------------
+#: pins of ``loadrt streamer cfg=fff``, in the column order of a hal stream
+HAL_CFG = "fff"
+
+
+def hal_header(total: int, period: float, units: str) -> str:
+    """The comment lines at the top of a hal stream (halstreamer skips lines that start
+    with ``#``)."""
+    return (
+        f"# jerkpost stream for LinuxCNC halstreamer: loadrt streamer depth=N cfg={HAL_CFG}\n"
+        f"# columns: X Y Z -> streamer.N.pin.0 pin.1 pin.2, in {units}\n"
+        f"# one line per {period:.9g} s (addf streamer.N to a thread of that period), {total} lines\n"
+    )
+
+
+def write_hal_stream(job, out: BinaryIO, period: float | None = None, mm_per_unit: float = 1.0,
+                     units: str = "mm") -> int:
+    """Write the stream of ``job`` for halstreamer (module docstring) to the binary file
+    ``out``, positions divided by ``mm_per_unit``; returns the line count."""
+    check_streamable(job.program)
+    period = job.options.period if period is None else period
+    total = job.timeline.n_samples(period)
+    out.write(hal_header(total, period, units).encode("ascii"))
+    row = " ".join(["%.15g"] * 3) + "\n"
+    written = 0
+    for smp in job.timeline.chunks(period):
+        pos = smp.position / mm_per_unit + 0.0  # + 0.0: no "-0"
+        out.write(((row * pos.shape[0]) % tuple(pos.ravel().tolist())).encode("ascii"))
+        written += pos.shape[0]
+    if written != total:
+        raise RuntimeError(f"stream wrote {written} samples, expected {total}")
+    return written
+# --- end hal ---------------------------------------------------------------------------
+
+
 def write_stream(job, out: BinaryIO, fmt: str = "csv", columns=(), period: float | None = None) -> int:
     """Write the stream of ``job`` to the binary file ``out``; returns the sample count."""
     check_streamable(job.program)
     period = job.options.period if period is None else period
     if fmt not in ("csv", "npy"):
-        raise ValueError(f"stream format must be csv or npy, not {fmt!r}")
+        raise ValueError(f"stream format must be csv or npy (hal: write_hal_stream), not {fmt!r}")
     total = job.timeline.n_samples(period)
     dt = stream_dtype(columns)
     if fmt == "npy":
