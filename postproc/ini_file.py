@@ -141,14 +141,17 @@ def read_ini(path) -> IniFile:
     return IniFile(where, sections, tuple(warnings), headers)
 
 
-def number(value: IniValue, unit: str = "") -> float:
+def number(value: IniValue, unit: str = "", name: str | None = None) -> float:
     """The number a value starts with (LinuxCNC reads ``5 # mm/s`` as 5); anything else
-    after it is an error naming file, line and key, as is a value that is no number."""
+    after it is an error naming file, line and key (``name``, default the key), as is a
+    value that is no number."""
+    name = value.key if name is None else name
+    in_unit = f" ({unit})" if unit else ""
     m = _NUMBER.match(value.text)
     rest = value.text[m.end():].strip() if m else value.text
     if m is None or (rest and rest[0] not in "#;"):
-        raise value.error(f"{value.key} = {value.text!r} is not a number{f' ({unit})' if unit else ''}")
+        raise value.error(f"{name} = {value.text!r} is not a number{in_unit}")
     x = float(m.group(0))
     if math.isnan(x):
-        raise value.error(f"{value.key} is not a number{f' ({unit})' if unit else ''}")
+        raise value.error(f"{name} is not a number{in_unit}")
     return x

@@ -86,7 +86,7 @@ def _limit(ini: IniFile, section: str, key: str, unit: str, zero_is_none: bool):
     v = ini.get(section, key)
     if v is None:
         return None
-    x = number(v, unit)
+    x = number(v, unit, f"[{section}] {key}")
     if x == 0 and zero_is_none:
         return None
     return positive_limit(v.file, v.line, f"[{section}] {key}", x, unit, shown=v.text)
@@ -109,7 +109,8 @@ def _servo_period(ini: IniFile) -> float | None:
     v = ini.get("EMCMOT", "SERVO_PERIOD")
     if v is None:
         return None
-    ns = positive_limit(v.file, v.line, "[EMCMOT] SERVO_PERIOD", number(v, "ns"), "ns", shown=v.text)
+    name = "[EMCMOT] SERVO_PERIOD"
+    ns = positive_limit(v.file, v.line, name, number(v, "ns", name), "ns", shown=v.text)
     return ns * 1e-9
 
 

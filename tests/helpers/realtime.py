@@ -50,14 +50,18 @@ def need(*tools: str, paths=()) -> None:
     pytest.skip(message)
 
 
-def need_python_module() -> None:
-    """The ``linuxcnc`` Python module (LinuxCNC's own INI reader and NML client)."""
-    try:
-        import linuxcnc  # noqa: F401
-    except ImportError:
-        if REQUIRE:
-            pytest.fail("the linuxcnc Python module is not importable (JERKPOST_REQUIRE_LINUXCNC=1)")
-        pytest.skip("the linuxcnc Python module is not installed (linuxcnc-uspace)")
+def linuxcnc_python() -> str:
+    """A Python interpreter that imports LinuxCNC's ``linuxcnc`` module (LinuxCNC's own
+    INI reader and NML client): this one, else the system's python3, which the Debian
+    package installs the module for.  Skips or fails (as :func:`need`) without one."""
+    for cand in (sys.executable, "/usr/bin/python3"):
+        if Path(cand).exists() and subprocess.run([cand, "-c", "import linuxcnc; linuxcnc.ini"],
+                                                  capture_output=True, cwd=tempfile.gettempdir()).returncode == 0:
+            return cand
+    message = "no Python interpreter here imports LinuxCNC's linuxcnc module (linuxcnc-uspace)"
+    if REQUIRE:
+        pytest.fail(message + " (JERKPOST_REQUIRE_LINUXCNC=1)")
+    pytest.skip(message)
 
 
 @contextmanager
@@ -198,3 +202,133 @@ def jerkpost_command() -> list[str]:
         return [str(script)]
     found = shutil.which("jerkpost")
     return [found] if found else [sys.executable, "-m", "jerkpost.postproc.cli"]
+
+
+# ----------------------------------------------------------------------------------
+# a headless LinuxCNC: a trivkins XYZ mill whose joints follow their commands
+# ----------------------------------------------------------------------------------
+DISPLAY_PROGRAM = Path(__file__).with_name("linuxcnc_display.py")
+#: samples the machine's sampler can hold (at 1 kHz: one minute of motion)
+RECORD_DEPTH = 60000
+
+
+@dataclass(frozen=True)
+class SimAxis:
+    """One axis of the simulated machine, in mm and s (jerk None: no MAX_JERK)."""
+
+    velocity: float
+    acceleration: float
+    jerk: float | None
+
+
+def sim_machine_ini(folder: Path, axes: dict, filter_command: str, servo_period_ns: int = 1_000_000,
+                    path_velocity: float = 200.0) -> Path:
+    """Write a simulated mill's INI file, HAL file and display wrapper into ``folder``;
+    the INI path.  ``axes`` maps "X", "Y", "Z" to :class:`SimAxis`; the [FILTER] runs
+    ``filter_command`` on .ngc files."""
+    folder.mkdir(parents=True, exist_ok=True)
+    display = folder / "display.sh"
+    display.write_text(f'#!/bin/sh\nexec "{linuxcnc_python()}" "{DISPLAY_PROGRAM}" "$@"\n')
+    display.chmod(0o755)
+    (folder / "sim.tbl").write_text("T1 P1 D0.0 Z0.0 ;tool\n")
+    (folder / "sim.hal").write_text(f"""# a mill whose joints are where they are told to be
+loadrt [KINS]KINEMATICS
+loadrt [EMCMOT]EMCMOT servo_period_nsec=[EMCMOT]SERVO_PERIOD num_joints=[KINS]JOINTS
+addf motion-command-handler servo-thread
+addf motion-controller servo-thread
+net j0 joint.0.motor-pos-cmd => joint.0.motor-pos-fb
+net j1 joint.1.motor-pos-cmd => joint.1.motor-pos-fb
+net j2 joint.2.motor-pos-cmd => joint.2.motor-pos-fb
+net estop iocontrol.0.user-enable-out => iocontrol.0.emc-enable-in
+net tool-prep iocontrol.0.tool-prepare => iocontrol.0.tool-prepared
+net tool-change iocontrol.0.tool-change => iocontrol.0.tool-changed
+# the commanded axis positions of every servo period, while signal record is set
+loadrt sampler depth={RECORD_DEPTH} cfg=fff
+addf sampler.0 servo-thread
+net px axis.x.pos-cmd => sampler.0.pin.0
+net py axis.y.pos-cmd => sampler.0.pin.1
+net pz axis.z.pos-cmd => sampler.0.pin.2
+net record sampler.0.enable
+sets record 0
+""")
+    sections = []
+    for j, (name, ax) in enumerate(sorted(axes.items())):
+        jerk = f"MAX_JERK = {ax.jerk:g}\n" if ax.jerk is not None else ""
+        limits = f"MIN_LIMIT = -1000\nMAX_LIMIT = 1000\nMAX_VELOCITY = {ax.velocity:g}\nMAX_ACCELERATION = {ax.acceleration:g}\n"
+        sections.append(f"[AXIS_{name}]\n{limits}{jerk}")
+        sections.append(f"[JOINT_{j}]\nTYPE = LINEAR\nHOME = 0\n{limits}FERROR = 10\nMIN_FERROR = 10\n")
+    ini = folder / "machine.ini"
+    ini.write_text(f"""[EMC]
+VERSION = 1.1
+MACHINE = jerkpost test mill
+DEBUG = 0
+
+[DISPLAY]
+DISPLAY = {display}
+
+[FILTER]
+PROGRAM_EXTENSION = .ngc Jerk-limited G-code
+ngc = {filter_command}
+
+[TASK]
+TASK = milltask
+CYCLE_TIME = 0.010
+
+[RS274NGC]
+PARAMETER_FILE = sim.var
+
+[EMCMOT]
+EMCMOT = motmod
+COMM_TIMEOUT = 1.0
+SERVO_PERIOD = {servo_period_ns}
+
+[EMCIO]
+EMCIO = io
+CYCLE_TIME = 0.100
+TOOL_TABLE = sim.tbl
+
+[HAL]
+HALFILE = sim.hal
+
+[TRAJ]
+COORDINATES = X Y Z
+LINEAR_UNITS = mm
+ANGULAR_UNITS = degree
+DEFAULT_LINEAR_VELOCITY = 10
+MAX_LINEAR_VELOCITY = {path_velocity:g}
+NO_FORCE_HOMING = 1
+
+[KINS]
+KINEMATICS = trivkins coordinates=XYZ
+JOINTS = {len(axes)}
+
+""" + "\n".join(sections))
+    return ini
+
+
+def run_linuxcnc(ini: Path, programs, workdir: Path, timeout: float = 180.0) -> dict:
+    """Start LinuxCNC on ``ini`` headless; its display opens and runs ``programs`` in
+    order (linuxcnc_display.py).  Returns the display's result, with ``log``."""
+    import json
+
+    result = workdir / "display_result.json"
+    with session() as env:
+        env.update(JERKPOST_DISPLAY_PROGRAMS=os.pathsep.join(str(p) for p in programs),
+                   JERKPOST_DISPLAY_RESULT=str(result), JERKPOST_DISPLAY_WORK=str(workdir),
+                   HOME=str(workdir))
+        proc = run(["linuxcnc", str(ini)], env, ini.parent, timeout)
+    log = f"linuxcnc exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    if not result.exists():
+        pytest.fail(f"the display program wrote no result:\n{log}")
+    out = json.loads(result.read_text())
+    out["log"] = log
+    if "error" in out:
+        pytest.fail(f"the display program failed: {out['error']}\n{log}")
+    return out
+
+
+def read_recording(path) -> np.ndarray:
+    """(n, 4) sample number and X Y Z recorded by halsampler -t."""
+    rows = [ln.split() for ln in Path(path).read_text().splitlines() if ln.strip()]
+    assert all(len(r) == 4 for r in rows), "halsampler printed a line that is not 'N x y z' (an overrun?)"
+    return np.array(rows, dtype=float)
