@@ -1,32 +1,65 @@
-"""Plot of a run (PNG): speed and programmed feed, per-axis jerk with its limits, and
-the path coloured by speed.
+"""Plot of a run (PNG), for a machinist to read at a glance.
 
-matplotlib is imported only when a plot is asked for (optional extra ``plot``).  The
-figure stays readable for a two-second program as for a two-hour one: the time axis is
-cut into ``BINS`` bins and each curve is drawn as the min/max envelope of its samples in
-each bin (with the samples themselves when there are few), and the path is drawn from
-at most ``PATH_POINTS`` samples.  Samples are taken every ``max(period, T / MAX_SAMPLES)``
-seconds on each planned segment, plus its start and end.
+Left, on one time axis:
+
+* the path speed, on a scale set by the planned speed; the programmed feed as a dashed
+  line (where it is above the scale, a row of triangles at the top and its value in
+  the legend) and shading where the feed (or the machine's path speed cap) binds;
+* per-axis velocity, acceleration and jerk with their limits as dotted lines, and a
+  strip per axis at the top of each panel wherever that limit binds (the value within
+  ``BIND`` of the limit).
+
+Right: the path, coloured by speed (rapids in grey), in 3-D when it moves in three
+dimensions, else in the plane of its two largest extents.  The title names the
+program, the planned time and the machine, on a line of its own.
+
+The figure reads the same for a two-second program as for a two-hour one: the time
+axis is cut into ``BINS`` bins and each curve is drawn as the min/max envelope of its
+samples in each bin (the samples themselves when there are few).  Each planned segment
+is sampled every ``max(period, T / MAX_SAMPLES)`` seconds and also at the start, the
+middle and the end of every piece of its plan (the engine's phases), so that short
+phases at a limit are seen however long the program; the path is drawn from at most
+``PATH_POINTS`` samples.
+
+matplotlib is imported only here (optional extra ``plot``), through its object API
+(``Figure`` and the Agg canvas): drawing a plot never changes the backend or the global
+state of a program that uses jerkpost as a library.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from jerkpost.planner.path import AXES
+from jerkpost.planner.plan import axis_kinematics
 
 from ..errors import InputError
 
 BINS = 1500
 MAX_SAMPLES = 400_000
 PATH_POINTS = 20_000
-_COLORS = ("tab:red", "tab:green", "tab:blue")
+#: a limit binds where |value| >= BIND x limit: a planned value at its limit reaches it
+#: to within the engines' 1e-3 tolerance; 2 % marks the time spent at a limit, not the
+#: approach to it
+BIND = 0.98
+#: the path is drawn in 3-D when its smallest extent is at least this fraction of its largest
+FLAT = 0.05
+#: samples per evaluation call
+CHUNK = 65536
+QUANTITIES = ("velocity", "acceleration", "jerk")
+UNITS = {"velocity": "mm/s", "acceleration": "mm/s²", "jerk": "mm/s³"}
+SYMBOL = {"velocity": "V", "acceleration": "A", "jerk": "J"}
+COLORS = ("tab:red", "tab:green", "tab:blue")
 
 
-class _Envelope:
-    """Running min / max of a quantity per time bin (memory: a few arrays of BINS)."""
+# ----------------------------------------------------------------------------------
+# sampled data
+# ----------------------------------------------------------------------------------
+class Envelope:
+    """Running min / max per time bin of ``width`` columns (a few arrays of ``bins``)."""
 
     def __init__(self, duration: float, bins: int, width: int = 1):
         self.duration = max(duration, 1e-12)
@@ -34,76 +67,141 @@ class _Envelope:
         self.lo = np.full((bins, width), np.inf)
         self.hi = np.full((bins, width), -np.inf)
 
-    def add(self, t: np.ndarray, values: np.ndarray):
-        values = values.reshape(t.size, -1)
-        b = np.clip((t / self.duration * self.bins).astype(np.int64), 0, self.bins - 1)
-        for c in range(values.shape[1]):
-            np.minimum.at(self.lo[:, c], b, values[:, c])
-            np.maximum.at(self.hi[:, c], b, values[:, c])
+    def bin_of(self, t: np.ndarray) -> np.ndarray:
+        return np.clip((t / self.duration * self.bins).astype(np.int64), 0, self.bins - 1)
 
-    def centres(self):
+    def add(self, t: np.ndarray, values: np.ndarray) -> None:
+        """Fold in samples at increasing times ``t`` (NaN values are left out)."""
+        values = np.asarray(values, dtype=float).reshape(t.size, -1)
+        ok = ~np.any(np.isnan(values), axis=1)
+        if not np.any(ok):
+            return
+        b = self.bin_of(t[ok])
+        starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
+        idx = b[starts]
+        self.lo[idx] = np.minimum(self.lo[idx], np.minimum.reduceat(values[ok], starts, axis=0))
+        self.hi[idx] = np.maximum(self.hi[idx], np.maximum.reduceat(values[ok], starts, axis=0))
+
+    def centres(self) -> np.ndarray:
         return (np.arange(self.bins) + 0.5) * self.duration / self.bins
 
+    def band(self, col: int = 0):
+        lo, hi = self.lo[:, col], self.hi[:, col]
+        ok = np.isfinite(lo) & np.isfinite(hi)
+        return np.where(ok, lo, np.nan), np.where(ok, hi, np.nan)
 
-def collect(job):
-    """Sampled data for the figure: envelopes of speed, feed, jerk, and a path subsample."""
+
+@dataclass
+class PlotData:
+    """What the figure shows.  ``speed``/``feed``/``kin[q]`` are envelopes; ``binds[q]``
+    (bins, 3) and ``feed_binds`` (bins, 1) say in which bins a limit binds; ``raw``
+    holds the samples themselves when there are few (NaN between segments)."""
+
+    T: float
+    speed: Envelope
+    feed: Envelope
+    kin: dict
+    binds: dict
+    feed_binds: Envelope
+    limits: dict
+    path_speed_cap: float | None = None
+    raw: dict | None = None
+    path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    path_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    path_rapid: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    #: largest path speed on feed moves (the cutting), 0 without any
+    cut_peak: float = 0.0
+
+    @property
+    def few(self) -> bool:
+        return self.raw is not None
+
+
+def _sample_times(plan, dt: float) -> np.ndarray:
+    """Local times of one plan: every ``dt``, both ends, and the start, middle and end
+    of each piece of the plan."""
+    T = plan.duration
+    grid = np.linspace(0.0, T, max(2, int(math.ceil(T / dt)) + 1))
+    if not plan.pieces:
+        return grid
+    p = np.array([(pc.t0, pc.t1) for pc in plan.pieces], dtype=float)
+    extra = np.concatenate([p[:, 0], p[:, 1], p.mean(axis=1)])
+    return np.unique(np.clip(np.concatenate([grid, extra]), 0.0, T))
+
+
+def _feed_of(seg, u: np.ndarray, cap: float | None):
+    """(programmed feed, effective cap) at u: NaN / the cap for a rapid."""
+    feed = getattr(seg, "feed", None)
+    if seg.kind == "feed" and feed is not None:
+        fb, fv = np.asarray(seg.feed_breaks, dtype=float), np.asarray(feed, dtype=float)
+        fd = fv[np.clip(np.searchsorted(fb, u, side="right") - 1, 0, fv.size - 1)]
+    else:
+        fd = np.full(u.shape, np.nan)
+    eff = fd if cap is None else np.fmin(fd, cap)
+    return fd, eff
+
+
+def collect(job) -> PlotData:
+    """Sample the job for the figure (module docstring)."""
     T = max(job.duration, 1e-12)
     dt = max(job.options.period, T / MAX_SAMPLES)
-    speed = _Envelope(T, BINS)
-    feed = _Envelope(T, BINS)
-    jerk = _Envelope(T, BINS, 3)
-    raw = {"t": [], "speed": [], "feed": [], "jerk": []}
-    path_pts, path_speed = [], []
-    n_total = int(T / dt) + 2 * sum(p is not None for p in job.plans)
-    keep_every = max(1, int(math.ceil(n_total / PATH_POINTS)))
-    few = n_total <= 4 * BINS
-    counter = 0
-    for k, (seg, plan) in enumerate(zip(job.segments, job.plans)):
-        if plan is None or plan.duration <= 0:
-            continue
-        t0 = job.segment_start(k)
-        n = max(2, int(math.ceil(plan.duration / dt)) + 1)
-        for c0 in range(0, n, 65536):
-            tl = np.linspace(0.0, plan.duration, n)[c0 : c0 + 65536]
-            st = plan.state(tl)
-            kin = plan.kinematics(tl)
-            sp = np.linalg.norm(kin.velocity, axis=1)
-            if seg.kind == "feed" and getattr(seg, "feed", None) is not None:
-                fb = np.asarray(seg.feed_breaks, dtype=float)
-                fv = np.asarray(seg.feed, dtype=float)
-                fi = np.clip(np.searchsorted(fb, st.u, side="right") - 1, 0, fv.size - 1)
-                fd = fv[fi]
-            else:
-                fd = np.full(tl.shape, np.nan)
-            tg = t0 + tl
-            speed.add(tg, sp)
-            ok = np.isfinite(fd)
-            if np.any(ok):
-                feed.add(tg[ok], fd[ok])
-            jerk.add(tg, kin.jerk)
-            if few:
-                raw["t"].append(tg)
-                raw["speed"].append(sp)
-                raw["feed"].append(fd)
-                raw["jerk"].append(kin.jerk)
-                raw["t"].append([np.nan])  # break lines between segments
-                raw["speed"].append([np.nan])
-                raw["feed"].append([np.nan])
-                raw["jerk"].append(np.full((1, 3), np.nan))
-            idx = np.arange(counter, counter + tl.size)
-            sel = (idx % keep_every) == 0
+    cap = getattr(job.options, "path_speed", None)
+    limits = {q: np.asarray(getattr(job.limits, q), dtype=float) for q in QUANTITIES}
+    work = [(job.segment_start(k), seg, plan) for k, (seg, plan) in enumerate(zip(job.segments, job.plans))
+            if plan is not None and plan.duration > 0]
+    times = [_sample_times(plan, dt) for _, _, plan in work]
+    total = sum(t.size for t in times)
+    d = PlotData(T, Envelope(T, BINS), Envelope(T, BINS), {q: Envelope(T, BINS, 3) for q in QUANTITIES},
+                 {q: Envelope(T, BINS, 3) for q in QUANTITIES}, Envelope(T, BINS), limits, cap,
+                 raw={k: [] for k in ("t", "speed", "feed", *QUANTITIES, "bind_feed", *[f"bind_{q}" for q in QUANTITIES])}
+                 if total <= 4 * BINS else None)
+    keep_every = max(1, int(math.ceil(total / PATH_POINTS)))
+    path, pspeed, prapid, counter = [], [], [], 0
+    for (t0, seg, plan), tl in zip(work, times):
+        for c0 in range(0, tl.size, CHUNK):
+            tc = tl[c0 : c0 + CHUNK]
+            st = plan.state(tc)
+            kin = axis_kinematics(plan.path, st)
+            _add_chunk(d, t0 + tc, st.u, kin, seg, cap)
+            sel = (np.arange(counter, counter + tc.size) % keep_every) == 0
             sel[-1] = True
-            path_pts.append(kin.position[sel])
-            path_speed.append(sp[sel])
-            counter += tl.size
-    data = {"T": T, "speed": speed, "feed": feed, "jerk": jerk, "few": few}
-    if few and raw["t"]:
-        data["raw"] = {k: np.concatenate([np.asarray(x) for x in v]) for k, v in raw.items()}
-    data["path"] = np.concatenate(path_pts) if path_pts else np.zeros((0, 3))
-    data["path_speed"] = np.concatenate(path_speed) if path_speed else np.zeros(0)
-    return data
+            path.append(kin.position[sel])
+            pspeed.append(np.linalg.norm(kin.velocity[sel], axis=1))
+            prapid.append(np.full(int(sel.sum()), seg.kind == "rapid"))
+            counter += tc.size
+    if d.raw is not None:
+        d.raw = {k: np.concatenate(v) if v else np.zeros(0) for k, v in d.raw.items()}
+    if path:
+        d.path, d.path_speed, d.path_rapid = np.concatenate(path), np.concatenate(pspeed), np.concatenate(prapid)
+    return d
 
 
+def _add_chunk(d: PlotData, t, u, kin, seg, cap) -> None:
+    speed = np.linalg.norm(kin.velocity, axis=1)
+    if seg.kind != "rapid":
+        d.cut_peak = max(d.cut_peak, float(np.max(speed)))
+    feed, eff = _feed_of(seg, u, cap)
+    d.speed.add(t, speed)
+    d.feed.add(t, feed)
+    feed_bind = (speed >= BIND * eff) & np.isfinite(eff) & (speed > 0)
+    d.feed_binds.add(t, feed_bind.astype(float))
+    binds = {}
+    for q, values in zip(QUANTITIES, (kin.velocity, kin.acceleration, kin.jerk)):
+        d.kin[q].add(t, values)
+        binds[q] = np.abs(values) >= BIND * d.limits[q][None, :]  # inf limit: never
+        d.binds[q].add(t, binds[q].astype(float))
+    if d.raw is not None:
+        gap = np.full((1, 3), np.nan)
+        for key, val in (("t", t), ("speed", speed), ("feed", feed), ("bind_feed", feed_bind.astype(float))):
+            d.raw[key] += [val, [np.nan]]
+        for q, values in zip(QUANTITIES, (kin.velocity, kin.acceleration, kin.jerk)):
+            d.raw[q] += [values, gap]
+            d.raw[f"bind_{q}"] += [binds[q].astype(float), gap]
+
+
+# ----------------------------------------------------------------------------------
+# drawing
+# ----------------------------------------------------------------------------------
 def _time_unit(T: float):
     if T >= 2 * 3600:
         return 3600.0, "h"
@@ -112,79 +210,206 @@ def _time_unit(T: float):
     return 1.0, "s"
 
 
-def _band(ax, env, col, tscale, color, label):
-    x = env.centres() / tscale
-    lo, hi = env.lo[:, col], env.hi[:, col]
-    ok = np.isfinite(lo) & np.isfinite(hi)
-    lo = np.where(ok, lo, np.nan)
-    hi = np.where(ok, hi, np.nan)
-    ax.fill_between(x, lo, hi, color=color, alpha=0.35, linewidth=0, step="mid")
-    ax.plot(x, hi, color=color, linewidth=0.6, drawstyle="steps-mid", label=label)
-    ax.plot(x, lo, color=color, linewidth=0.6, drawstyle="steps-mid")
+def _runs(x: np.ndarray, on: np.ndarray, width: float):
+    """(start, length) of the runs where ``on`` holds, for samples at ``x`` each
+    covering ``width`` (bins) or up to the next sample (raw samples: width 0)."""
+    on = np.asarray(on, dtype=bool) & np.isfinite(x)
+    if not np.any(on):
+        return []
+    edges = np.diff(np.r_[0, on.astype(np.int8), 0])
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    half = width / 2
+    return [(x[a] - half, max(x[b] - x[a] + 2 * half, width or 1e-9)) for a, b in zip(starts, ends)]
 
 
-def write_plot(job, out) -> None:
-    """Render the figure of ``job`` as PNG into the binary file ``out``."""
-    try:
-        import matplotlib
+def _curves(d: PlotData, key: str, col: int, tscale: float):
+    """(x, lo, hi) of one column for drawing: the raw samples (lo = hi) or the bands."""
+    if d.few:
+        vals = d.raw[key] if key in ("speed", "feed") else d.raw[key][:, col]
+        return d.raw["t"] / tscale, vals, vals
+    env = {"speed": d.speed, "feed": d.feed}.get(key) or d.kin[key]
+    lo, hi = env.band(col)
+    return d.speed.centres() / tscale, lo, hi
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+
+def _bind_mask(d: PlotData, key: str, col: int) -> np.ndarray:
+    if d.few:
+        m = d.raw["bind_feed"] if key == "feed" else d.raw[f"bind_{key}"][:, col]
+        return np.nan_to_num(m) > 0.5
+    env = d.feed_binds if key == "feed" else d.binds[key]
+    return env.hi[:, col] > 0.5
+
+
+def _draw(ax, x, lo, hi, color, label, few, **kw):
+    if few:
+        ax.plot(x, hi, color=color, linewidth=kw.pop("linewidth", 0.9), label=label, **kw)
+        return
+    ax.fill_between(x, lo, hi, color=color, alpha=0.3, linewidth=0, step="mid")
+    ax.plot(x, hi, color=color, linewidth=0.6, drawstyle="steps-mid", label=label, **kw)
+    ax.plot(x, lo, color=color, linewidth=0.6, drawstyle="steps-mid", **kw)
+
+
+def _draw_speed(ax, d: PlotData, tscale: float) -> None:
+    """Path speed on the scale of the cutting (feed moves), the programmed feed, the
+    machine's path speed cap, and a strip where the feed binds."""
+    x, lo, hi = _curves(d, "speed", 0, tscale)
+    peak = float(np.nanmax(hi)) if np.any(np.isfinite(hi)) else 0.0
+    top = 1.15 * max(d.cut_peak if d.cut_peak > 0 else peak, 1e-9)
+    label = "planned path speed" + (f" (rapids up to {peak:.4g} mm/s, above the scale)" if peak > top else "")
+    _draw(ax, x, np.minimum(lo, top), np.minimum(hi, top), "tab:blue", label, d.few)
+    fx, _, fhi = _curves(d, "feed", 0, tscale)
+    finite = np.isfinite(fhi)
+    above = finite & (fhi > top)
+    if np.any(finite):
+        fmax = float(np.nanmax(fhi))
+        note = f" (▲ above the scale, up to {fmax:.4g} mm/s)" if np.any(above) else ""
+        ax.plot(fx, np.where(finite, np.minimum(fhi, top * 0.985), np.nan), color="black", linestyle="--",
+                linewidth=0.9, drawstyle="default" if d.few else "steps-mid", label="programmed feed" + note)
+    if np.any(above):
+        step = max(1, int(np.sum(above) // 40))
+        ax.plot(fx[above][::step], np.full(int(np.sum(above)), top * 0.985)[::step], linestyle="none",
+                marker="^", markersize=4, color="black")
+    if d.path_speed_cap is not None and d.path_speed_cap <= top:
+        ax.axhline(d.path_speed_cap, color="tab:purple", linestyle=":", linewidth=1.0,
+                   label=f"machine path speed cap {d.path_speed_cap:g} mm/s")
+    width = 0.0 if d.few else d.T / d.speed.bins / tscale
+    runs = _runs(x, _bind_mask(d, "feed", 0), width)
+    if runs:
+        ax.broken_barh(runs, (0.955, 0.03), transform=ax.get_xaxis_transform(), color="tab:orange", linewidth=0,
+                       label="strip: the feed binds")
+    ax.set_ylim(0, top / 0.9)
+    ax.set_ylabel("speed (mm/s)")
+    ax.set_title("speed along the path, and the programmed feed", loc="left", fontsize=10)
+    ax.legend(loc="lower right", fontsize=7, framealpha=0.85)
+
+
+def _draw_quantity(ax, d: PlotData, q: str, tscale: float, moving) -> None:
+    """Per-axis values of one quantity, their limits and where each binds."""
+    peak = 0.0
+    x = None
+    for k in range(3):
+        if not moving[k]:
+            continue
+        x, lo, hi = _curves(d, q, k, tscale)
+        peak = max(peak, float(np.nanmax(np.abs(np.r_[lo, hi]))) if np.any(np.isfinite(hi)) else 0.0)
+        _draw(ax, x, lo, hi, COLORS[k], AXES[k], d.few)
+    lims = [(k, float(d.limits[q][k])) for k in range(3) if moving[k] and math.isfinite(d.limits[q][k])]
+    shown = [(k, L) for k, L in lims if L <= 3 * peak] if peak > 0 else lims
+    scale = max([peak] + [L for _, L in shown] + [1e-12])
+    for k, L in shown:
+        ax.axhline(L, color=COLORS[k], linestyle=":", linewidth=1.0)
+        ax.axhline(-L, color=COLORS[k], linestyle=":", linewidth=1.0)
+    off = [f"{SYMBOL[q]}{AXES[k].lower()} {L:g}" for k, L in lims if (k, L) not in shown]
+    width = 0.0 if d.few else d.T / d.speed.bins / tscale
+    tr = ax.get_xaxis_transform()
+    for row, k in enumerate(k for k in range(3) if moving[k]):
+        runs = _runs(x, _bind_mask(d, q, k), width) if x is not None else []
+        if runs:
+            ax.broken_barh(runs, (0.955 - 0.04 * row, 0.03), transform=tr, color=COLORS[k], linewidth=0)
+    ax.set_ylim(-1.45 * scale, 1.45 * scale)
+    ax.set_ylabel(f"{q} ({UNITS[q]})")
+    title = f"axis {q}, dotted: ±limit, strips at the top: where the limit binds (≥ {BIND:.0%})"
+    if off:
+        title += f"; off the scale: {', '.join(off)}"
+    ax.set_title(title, loc="left", fontsize=9)
+    ax.legend(loc="lower right", fontsize=7, ncol=3, framealpha=0.85)
+    ax.grid(alpha=0.3)
+
+
+def _draw_path(fig, spec, d: PlotData):
+    """The path coloured by speed: 3-D, or the plane of the two largest extents."""
+    P, S, R = d.path, d.path_speed, d.path_rapid
+    if P.shape[0] < 2:
+        ax = fig.add_subplot(spec)
+        ax.set_title("path (no motion)", loc="left", fontsize=10)
+        return ax
+    cut = P[~R] if np.count_nonzero(~R) >= 2 else P  # the cutting carries the motion, not the rapids
+    ext_cut = cut.max(axis=0) - cut.min(axis=0)
+    ext = P.max(axis=0) - P.min(axis=0)
+    order = np.argsort(ext_cut)
+    three_d = ext_cut[order[0]] >= FLAT * ext_cut[order[2]] and ext_cut[order[2]] > 0
+    cols = [0, 1, 2] if three_d else sorted(order[1:].tolist())
+    seg = np.stack([P[:-1][:, cols], P[1:][:, cols]], axis=1)
+    both_rapid = R[:-1] & R[1:]
+    vmax = max(float(np.max(S[~R])) if np.any(~R) else float(np.max(S)), 1e-9)
+    if three_d:
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+        ax = fig.add_subplot(spec, projection="3d")
+        feed_lc = Line3DCollection(seg[~both_rapid], cmap="viridis", linewidths=1.2)
+        if np.any(both_rapid):
+            ax.add_collection3d(Line3DCollection(seg[both_rapid], colors="0.6", linewidths=0.6, linestyles="--"))
+        if np.any(~both_rapid):
+            ax.add_collection3d(feed_lc)
+        lo, hi = P.min(axis=0), P.max(axis=0)
+        pad = 0.02 * max(ext.max(), 1e-9)
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_zlim(lo[2] - pad, hi[2] + pad)
+        ax.set_box_aspect(np.maximum(ext, 0.05 * ext.max()), zoom=1.15)
+        ax.set_xlabel("X (mm)")
+        ax.set_ylabel("Y (mm)")
+        ax.set_zlabel("Z (mm)")
+    else:
         from matplotlib.collections import LineCollection
+
+        ax = fig.add_subplot(spec)
+        feed_lc = LineCollection(seg[~both_rapid], cmap="viridis", linewidths=1.2)
+        ax.add_collection(LineCollection(seg[both_rapid], colors="0.6", linewidths=0.6, linestyles="--"))
+        ax.add_collection(feed_lc)
+        ax.autoscale()
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"{AXES[cols[0]]} (mm)")
+        ax.set_ylabel(f"{AXES[cols[1]]} (mm)")
+    feed_lc.set_array(0.5 * (S[:-1] + S[1:])[~both_rapid])
+    feed_lc.set_clim(0, vmax)
+    fig.colorbar(feed_lc, ax=ax, label="path speed (mm/s)", orientation="horizontal", shrink=0.7, pad=0.12,
+                 fraction=0.04)
+    view = "3-D" if three_d else f"{AXES[cols[0]]}{AXES[cols[1]]} plane"
+    ax.set_title(f"path coloured by speed ({view}; rapids dashed grey)", loc="left", fontsize=10)
+    return ax
+
+
+def _duration_text(T: float) -> str:
+    if T < 120:
+        return f"{T:.4g} s"
+    h, rest = divmod(T, 3600)
+    m, s = divmod(rest, 60)
+    return f"{int(h)} h {int(m):02d} min {s:04.1f} s" if h else f"{int(m)} min {s:04.1f} s"
+
+
+def make_figure(job):
+    """The :class:`matplotlib.figure.Figure` of ``job`` (module docstring), on its own
+    Agg canvas."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
     except ImportError:
         raise InputError("--plot", None, "needs matplotlib: pip install 'jerkpost[plot]'") from None
 
     d = collect(job)
-    tscale, tunit = _time_unit(d["T"])
-    fig = plt.figure(figsize=(11, 8.5), dpi=110)
-    gs = fig.add_gridspec(2, 2, height_ratios=(1, 1), width_ratios=(1.5, 1))
+    tscale, tunit = _time_unit(d.T)
+    moving = np.ptp(d.path, axis=0) > 1e-9 if d.path.shape[0] >= 2 else np.zeros(3, dtype=bool)
+    fig = Figure(figsize=(15, 10), dpi=100)
+    FigureCanvasAgg(fig)
+    gs = fig.add_gridspec(4, 2, width_ratios=(1.45, 1), height_ratios=(1.15, 1, 1, 1), left=0.06, right=0.98,
+                          bottom=0.06, top=0.9, wspace=0.12, hspace=0.38)
     ax_v = fig.add_subplot(gs[0, 0])
-    ax_j = fig.add_subplot(gs[1, 0], sharex=ax_v)
-    ax_p = fig.add_subplot(gs[:, 1])
-
-    if d["few"] and "raw" in d:
-        r = d["raw"]
-        ax_v.plot(r["t"] / tscale, r["speed"], color="tab:blue", linewidth=1.0, label="path speed")
-        ax_v.plot(r["t"] / tscale, r["feed"], color="black", linewidth=0.8, linestyle="--", label="programmed feed")
-        for k in range(3):
-            if np.any(np.abs(r["jerk"][:, k][np.isfinite(r["jerk"][:, k])]) > 0):
-                ax_j.plot(r["t"] / tscale, r["jerk"][:, k], color=_COLORS[k], linewidth=0.9, label=f"j{AXES[k].lower()}")
-    else:
-        _band(ax_v, d["speed"], 0, tscale, "tab:blue", "path speed (min/max per bin)")
-        _band(ax_v, d["feed"], 0, tscale, "black", "programmed feed")
-        for k in range(3):
-            if np.nanmax(np.abs(np.where(np.isfinite(d["jerk"].hi[:, k]), d["jerk"].hi[:, k], 0))) > 0 or \
-               np.nanmax(np.abs(np.where(np.isfinite(d["jerk"].lo[:, k]), d["jerk"].lo[:, k], 0))) > 0:
-                _band(ax_j, d["jerk"], k, tscale, _COLORS[k], f"j{AXES[k].lower()} (min/max per bin)")
-    for k in range(3):
-        J = float(job.limits.jerk[k])
-        if math.isfinite(J):
-            for sgn in (1, -1):
-                ax_j.axhline(sgn * J, color=_COLORS[k], linestyle=":", linewidth=1.0,
-                             label=f"±J{AXES[k].lower()} = {J:g}" if sgn == 1 else None)
-    ax_v.set_ylabel("speed (mm/s)")
-    ax_v.set_title(f"{job.name}: planned {job.duration:.4g} s")
-    ax_v.legend(loc="upper right", fontsize=8)
+    panels = [fig.add_subplot(gs[r, 0], sharex=ax_v) for r in (1, 2, 3)]
+    _draw_speed(ax_v, d, tscale)
     ax_v.grid(alpha=0.3)
-    ax_j.set_ylabel("axis jerk (mm/s³)")
-    ax_j.set_xlabel(f"time ({tunit})")
-    ax_j.legend(loc="upper right", fontsize=8, ncol=2)
-    ax_j.grid(alpha=0.3)
+    for ax, q in zip(panels, QUANTITIES):
+        _draw_quantity(ax, d, q, tscale, moving)
+    for ax in (ax_v, *panels[:-1]):
+        ax.tick_params(labelbottom=False)
+    panels[-1].set_xlabel(f"time ({tunit})")
+    _draw_path(fig, gs[:, 1], d)
+    machine = f" — machine: {job.options.machine}" if getattr(job.options, "machine", None) else ""
+    fig.suptitle(f"{job.name}: planned {_duration_text(job.duration)}{machine}", x=0.06, y=0.975, ha="left",
+                 fontsize=13)
+    return fig
 
-    P, S = d["path"], d["path_speed"]
-    if P.shape[0] >= 2:
-        spans = P.max(axis=0) - P.min(axis=0)
-        a, b = sorted(np.argsort(spans)[-2:])
-        seg = np.stack([P[:-1][:, [a, b]], P[1:][:, [a, b]]], axis=1)
-        lc = LineCollection(seg, cmap="viridis", linewidths=1.2)
-        lc.set_array(0.5 * (S[:-1] + S[1:]))
-        ax_p.add_collection(lc)
-        ax_p.autoscale()
-        ax_p.set_aspect("equal", adjustable="datalim")
-        fig.colorbar(lc, ax=ax_p, label="path speed (mm/s)", shrink=0.8)
-        ax_p.set_xlabel(f"{AXES[a]} (mm)")
-        ax_p.set_ylabel(f"{AXES[b]} (mm)")
-    ax_p.set_title("path coloured by speed")
-    fig.tight_layout()
-    fig.savefig(out, format="png", metadata={"Software": None})
-    plt.close(fig)
+
+def write_plot(job, out) -> None:
+    """Render the figure of ``job`` as PNG into the binary file ``out``."""
+    make_figure(job).savefig(out, format="png", metadata={"Software": None})
