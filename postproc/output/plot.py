@@ -29,6 +29,7 @@ state of a program that uses jerkpost as a library.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,8 +46,9 @@ PATH_POINTS = 20_000
 #: to within the engines' 1e-3 tolerance; 2 % marks the time spent at a limit, not the
 #: approach to it
 BIND = 0.98
-#: the path is drawn in 3-D when its smallest extent is at least this fraction of its largest
-FLAT = 0.05
+#: the cut is drawn in 3-D when its smallest extent is at least this fraction of its
+#: largest (a plunge of a few mm into a 100 mm pocket keeps the pocket's plane)
+FLAT = 0.15
 #: samples per evaluation call
 CHUNK = 65536
 QUANTITIES = ("velocity", "acceleration", "jerk")
@@ -346,7 +348,7 @@ def _draw_path(fig, spec, d: PlotData):
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
         ax.set_zlim(lo[2] - pad, hi[2] + pad)
-        ax.set_box_aspect(np.maximum(ext, 0.05 * ext.max()), zoom=1.15)
+        ax.set_box_aspect(np.maximum(ext, 0.05 * ext.max()), zoom=1.0)
         ax.set_xlabel("X (mm)")
         ax.set_ylabel("Y (mm)")
         ax.set_zlabel("Z (mm)")
@@ -363,8 +365,8 @@ def _draw_path(fig, spec, d: PlotData):
         ax.set_ylabel(f"{AXES[cols[1]]} (mm)")
     feed_lc.set_array(0.5 * (S[:-1] + S[1:])[~both_rapid])
     feed_lc.set_clim(0, vmax)
-    fig.colorbar(feed_lc, ax=ax, label="path speed (mm/s)", orientation="horizontal", shrink=0.7, pad=0.12,
-                 fraction=0.04)
+    fig.colorbar(feed_lc, ax=ax, label="path speed (mm/s)", orientation="horizontal", shrink=0.7,
+                 pad=0.02 if three_d else 0.1, fraction=0.04)
     view = "3-D" if three_d else f"{AXES[cols[0]]}{AXES[cols[1]]} plane"
     ax.set_title(f"path coloured by speed ({view}; rapids dashed grey)", loc="left", fontsize=10)
     return ax
@@ -405,7 +407,7 @@ def make_figure(job):
     panels[-1].set_xlabel(f"time ({tunit})")
     _draw_path(fig, gs[:, 1], d)
     machine = f" — machine: {job.options.machine}" if getattr(job.options, "machine", None) else ""
-    fig.suptitle(f"{job.name}: planned {_duration_text(job.duration)}{machine}", x=0.06, y=0.975, ha="left",
+    fig.suptitle(f"{os.path.basename(job.name)}: planned {_duration_text(job.duration)}{machine}", x=0.06, y=0.975, ha="left",
                  fontsize=13)
     return fig
 
