@@ -35,9 +35,10 @@ from jerkpost.planner.path import AXES
 from .errors import InputError
 from .ini_file import IniFile, IniValue, number, read_ini
 from .machine_profile import LENGTH_UNITS, MachineProfile, PathCaps, QUANTITIES, positive_limit
+from .units import MM_PER_INCH
 
 #: [TRAJ] LINEAR_UNITS names and their mm per machine unit (LinuxCNC's table)
-UNIT_NAMES = {"mm": 1.0, "metric": 1.0, "in": 25.4, "inch": 25.4, "imperial": 25.4}
+UNIT_NAMES = {"mm": 1.0, "metric": 1.0, "in": MM_PER_INCH, "inch": MM_PER_INCH, "imperial": MM_PER_INCH}
 #: the INI key of each quantity, per axis / joint and on the path ([TRAJ])
 AXIS_KEYS = {"velocity": "MAX_VELOCITY", "acceleration": "MAX_ACCELERATION", "jerk": "MAX_JERK"}
 PATH_KEYS = {"velocity": "MAX_LINEAR_VELOCITY", "acceleration": "MAX_LINEAR_ACCELERATION", "jerk": "MAX_LINEAR_JERK"}

@@ -38,10 +38,11 @@ from jerkpost.planner.limits import AxisLimits
 from jerkpost.planner.path import AXES
 
 from .errors import InputError
+from .units import LENGTH_SCALE
 
 #: Quantities a profile may give per axis, with their unit's power of length / time.
 QUANTITIES = {"jerk": "s^3", "acceleration": "s^2", "velocity": "s"}
-LENGTH_UNITS = {"mm": 1.0, "inch": 25.4}
+LENGTH_UNITS = LENGTH_SCALE
 _TOP_KEYS = {"name", "description", "source", "units", "axis"}
 
 

@@ -16,10 +16,10 @@ program, the planned time and the machine, on a line of its own.
 The figure reads the same for a two-second program as for a two-hour one: the time
 axis is cut into ``BINS`` bins and each curve is drawn as the min/max envelope of its
 samples in each bin (the samples themselves when there are few).  Each planned segment
-is sampled every ``max(period, T / MAX_SAMPLES)`` seconds and also at the start, the
-middle and the end of every piece of its plan (the engine's phases), so that short
-phases at a limit are seen however long the program; the path is drawn from at most
-``PATH_POINTS`` samples.
+is sampled every ``max(period, T / MAX_SAMPLES)`` seconds, on both sides of every piece
+boundary of its plan and in the middle of every piece (the engine's phases), so that
+short phases at a limit are seen however long the program; the path is drawn from at
+most ``PATH_POINTS`` samples.
 
 matplotlib is imported only here (optional extra ``plot``), through its object API
 (``Figure`` and the Agg canvas): drawing a plot never changes the backend or the global
@@ -120,15 +120,14 @@ class PlotData:
 
 
 def _sample_times(plan, dt: float) -> np.ndarray:
-    """Local times of one plan: every ``dt``, both ends, and the start, middle and end
-    of each piece of the plan."""
-    T = plan.duration
-    grid = np.linspace(0.0, T, max(2, int(math.ceil(T / dt)) + 1))
+    """Local times of one plan: its dense-check times (``Plan.sample_times``: every
+    ``dt`` or closer, and both sides of each piece boundary) and the middle of each
+    piece, where a robust plan names its active limit."""
+    t = plan.sample_times(max(2, int(math.ceil(plan.duration / dt)) + 1))
     if not plan.pieces:
-        return grid
-    p = np.array([(pc.t0, pc.t1) for pc in plan.pieces], dtype=float)
-    extra = np.concatenate([p[:, 0], p[:, 1], p.mean(axis=1)])
-    return np.unique(np.clip(np.concatenate([grid, extra]), 0.0, T))
+        return t
+    mid = np.array([0.5 * (pc.t0 + pc.t1) for pc in plan.pieces], dtype=float)
+    return np.union1d(t, np.clip(mid, 0.0, plan.duration))
 
 
 def _feed_of(seg, u: np.ndarray, cap: float | None):

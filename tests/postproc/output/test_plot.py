@@ -53,11 +53,14 @@ def test_envelope_keeps_extremes_when_decimating():
 
 def test_short_phases_of_a_long_plan_are_sampled():
     """A 2-hour plan sampled every T / MAX_SAMPLES (18 ms) still gets samples inside
-    a 4 ms piece of its plan: at its start, middle and end."""
-    plan = Plan(None, SepticTiming(7200.0), "test", (PlanPiece(100.0, 100.004, 0.1, 0.2, 0, 1, "jerk"),))
+    a 4 ms piece of its plan: just after its start, in its middle, just before its end."""
+    pieces = (PlanPiece(0.0, 100.0, 0.0, 0.1), PlanPiece(100.0, 100.004, 0.1, 0.2, 0, 1, "jerk"),
+              PlanPiece(100.004, 7200.0, 0.2, 1.0))
+    plan = Plan(None, SepticTiming(7200.0), "test", pieces)
     t = _sample_times(plan, 7200.0 / 400_000)
-    inside = t[(t >= 100.0) & (t <= 100.004)]
-    assert inside.tolist() == pytest.approx([100.0, 100.002, 100.004])
+    inside = t[(t > 100.0) & (t < 100.004)]
+    assert inside.size >= 3 and np.any(np.isclose(inside, 100.002, rtol=0, atol=1e-9))
+    assert inside.min() - 100.0 < 1e-3 and 100.004 - inside.max() < 1e-3
     assert np.all(np.diff(t) > 0) and t[0] == 0 and t[-1] == 7200.0
 
 
@@ -106,10 +109,10 @@ def test_rapids_neither_scale_the_speed_nor_make_a_flat_cut_3d():
     cut = line_job(["G21"], [[0, 0, 0], [20, 0, 0], [20, 10, 0]], 4.0, [10.0, 10.0])
     rapid = line_job(["G21"], [[20, 10, 0], [0, 0, 40]], 0.5, [500.0])
     rapid_seg = dataclasses.replace(rapid.segments[0], kind="rapid", feed=None, feed_breaks=None)
-    from jerkpost.postproc.output.timeline import build_timeline
+    from jerkpost.postproc.output.timeline import MoveItem, build_timeline
 
-    items = [("move", cut.plans[0], cut.segments[0].block_u, [3, 4], "feed"),
-             ("move", rapid.plans[0], rapid_seg.block_u, [5], "rapid")]
+    items = [MoveItem(cut.plans[0], cut.segments[0].block_u, np.array([3, 4]), "feed"),
+             MoveItem(rapid.plans[0], rapid_seg.block_u, np.array([5]), "rapid")]
     job = dataclasses.replace(cut, segments=(cut.segments[0], rapid_seg), plans=(cut.plans[0], rapid.plans[0]),
                               timeline=build_timeline(items), starts=(0.0, 4.0))
     fig = make_figure(job)
