@@ -9,8 +9,8 @@ Left, on one time axis:
   strip per axis at the top of each panel wherever that limit binds (the value within
   ``BIND`` of the limit).
 
-Right: the path, coloured by speed (rapids in grey), in 3-D when it moves in three
-dimensions, else in the plane of its two largest extents.  The title names the
+Right: the path, coloured by speed (rapids in grey), in 3-D when the cutting travels in
+three dimensions, else in the plane of the two axes that travel most (``FLAT``).  The title names the
 program, the planned time and the machine, on a line of its own.
 
 The figure reads the same for a two-second program as for a two-hour one: the time
@@ -46,8 +46,9 @@ PATH_POINTS = 20_000
 #: to within the engines' 1e-3 tolerance; 2 % marks the time spent at a limit, not the
 #: approach to it
 BIND = 0.98
-#: the cut is drawn in 3-D when its smallest extent is at least this fraction of its
-#: largest (a plunge of a few mm into a 100 mm pocket keeps the pocket's plane)
+#: the path is drawn in 3-D when the axis that travels least along the feed moves travels
+#: at least this fraction of the one that travels most (a plunge into a spiral pocket keeps
+#: the pocket's plane; a helix or a 3-D surface with real relief is drawn in 3-D)
 FLAT = 0.15
 #: samples per evaluation call
 CHUNK = 65536
@@ -318,17 +319,19 @@ def _draw_quantity(ax, d: PlotData, q: str, tscale: float, moving) -> None:
 
 
 def _draw_path(fig, spec, d: PlotData):
-    """The path coloured by speed: 3-D, or the plane of the two largest extents."""
+    """The path coloured by speed: 3-D, or the plane of the two axes that travel most."""
     P, S, R = d.path, d.path_speed, d.path_rapid
     if P.shape[0] < 2:
         ax = fig.add_subplot(spec)
         ax.set_title("path (no motion)", loc="left", fontsize=10)
         return ax
-    cut = P[~R] if np.count_nonzero(~R) >= 2 else P  # the cutting carries the motion, not the rapids
-    ext_cut = cut.max(axis=0) - cut.min(axis=0)
+    # the axes that carry the cutting: their travel along the feed moves (rapids do not count)
+    step = np.abs(np.diff(P, axis=0))
+    cutting = ~(R[:-1] | R[1:])
+    travel = step[cutting].sum(axis=0) if np.any(cutting) else step.sum(axis=0)
     ext = P.max(axis=0) - P.min(axis=0)
-    order = np.argsort(ext_cut)
-    three_d = ext_cut[order[0]] >= FLAT * ext_cut[order[2]] and ext_cut[order[2]] > 0
+    order = np.argsort(travel)
+    three_d = travel[order[0]] >= FLAT * travel[order[2]] and travel[order[2]] > 0
     cols = [0, 1, 2] if three_d else sorted(order[1:].tolist())
     seg = np.stack([P[:-1][:, cols], P[1:][:, cols]], axis=1)
     both_rapid = R[:-1] & R[1:]
@@ -365,7 +368,7 @@ def _draw_path(fig, spec, d: PlotData):
     feed_lc.set_array(0.5 * (S[:-1] + S[1:])[~both_rapid])
     feed_lc.set_clim(0, vmax)
     fig.colorbar(feed_lc, ax=ax, label="path speed (mm/s)", orientation="horizontal", shrink=0.7,
-                 pad=0.02 if three_d else 0.1, fraction=0.04)
+                 pad=0.06 if three_d else 0.1, fraction=0.04)
     view = "3-D" if three_d else f"{AXES[cols[0]]}{AXES[cols[1]]} plane"
     ax.set_title(f"path coloured by speed ({view}; rapids dashed grey)", loc="left", fontsize=10)
     return ax

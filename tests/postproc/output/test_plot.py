@@ -132,6 +132,16 @@ def test_path_is_drawn_in_the_view_that_carries_the_motion():
     assert ax.name == "rectilinear" and (ax.get_xlabel(), ax.get_ylabel()) == ("X (mm)", "Z (mm)")
 
 
+def test_a_plunge_into_a_planar_pocket_keeps_the_pocket_plane():
+    """The Z extent of the plunge (10 mm) is 20 % of the pocket's (50 mm), but the cut
+    travels in XY: the plane view, not 3-D."""
+    square = [[0, 0, 10], [0, 0, 0]]
+    for r in (25, 20, 15, 10, 5):
+        square += [[r, -r, 0], [r, r, 0], [-r, r, 0], [-r, -r, 0], [r, -r, 0]]
+    ax = _path_axes(make_figure(line_job(["G21"], square, 5.0, [30.0] * (len(square) - 1))))
+    assert ax.name == "rectilinear" and (ax.get_xlabel(), ax.get_ylabel()) == ("X (mm)", "Y (mm)")
+
+
 def test_the_title_has_room():
     job = line_job(["G21"], [[0, 0, 0], [10, 0, -3], [10, 8, -6]], 1.0, [30.0] * 2, name="a_program_name_" * 4 + ".ngc")
     fig = make_figure(job)
