@@ -335,7 +335,11 @@ def _draw_path(fig, spec, d: PlotData):
     cols = [0, 1, 2] if three_d else sorted(order[1:].tolist())
     seg = np.stack([P[:-1][:, cols], P[1:][:, cols]], axis=1)
     both_rapid = R[:-1] & R[1:]
-    vmax = max(float(np.max(S[~R])) if np.any(~R) else float(np.max(S)), 1e-9)
+    cut_speed = S[~R] if np.any(~R) else S
+    vmax = max(float(np.max(cut_speed)), 1e-9)
+    # the colours span the cut's speeds from their 2nd percentile: a slow-down shows on a
+    # cut that runs at one speed, not only the stops at its ends
+    vmin = min(float(np.percentile(cut_speed, 2)), 0.999 * vmax)
     if three_d:
         from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
@@ -366,9 +370,9 @@ def _draw_path(fig, spec, d: PlotData):
         ax.set_xlabel(f"{AXES[cols[0]]} (mm)")
         ax.set_ylabel(f"{AXES[cols[1]]} (mm)")
     feed_lc.set_array(0.5 * (S[:-1] + S[1:])[~both_rapid])
-    feed_lc.set_clim(0, vmax)
+    feed_lc.set_clim(vmin, vmax)
     fig.colorbar(feed_lc, ax=ax, label="path speed (mm/s)", orientation="horizontal", shrink=0.7,
-                 pad=0.06 if three_d else 0.1, fraction=0.04)
+                 pad=0.06 if three_d else 0.1, fraction=0.04, extend="min" if vmin > 0 else "neither")
     view = "3-D" if three_d else f"{AXES[cols[0]]}{AXES[cols[1]]} plane"
     ax.set_title(f"path coloured by speed ({view}; rapids dashed grey)", loc="left", fontsize=10)
     return ax
