@@ -43,6 +43,7 @@ def _progress(stderr: str):
         [ln for ln in lines if not ln.startswith("FILTER_PROGRESS=")]
 
 
+@pytest.mark.slow
 def test_filter_writes_the_retimed_program_and_its_progress(tmp_path):
     proc = _as_linuxcnc_runs_it([*FILTER, MILL], PROGRAM)
     assert proc.returncode == 0, proc.stderr
