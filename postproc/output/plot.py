@@ -10,7 +10,7 @@ Left, on one time axis:
   ``BIND`` of the limit).
 
 Right: the path, coloured by speed (rapids in grey), in 3-D when the cutting travels in
-three dimensions, else in the plane of the two axes that travel most (``FLAT``).  The title names the
+all three axes (``FLAT``), else in the plane of the cut's two largest extents.  The title names the
 program, the planned time and the machine, on a line of its own.
 
 The figure reads the same for a two-second program as for a two-hour one: the time
@@ -319,20 +319,21 @@ def _draw_quantity(ax, d: PlotData, q: str, tscale: float, moving) -> None:
 
 
 def _draw_path(fig, spec, d: PlotData):
-    """The path coloured by speed: 3-D, or the plane of the two axes that travel most."""
+    """The path coloured by speed: 3-D, or the plane of the cut's two largest extents."""
     P, S, R = d.path, d.path_speed, d.path_rapid
     if P.shape[0] < 2:
         ax = fig.add_subplot(spec)
         ax.set_title("path (no motion)", loc="left", fontsize=10)
         return ax
-    # the axes that carry the cutting: their travel along the feed moves (rapids do not count)
+    # 3-D when every axis travels along the feed moves (rapids do not count), else the
+    # plane of the cut's two largest extents
     step = np.abs(np.diff(P, axis=0))
     cutting = ~(R[:-1] | R[1:])
     travel = step[cutting].sum(axis=0) if np.any(cutting) else step.sum(axis=0)
+    cut = P[~R] if np.count_nonzero(~R) >= 2 else P
     ext = P.max(axis=0) - P.min(axis=0)
-    order = np.argsort(travel)
-    three_d = travel[order[0]] >= FLAT * travel[order[2]] and travel[order[2]] > 0
-    cols = [0, 1, 2] if three_d else sorted(order[1:].tolist())
+    three_d = bool(travel.min() >= FLAT * travel.max() and travel.max() > 0)
+    cols = [0, 1, 2] if three_d else sorted(np.argsort(np.ptp(cut, axis=0))[1:].tolist())
     seg = np.stack([P[:-1][:, cols], P[1:][:, cols]], axis=1)
     both_rapid = R[:-1] & R[1:]
     cut_speed = S[~R] if np.any(~R) else S

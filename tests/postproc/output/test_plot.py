@@ -142,6 +142,17 @@ def test_a_plunge_into_a_planar_pocket_keeps_the_pocket_plane():
     assert ax.name == "rectilinear" and (ax.get_xlabel(), ax.get_ylabel()) == ("X (mm)", "Y (mm)")
 
 
+def test_a_surfacing_raster_is_seen_from_above():
+    """Passes along X over a relief: Z travels more than Y (the step-overs), yet the
+    raster's footprint is the XY plane, and that is the view."""
+    pts = []
+    for i in range(6):
+        xs = np.linspace(0, 50, 26) if i % 2 == 0 else np.linspace(50, 0, 26)
+        pts += [[x, 2.0 * i, 0.5 * np.sin(x / 4)] for x in xs]
+    ax = _path_axes(make_figure(line_job(["G21"], pts, 20.0, [20.0] * (len(pts) - 1))))
+    assert ax.name == "rectilinear" and (ax.get_xlabel(), ax.get_ylabel()) == ("X (mm)", "Y (mm)")
+
+
 def test_the_title_has_room():
     job = line_job(["G21"], [[0, 0, 0], [10, 0, -3], [10, 8, -6]], 1.0, [30.0] * 2, name="a_program_name_" * 4 + ".ngc")
     fig = make_figure(job)
