@@ -339,8 +339,11 @@ def _draw_path(fig, spec, d: PlotData):
     cut_speed = S[~R] if np.any(~R) else S
     vmax = max(float(np.max(cut_speed)), 1e-9)
     # the colours span the cut's speeds from their 2nd percentile: a slow-down shows on a
-    # cut that runs at one speed, not only the stops at its ends
-    vmin = min(float(np.percentile(cut_speed, 2)), 0.999 * vmax)
+    # cut that runs at one speed, not only the stops at its ends (from 0 when the cut has
+    # one speed within 5 %)
+    vmin = float(np.percentile(cut_speed, 2))
+    if vmin > 0.95 * vmax:  # one speed all along: no colour scale of noise
+        vmin = 0.0
     if three_d:
         from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
