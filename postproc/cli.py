@@ -8,9 +8,9 @@
 The output format follows OUT's suffix (.nc .ngc .gcode .tap: G-code; .csv, .npy: a
 stream) unless --format says otherwise (``--format hal``: LinuxCNC's halstreamer).
 ``--machine`` takes a TOML profile, a bundled profile's name or a LinuxCNC machine INI
-file, whose [EMCMOT] SERVO_PERIOD is then the default ``--period``.  Exit status: 0 success, 2 bad input or usage
-(message ``FILE:LINE: ...`` on stderr), 1 internal error (a bug: short message, the
-traceback with --debug).  Every output is written to a temporary file in the target's
+file, whose [EMCMOT] SERVO_PERIOD is then the default ``--period``.  Exit status: 0
+success, 2 bad input or usage (message ``FILE:LINE: ...`` on stderr), 1 internal error (a
+bug: short message, the traceback with --debug).  Every output is written to a temporary file in the target's
 folder and renamed into place once all of them are complete, so a failure leaves
 nothing behind and an existing OUT untouched.
 """
