@@ -10,9 +10,9 @@ stream) unless --format says otherwise (``--format hal``: LinuxCNC's halstreamer
 ``--machine`` takes a TOML profile, a bundled profile's name or a LinuxCNC machine INI
 file, whose [EMCMOT] SERVO_PERIOD is then the default ``--period``.  Exit status: 0
 success, 2 bad input or usage (message ``FILE:LINE: ...`` on stderr), 1 internal error (a
-bug: short message, the traceback with --debug).  Every output is written to a temporary file in the target's
-folder and renamed into place once all of them are complete, so a failure leaves
-nothing behind and an existing OUT untouched.
+bug: short message, the traceback with --debug).  Every output is written to a temporary
+file in the target's folder and renamed into place once all of them are complete, so a
+failure leaves nothing behind and an existing OUT untouched.
 """
 
 from __future__ import annotations
