@@ -85,13 +85,20 @@ def session():
 
 
 def run(cmd, env, cwd, timeout: float) -> subprocess.CompletedProcess:
-    """Run a realtime session; on timeout stop the realtime environment and fail."""
+    """Run a realtime session in a process group of its own; on timeout end that group
+    (the session's processes, by its id), stop the realtime environment, and fail."""
+    import signal
+
+    proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        return subprocess.run(cmd, env=env, cwd=cwd, stdin=subprocess.DEVNULL, capture_output=True,
-                              text=True, timeout=timeout)
-    except subprocess.TimeoutExpired as e:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
         subprocess.run(["halrun", "-U"], env=env, capture_output=True, timeout=60)
-        pytest.fail(f"{cmd[0]} did not finish in {timeout} s:\n{e.stdout}\n{e.stderr}")
+        pytest.fail(f"{cmd[0]} did not finish in {timeout} s:\n{out}\n{err}")
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
 
 
 # ----------------------------------------------------------------------------------
