@@ -6,7 +6,7 @@ docs/results/plot.md).
 The program is the 100,000-block surfacing raster of ``gen_surface_program.py`` (seed
 1234) with its feed lowered so that it runs about ``--hours`` hours: a 3-D program with
 helical turn-arounds, sharp step-overs and rapids.  It is planned once
-(``--machine linuxcnc_scurve``, no SLP polish); then ``write_plot`` is timed
+(``--machine linuxcnc_scurve``); then ``write_plot`` is timed
 ``--repeat`` times, split into sampling (``collect``) and drawing, and the median is
 printed with the sample count.  Target: a 2-hour program in seconds.
 """
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
         src = Path(tmp) / "surface_slow.ngc"
         feed = _program(src, a.blocks, a.hours)
         t = time.perf_counter()
-        job = retime(src, merge_limits(prof), polish=False, machine=prof.name)
+        job = retime(src, merge_limits(prof), machine=prof.name)
         plan_s = time.perf_counter() - t
     runs = []
     for _ in range(a.repeat):

@@ -555,10 +555,9 @@ class _FilterCommand(click.Command):
 @click.option("--mode", type=click.Choice(("blocks", "inverse-time")), default="blocks", show_default=True,
               help="G-code output mode")
 @click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
-@click.option("--polish/--no-polish", default=None, help="as for jerkpost run")
 @click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="worker processes")
-def filter_command(program, machine, tolerance, period, mode, planner, polish, chord_error, jobs, **limit_values):
+def filter_command(program, machine, tolerance, period, mode, planner, chord_error, jobs, **limit_values):
     """Re-time FILE for LinuxCNC: G-code on stdout, FILTER_PROGRESS=N on stderr.
 
     For the machine's INI file::
@@ -574,8 +573,7 @@ def filter_command(program, machine, tolerance, period, mode, planner, polish, c
 
     settings = RunSettings(
         overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
-        chord_error=chord_error, fmt="gcode", mode=mode, columns=(), quiet=True, progress=False, polish=polish,
-        jobs=jobs,
+        chord_error=chord_error, fmt="gcode", mode=mode, columns=(), quiet=True, progress=False, jobs=jobs,
     )
     sys.exit(run_filter(program, settings))
 # --- end filter ------------------------------------------------------------------------

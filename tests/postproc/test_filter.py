@@ -27,8 +27,8 @@ from tests.helpers.rs274 import canonical_path, near_distance, requires_rs274, r
 PROGRAM = FIXTURES / "linuxcnc" / "short_3d.ngc"
 BAD = FIXTURES / "linuxcnc" / "bad_arc.ngc"
 MILL = FIXTURES / "linuxcnc" / "mill_mm.ini"
-#: the filter as a machine's INI file would name it (no SLP polish: the test stays quick)
-FILTER = [*jerkpost_command(), "filter", "--no-polish", "--machine"]
+#: the filter as a machine's INI file would name it
+FILTER = [*jerkpost_command(), "filter", "--machine"]
 
 
 def _as_linuxcnc_runs_it(command: list, program) -> subprocess.CompletedProcess:
@@ -51,7 +51,7 @@ def test_filter_writes_the_retimed_program_and_its_progress(tmp_path):
     assert other == []
     assert progress[0] == 0 and progress[-1] == 100 and progress == sorted(set(progress)) and len(progress) > 3
     out = tmp_path / "run.ngc"
-    r = CliRunner().invoke(main, [str(PROGRAM), "-o", str(out), "--machine", str(MILL), "--no-polish", "-q"])
+    r = CliRunner().invoke(main, [str(PROGRAM), "-o", str(out), "--machine", str(MILL), "-q"])
     assert r.exit_code == 0, r.output
     assert proc.stdout == out.read_bytes()  # what `jerkpost run` writes, byte for byte
 
@@ -91,7 +91,7 @@ def test_a_plan_that_breaks_a_limit_is_never_written(monkeypatch):
     so) is an internal error, one line, no program."""
     monkeypatch.setattr(linuxcnc_filter, "worst_ratio",
                         lambda job, period, progress=None: linuxcnc_filter.Excess("jerk", "Y", 1.5, 0.25))
-    r = CliRunner().invoke(main, ["filter", "--no-polish", "--machine", str(MILL), str(PROGRAM)])
+    r = CliRunner().invoke(main, ["filter", "--machine", str(MILL), str(PROGRAM)])
     assert r.exit_code == 1 and r.stdout == ""
     _, other = _progress(r.stderr)
     assert other == ["jerkpost filter: internal error: RuntimeError: the plan exceeds the Y jerk limit "
@@ -103,8 +103,7 @@ def test_the_limit_check_sees_the_plan():
     from jerkpost.postproc.cli import RunSettings, plan_job
 
     settings = RunSettings(overrides={}, machine=str(MILL), tolerance=None, period=None, planner="auto",
-                           chord_error=None, fmt="gcode", mode="blocks", columns=(), quiet=True, progress=False,
-                           polish=False)
+                           chord_error=None, fmt="gcode", mode="blocks", columns=(), quiet=True, progress=False)
     job = plan_job(str(PROGRAM), settings)
     worst = linuxcnc_filter.worst_ratio(job, job.options.period)
     assert worst.quantity == "jerk" and 0.9 < worst.ratio <= 1.01

@@ -224,11 +224,11 @@ def test_ini_format_rules(tmp_path):
 def test_path_speed_cap_holds_for_feeds_and_rapids(tmp_path):
     prof = load_profile(_write(tmp_path, MILL.replace("MAX_LINEAR_VELOCITY = 80", "MAX_LINEAR_VELOCITY = 4")))
     job = retime("G21 G90\nG0 X0 Y0 Z0\nG0 X30\nG1 X0 Y10 F1200\nM2\n", merge_limits(prof),
-                 path_speed=prof.path_caps.velocity, polish=False)
+                 path_speed=prof.path_caps.velocity)
     t = np.arange(0.0, job.duration, 0.002)
     speed = np.linalg.norm(job.timeline.sample(t, derivatives=1).velocity, axis=1)
     assert speed.max() <= 4 * (1 + 1e-3) and speed.max() > 3.9
-    free = retime("G21 G90\nG0 X0 Y0 Z0\nG0 X30\nG1 X0 Y10 F1200\nM2\n", merge_limits(prof), polish=False)
+    free = retime("G21 G90\nG0 X0 Y0 Z0\nG0 X30\nG1 X0 Y10 F1200\nM2\n", merge_limits(prof))
     assert free.duration < job.duration / 2  # the cap is what binds
 
 

@@ -70,7 +70,7 @@ def test_command_line_hal_stream_takes_the_ini_period_and_units(tmp_path):
                     .replace("SERVO_PERIOD = 1000000", "SERVO_PERIOD = 250000"))
     out = tmp_path / "s.txt"
     r = CliRunner().invoke(main, [str(PROGRAM), "-o", str(out), "--format", "hal", "--machine", str(inch),
-                                  "--no-polish", "-q"])
+                                  "-q"])
     assert r.exit_code == 0, r.output
     text = out.read_text()
     assert "one line per 0.00025 s" in text and "in inch" in text
@@ -87,7 +87,7 @@ def test_command_line_hal_stream_takes_the_ini_period_and_units(tmp_path):
 def _stream(tmp_path, machine, extra=()):
     out = tmp_path / "stream.txt"
     proc = subprocess.run([*jerkpost_command(), str(PROGRAM), "-o", str(out), "--format", "hal", "--machine",
-                           str(machine), "--no-polish", "-q", *extra], capture_output=True, text=True, timeout=600)
+                           str(machine), "-q", *extra], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return out
 
