@@ -1,14 +1,18 @@
 """How long the plot of a long program takes to render (run by hand; figures in
 docs/results/plot.md).
 
-    python3 benchmarks/bench_plot.py [--hours 2] [--blocks 100000] [--repeat 3] [--png FILE]
+    python3 benchmarks/bench_plot.py [--program surface|zigzag] [--hours 2] [--blocks 100000]
+                                     [--repeat 3] [--png FILE]
 
-The program is the 100,000-block surfacing raster of ``gen_surface_program.py`` (seed
-1234) with its feed lowered so that it runs about ``--hours`` hours: a 3-D program with
-helical turn-arounds, sharp step-overs and rapids.  It is planned once
-(``--machine linuxcnc_scurve``); then ``write_plot`` is timed
-``--repeat`` times, split into sampling (``collect``) and drawing, and the median is
-printed with the sample count.  Target: a 2-hour program in seconds.
+surface  the 100,000-block surfacing raster of ``gen_surface_program.py`` (seed 1234) with
+         its feed lowered so that it runs about ``--hours`` hours: a 3-D program with
+         helical turn-arounds, sharp step-overs and rapids;
+zigzag   the slow zig-zag of ``bench_end_to_end.py stream`` (F120, 100 mm passes reversing
+         at each end) of about ``--hours`` hours.
+
+The program is planned once (``--machine linuxcnc_scurve``); then ``write_plot`` is timed
+``--repeat`` times, split into sampling (``collect``) and the whole plot, and the medians are
+printed.  Target: a 2-hour program in seconds.
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ def _program(path: Path, blocks: int, hours: float) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--program", choices=("surface", "zigzag"), default="surface")
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--blocks", type=int, default=100_000)
     ap.add_argument("--repeat", type=int, default=3)
@@ -59,8 +64,15 @@ def main(argv=None) -> int:
 
     prof = load_profile(resolve_profile_path("linuxcnc_scurve"))
     with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp) / "surface_slow.ngc"
-        feed = _program(src, a.blocks, a.hours)
+        if a.program == "surface":
+            src = Path(tmp) / "surface_slow.ngc"
+            feed = _program(src, a.blocks, a.hours)
+        else:
+            from bench_end_to_end import _zigzag_program
+
+            src = Path(tmp) / "zigzag.ngc"
+            src.write_text(_zigzag_program(a.hours))
+            feed = 120.0
         t = time.perf_counter()
         job = retime(src, merge_limits(prof), machine=prof.name)
         plan_s = time.perf_counter() - t
@@ -78,7 +90,8 @@ def main(argv=None) -> int:
         Path(a.png).write_bytes(buf.getvalue())
     out = {
         "program_hours": job.duration / 3600.0,
-        "blocks": a.blocks,
+        "program": a.program,
+        "blocks": len(job.program.blocks),
         "feed_mm_min": feed,
         "plan_s": plan_s,
         "plan_pieces": int(sum(len(p.pieces) for p in job.plans if p is not None)),

@@ -70,20 +70,19 @@ class Envelope:
         self.lo = np.full((bins, width), np.inf)
         self.hi = np.full((bins, width), -np.inf)
 
-    def bin_of(self, t: np.ndarray) -> np.ndarray:
-        return np.clip((t / self.duration * self.bins).astype(np.int64), 0, self.bins - 1)
-
-    def add(self, t: np.ndarray, values: np.ndarray) -> None:
-        """Fold in samples at increasing times ``t`` (NaN values are left out)."""
-        values = np.asarray(values, dtype=float).reshape(t.size, -1)
-        ok = ~np.any(np.isnan(values), axis=1)
-        if not np.any(ok):
-            return
-        b = self.bin_of(t[ok])
+    def runs(self, t: np.ndarray):
+        """(first sample of each bin's run, the bin) for samples at increasing times ``t``:
+        computed once per chunk and shared by every envelope of the same bins."""
+        b = np.clip((t / self.duration * self.bins).astype(np.int64), 0, self.bins - 1)
         starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
-        idx = b[starts]
-        self.lo[idx] = np.minimum(self.lo[idx], np.minimum.reduceat(values[ok], starts, axis=0))
-        self.hi[idx] = np.maximum(self.hi[idx], np.maximum.reduceat(values[ok], starts, axis=0))
+        return starts, b[starts]
+
+    def add(self, runs, values: np.ndarray) -> None:
+        """Fold in one chunk's samples (``runs`` from :meth:`runs`); NaN values are left out."""
+        starts, idx = runs
+        values = np.asarray(values, dtype=float)  # (n, width)
+        self.lo[idx] = np.fmin(self.lo[idx], np.fmin.reduceat(values, starts, axis=0))
+        self.hi[idx] = np.fmax(self.hi[idx], np.fmax.reduceat(values, starts, axis=0))
 
     def centres(self) -> np.ndarray:
         return (np.arange(self.bins) + 0.5) * self.duration / self.bins
@@ -183,15 +182,16 @@ def _add_chunk(d: PlotData, t, u, kin, seg, cap) -> None:
     if seg.kind != "rapid":
         d.cut_peak = max(d.cut_peak, float(np.max(speed)))
     feed, eff = _feed_of(seg, u, cap)
-    d.speed.add(t, speed)
-    d.feed.add(t, feed)
+    runs = d.speed.runs(t)
+    d.speed.add(runs, speed[:, None])
+    d.feed.add(runs, feed[:, None])
     feed_bind = (speed >= BIND * eff) & np.isfinite(eff) & (speed > 0)
-    d.feed_binds.add(t, feed_bind.astype(float))
+    d.feed_binds.add(runs, feed_bind[:, None].astype(float))
     binds = {}
     for q, values in zip(QUANTITIES, (kin.velocity, kin.acceleration, kin.jerk)):
-        d.kin[q].add(t, values)
+        d.kin[q].add(runs, values)
         binds[q] = np.abs(values) >= BIND * d.limits[q][None, :]  # inf limit: never
-        d.binds[q].add(t, binds[q].astype(float))
+        d.binds[q].add(runs, binds[q].astype(float))
     if d.raw is not None:
         gap = np.full((1, 3), np.nan)
         for key, val in (("t", t), ("speed", speed), ("feed", feed), ("bind_feed", feed_bind.astype(float))):
