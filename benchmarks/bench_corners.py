@@ -1,0 +1,189 @@
+"""Corner time against turn angle: each blend shape, and blend against stop.
+
+    python3 benchmarks/bench_corners.py shapes [--out docs/results/corners_shapes.json]
+    python3 benchmarks/bench_corners.py pipeline [--out docs/results/corners_pipeline.json]
+    python3 benchmarks/bench_corners.py markdown SHAPES.json PIPELINE.json > docs/results/corners.md
+
+A corner: two straight legs of ``--leg`` mm (the first along +X, the second turned by
+theta in the XY plane), at feed ``--feed`` mm/s, under the ``linuxcnc_scurve`` limits
+(per axis J 10,000 mm/s^3, A 1,000 mm/s^2, V 300 mm/s), planned rest to rest with
+``jerkpost.planner.engines.plan_segment`` (engine "auto", polish on).
+
+``shapes``: for each shape of ``jerkpost.postproc.geometry.blends`` cutting the corner by
+the same depth d, the path is the shape itself, sampled densely and fitted in arc length
+by a C2 cubic with knots every 1/20 of the blend (its largest distance from the shape is
+printed: it is far below d), between the exact legs.  Its planned time is compared
+with the stop (each leg planned on its own, rest to rest) and with the straight line of
+the same length (the corner's cost is T - T_straight).
+
+``pipeline``: the same corners through ``build_segments`` (the geometry jerkpost
+really plans, with its tolerance split and its blend-or-stop rule), and with the corner
+forced to a stop (exact stop mode, G61.1), at each tolerance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jerkpost.planner.engines import plan_segment
+from jerkpost.planner.limits import AxisLimits, PathConstraints
+from jerkpost.planner.path import PiecewisePolyPath
+from jerkpost.postproc.geometry import blends
+from jerkpost.postproc.geometry.fit import clamped_knots, lsq_spline, polyline_quadrature
+
+ANGLES = (5, 15, 30, 60, 90, 120, 150, 165, 175, 179)
+LIMITS = AxisLimits(jerk=[1e4] * 3, acceleration=[1e3] * 3, velocity=[300.0] * 3)
+
+
+def _plan_time(path, feed):
+    plan = plan_segment(path, LIMITS, PathConstraints(feed_breaks=np.array([0.0, 1.0]), feed=np.array([feed])),
+                        engine="auto", polish=True)
+    return plan.duration
+
+
+def _line(a, b):
+    return PiecewisePolyPath([0.0, 1.0], np.stack([a, b - a])[None])
+
+
+def corner_legs(theta, leg):
+    v = np.array([leg, 0.0, 0.0])
+    a = np.array([1.0, 0.0, 0.0])
+    b = np.array([np.cos(theta), np.sin(theta), 0.0])
+    return v, a, b
+
+
+def shape_path(shape, theta, depth, leg, spans=20):
+    """Leg, blend, leg as one C2 cubic in arc length (module docstring); returns the path
+    and the largest distance of the fit from the shape's samples (mm)."""
+    v, a, b = corner_legs(theta, leg)
+    L = float(shape.tangent_length(theta, depth))
+    pts, _ = blends.blend_points(shape, v[None], a[None], b[None], np.array([theta]), np.array([L]), 2001)
+    bp = pts[0]
+    n_leg = 200
+    leg1 = np.linspace(0.0, leg - L, n_leg, endpoint=False)[:, None] * a
+    leg2 = v + np.linspace(L, leg, n_leg)[1:, None] * b
+    data = np.concatenate([leg1, bp, leg2])
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(data, axis=0), axis=1))])
+    total = s[-1]
+    u = s / total
+    s1, s2 = (leg - L) / total, s[n_leg + bp.shape[0] - 1] / total
+    interior = np.concatenate([np.linspace(0, s1, 6)[1:], np.linspace(s1, s2, spans + 1)[1:-1],
+                               np.linspace(s2, 1.0, 6)[:-1]])
+    t = clamped_knots(np.unique(interior))
+    qu, qw, qp = polyline_quadrature(t, u, data)
+    c = lsq_spline(t, qu, qp, qw, ends=(data[0], data[-1]))
+    path = PiecewisePolyPath.from_bspline(t, c, 3)
+    sel = slice(n_leg, n_leg + bp.shape[0])
+    err = float(np.max(np.linalg.norm(path(u[sel]) - data[sel], axis=1)))
+    return path, err
+
+
+def run_shapes(a) -> dict:
+    rows = []
+    for tol in a.tolerances:
+        depth = 0.95 * tol
+        for deg in ANGLES:
+            theta = np.radians(deg)
+            v, ta, tb = corner_legs(theta, a.leg)
+            t_stop = _plan_time(_line(np.zeros(3), v), a.feed) + _plan_time(_line(v, v + a.leg * tb), a.feed)
+            t_straight = _plan_time(_line(np.zeros(3), np.array([2 * a.leg, 0, 0])), a.feed)
+            row = {"tolerance": tol, "depth": depth, "angle": deg, "stop": t_stop, "straight": t_straight}
+            for name in a.shapes:
+                t0 = time.perf_counter()
+                path, err = shape_path(blends.SHAPE[name], theta, depth, a.leg)
+                row[name] = _plan_time(path, a.feed)
+                row[name + "_fit_error"] = err
+                row[name + "_plan_s"] = time.perf_counter() - t0
+            print(json.dumps(row), flush=True)
+            rows.append(row)
+    return {"command": " ".join(sys.argv), "date": datetime.date.today().isoformat(), "leg": a.leg,
+            "feed": a.feed, "rows": rows}
+
+
+def run_pipeline(a) -> dict:
+    from jerkpost.postproc.gcode.program import Line, Modal, Motion, Program, Source
+    from jerkpost.postproc.geometry.toolpath import Segment, build_segments
+
+    rows = []
+    for tol in a.tolerances:
+        for deg in ANGLES:
+            theta = np.radians(deg)
+            v, ta, tb = corner_legs(theta, a.leg)
+            out = {"tolerance": tol, "angle": deg}
+            for mode, modal in (("blend", Modal()), ("stop", Modal(path_mode="exact_stop"))):
+                blocks = (Motion("line", Line(np.zeros(3), v), a.feed, Source("c.ngc", 1, ""), modal),
+                          Motion("line", Line(v, v + a.leg * tb), a.feed, Source("c.ngc", 2, ""), modal))
+                segs = [s for s in build_segments(Program("c.ngc", blocks), tol) if isinstance(s, Segment)]
+                out[mode] = sum(_plan_time(s.path, a.feed) for s in segs)
+                out[mode + "_segments"] = len(segs)
+                out[mode + "_deviation"] = max(s.deviation for s in segs)
+            print(json.dumps(out), flush=True)
+            rows.append(out)
+    return {"command": " ".join(sys.argv), "date": datetime.date.today().isoformat(), "leg": a.leg,
+            "feed": a.feed, "rows": rows}
+
+
+def markdown(shapes: dict, pipeline: dict | None) -> str:
+    out = [f"# Corner time against turn angle", "",
+           f"Measured {shapes['date']} with `python3 benchmarks/bench_corners.py shapes` "
+           f"(legs {shapes['leg']} mm, feed {shapes['feed']} mm/s, per axis J 10,000 mm/s^3, "
+           "A 1,000 mm/s^2, V 300 mm/s; engine auto with polish).  Each entry is the planned time "
+           "through the corner minus the time of the straight line of the same length (s): "
+           "the corner's cost.  `stop` plans each leg on its own, rest to rest.", ""]
+    names = [n for n in blends.SHAPES if n in shapes["rows"][0]]
+    for tol in sorted({r["tolerance"] for r in shapes["rows"]}):
+        rows = [r for r in shapes["rows"] if r["tolerance"] == tol]
+        out += [f"## Blend shapes, depth {rows[0]['depth']:.4g} mm (0.95 of a {tol:g} mm tolerance)", "",
+                "| angle (deg) | stop | " + " | ".join(names) + " | fastest |",
+                "|---:|---:|" + "---:|" * len(names) + "---|"]
+        for r in rows:
+            cost = {n: r[n] - r["straight"] for n in names}
+            best = min(cost, key=cost.get)
+            out.append(f"| {r['angle']} | {r['stop'] - r['straight']:.4f} | "
+                       + " | ".join(f"{cost[n]:.4f}" for n in names) + f" | {best} |")
+        fe = max(max(r[n + "_fit_error"] for n in names) for r in rows)
+        out += ["", f"Largest distance of a fitted shape from the shape itself: {fe:.2e} mm.", ""]
+    if pipeline:
+        out += [f"## Blend or stop through jerkpost's geometry", "",
+                f"Measured {pipeline['date']} with `python3 benchmarks/bench_corners.py pipeline`: the same "
+                "corners through `build_segments` (blend: default path mode; stop: G61.1), planned "
+                "time of the whole program (s) and the deviation of the blended curve (mm).", "",
+                "| tolerance (mm) | angle (deg) | blend (s) | stop (s) | blend - stop (s) | deviation (mm) | segments |",
+                "|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in pipeline["rows"]:
+            out.append(f"| {r['tolerance']:g} | {r['angle']} | {r['blend']:.4f} | {r['stop']:.4f} | "
+                       f"{r['blend'] - r['stop']:+.4f} | {r['blend_deviation']:.4g} | {r['blend_segments']} |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("what", choices=("shapes", "pipeline", "markdown"))
+    ap.add_argument("files", nargs="*")
+    ap.add_argument("--leg", type=float, default=10.0)
+    ap.add_argument("--feed", type=float, default=50.0)
+    ap.add_argument("--tolerances", type=float, nargs="+", default=[0.01, 0.1])
+    ap.add_argument("--shapes", nargs="+", default=list(blends.SHAPES))
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args(argv)
+    if a.what == "markdown":
+        shapes = json.loads(Path(a.files[0]).read_text())
+        pipe = json.loads(Path(a.files[1]).read_text()) if len(a.files) > 1 else None
+        sys.stdout.write(markdown(shapes, pipe))
+        return 0
+    res = run_shapes(a) if a.what == "shapes" else run_pipeline(a)
+    if a.out:
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.out).write_text(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
