@@ -3,18 +3,17 @@
 At a joint the programmed path turns by the angle theta between the incoming block's
 end tangent a and the outgoing block's start tangent b (0: tangent, pi: reversal).
 
-Rounding.  The corner is replaced by the cubic Bezier blend with control points
+Rounding.  The corner is replaced by a blend of the shape ``SHAPE``
+(``jerkpost.postproc.geometry.blends``: tangent to both legs at T1 = V - L a and
+T2 = V + L b, zero curvature there, cutting the corner by its depth d = L
+depth_ratio(theta)).  The shape is the one of least corner time measured through the
+planner (docs/design/geometry.md, benchmarks/bench_corners.py).
 
-    T1 = V - L a,   V,   V,   T2 = V + L b                                        (C1)
-
-(V the vertex).  Its curvature is zero at both ends (P0, P1, P2 are collinear there:
-the curvature of a cubic Bezier at its start is (2/3) |(P1 - P0) x (P2 - P1)| / |P1 - P0|^3),
-so it joins the straight legs with continuous curvature, and a cubic spline fitted to
-it does not overshoot (a circular blend's curvature jump makes the least-squares spline
-ring: its curvature changes sign beside the corner).  Its middle, B(1/2) =
-(T1 + T2) / 8 + 3 V / 4, cuts the corner by
-
-    d = L |b - a| / 8 = L sin(theta / 2) / 4,   so   L = 4 d / sin(theta / 2).      (C2)
+The depth is the corner's share of the tolerance: ``STRAIGHT_SHARE`` between two straight
+legs (lines are exact pieces of the curve, the fit has only the blend itself to follow),
+``CURVED_BLEND_SHARE`` where a leg is curved (the fit then also follows the arc's
+curvature beside the blend).  The segment lowers a corner's share (``SHARE_STEPS``) where
+its fit misses the tolerance near that corner (``toolpath``).
 
 The blend may use at most half of each adjacent block (so neighbouring blends never
 overlap): L <= min(len_a, len_b) / 2, and d shrinks with L where that binds.  The blend
@@ -23,14 +22,10 @@ tangent line by about kappa L^2 / 2 within L of the corner, so on curved blocks 
 also capped at sqrt(2 CURVED_SHARE tol / kappa), and that offset is added to the
 blend's deviation from the program.
 
-Splitting.  A corner "sharper than the tolerance allows to round" is one whose
-circular blend within the tolerance would have a radius below the tolerance itself
-(``MIN_RADIUS`` tolerances): a circle tangent to both legs that cuts the corner by d has
-radius R = d cos(theta/2) / (1 - cos(theta/2)) (its centre lies on the bisector at
-R / cos(theta/2) from the vertex); with d = BLEND_SHARE * tol and R = MIN_RADIUS * tol,
-cos(theta/2) = MIN_RADIUS / (MIN_RADIUS + BLEND_SHARE), i.e. ``SPLIT_ANGLE`` = 92.8
-degrees with the defaults, independent of the tolerance's size.  The segment splits
-there: the machine stops at the corner, which it would all but do on such a blend anyway.
+Stopping.  Measured through the planner at every turn angle from 5 to 179 degrees, a
+blend within the tolerance is never slower than a stop (docs/results/corners.md), so
+every corner is blended except reversals: corners turning more than ``STOP_ANGLE`` stop
+(a U-turn has no blend of positive radius inside the corner).
 
 Joints that turn by less than ``BLEND_MIN_ANGLE`` are left to the least-squares fit (a
 polyline over a smooth surface turns by a fraction of a degree per vertex); joints that
@@ -42,12 +37,19 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Share of the tolerance a corner blend may cut; the fit gets the rest.
-BLEND_SHARE = 0.45
-#: Smallest blend radius worth rounding a corner with, in tolerances.
-MIN_RADIUS = 1.0
-#: Corners turning more than this (rad) split the segment (see the module docstring).
-SPLIT_ANGLE = 2.0 * float(np.arccos(MIN_RADIUS / (MIN_RADIUS + BLEND_SHARE)))
+from .blends import SHAPE as _SHAPES
+from .blends import blend_points as _shape_points
+
+#: The blend shape (module docstring).
+SHAPE = _SHAPES["bezier"]
+#: Share of the tolerance a blend between two straight legs may cut.
+STRAIGHT_SHARE = 0.95
+#: Share of the tolerance a blend may cut where a leg is curved (the fit gets the rest).
+CURVED_BLEND_SHARE = 0.6
+#: Lower shares tried, in turn, at a corner whose fit misses the tolerance.
+SHARE_STEPS = (0.45, 0.25, 0.1)
+#: Corners turning more than this (rad) stop the machine: reversals (module docstring).
+STOP_ANGLE = float(np.radians(179.5))
 #: Joints turning less than this (rad) are left to the fit, no explicit blend.
 BLEND_MIN_ANGLE = np.radians(3.0)
 #: Joints turning less than this (rad) are tangent.
@@ -55,11 +57,11 @@ TANGENT_ANGLE = 1e-3
 #: Share of the tolerance a curved block may leave its tangent line within a blend.
 CURVED_SHARE = 0.05
 #: Blends cutting the corner by at least this share of the blend depth get knots at
-#: their ends and middle (smaller ones, e.g. at the vertices of a polyline over a
+#: evenly spaced points (smaller ones, e.g. at the vertices of a polyline over a
 #: smooth surface, are left to the fit).
 KNOT_DEPTH = 0.2
 #: Knots per blend that gets knots: evenly spaced from T1 to T2 (in the blend's s).
-BLEND_KNOTS = 3
+BLEND_KNOTS = 5
 #: Angle step (rad) between the sample points of a blend.
 BLEND_STEP = 0.05
 
@@ -73,34 +75,46 @@ def turn_angles(t_out_prev: np.ndarray, t_in_next: np.ndarray) -> np.ndarray:
 
 
 def blend_geometry(theta, depth, len_prev, len_next, kappa, curved_offset):
-    """Tangent length L of the blends (C2) and their deviation from the program, with L
+    """Tangent length L of the blends and their deviation from the program, with L
     capped at half of each adjacent block and, where the blocks are curved (larger end
     curvature ``kappa``), at sqrt(2 curved_offset / kappa).  Vectorised over corners."""
-    sin_half = np.sin(0.5 * theta)
-    l_tol = 4.0 * depth / sin_half
+    ratio = SHAPE.depth_ratio(np.asarray(theta, dtype=float))
+    l_tol = depth / ratio
     l_cap = 0.5 * np.minimum(len_prev, len_next)
     l_curv = np.where(kappa > 0, np.sqrt(2.0 * curved_offset / np.maximum(kappa, 1e-300)), np.inf)
     length = np.minimum(np.minimum(l_tol, l_cap), l_curv)
-    deviation = 0.25 * length * sin_half + 0.5 * kappa * length**2
+    deviation = ratio * length + 0.5 * kappa * length**2
     return length, deviation
 
 
 def blend_points(vertex, t_in, t_out, theta, length):
-    """Sample points of each blend (C1), tangent point to tangent point.
+    """Sample points of each blend, tangent point to tangent point.
 
     Returns (points (K, M, 3), phase (K, M) in [0, 1], the chord-length fraction along
-    the blend), M the same for all corners (set by the sharpest), the Bezier parameter
-    spaced uniformly.
+    the blend), M the same for all corners (set by the sharpest).
     """
     m = max(4, int(np.ceil(float(np.max(theta)) / BLEND_STEP))) + 1
-    s = np.linspace(0.0, 1.0, m)[None, :, None]
-    t1 = (vertex - length[:, None] * t_in)[:, None, :]
-    t2 = (vertex + length[:, None] * t_out)[:, None, :]
-    v = vertex[:, None, :]
-    pts = (1 - s) ** 3 * t1 + 3 * (1 - s) * s * v + s**3 * t2  # 3(1-s)^2 s + 3(1-s)s^2 = 3(1-s)s
-    chord = np.linalg.norm(np.diff(pts, axis=1), axis=2)
-    cum = np.concatenate([np.zeros((pts.shape[0], 1)), np.cumsum(chord, axis=1)], axis=1)
-    return pts, cum / cum[:, -1:]
+    return _shape_points(SHAPE, vertex, t_in, t_out, theta, length, m)
+
+
+def _smootherstep(x):
+    """x^3 (10 - 15 x + 6 x^2): 0 at 0, 1 at 1, first and second derivative 0 at both."""
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+
+
+def _leg_offsets(points, s, vertex, sc, t_in, t_out, bs, length):
+    """How far the programmed legs lie from their tangent lines at the blend points'
+    arc length bs, faded in from the vertex to the blend's ends by smootherstep of
+    |s - s_c| / L: added to a blend built on the tangent lines, it makes the blend meet
+    a curved leg with its position, tangent and curvature (the offset is about
+    kappa (s - s_c)^2 / 2, and faded by the cube of the distance it is nil at the
+    middle, where the blend cuts the corner)."""
+    prog = np.stack([np.interp(bs, s, points[:, k]) for k in range(3)], axis=-1)
+    d = (bs - sc[:, None])[..., None]
+    tangent = np.where(d < 0, t_in[:, None, :], t_out[:, None, :])
+    line = vertex[:, None, :] + d * tangent
+    x = np.clip(np.abs(d[..., 0]) / np.maximum(length[:, None], 1e-300), 0.0, 1.0)
+    return _smootherstep(x)[..., None] * (prog - line)
 
 
 def round_corners(points, s, corner_index, t_in, t_out, theta, depth, len_prev, len_next, kappa, curved_offset):
@@ -112,15 +126,16 @@ def round_corners(points, s, corner_index, t_in, t_out, theta, depth, len_prev, 
     len_prev / len_next: lengths of the blocks either side; kappa: the larger of their
     curvatures at the corner; curved_offset: the CURVED_SHARE of the tolerance (mm).
 
-    Returns (points', s', excess', spans): excess' is, per new point, how far it may
+    Returns (points', s', excess', spans, length): excess' is, per new point, how far it may
     lie from the programmed path (the blend's deviation for blend points, 0 elsewhere);
     spans (K, BLEND_KNOTS) holds s at evenly spaced points of each blend, T1 to T2, for the blends
     that cut the corner by at least ``KNOT_DEPTH`` of ``depth`` (the fit puts knots
-    there: a cubic span wider than the blend would ring beside it), empty otherwise.
+    there: a cubic span wider than the blend would ring beside it), empty otherwise;
+    length (K,) the blends' tangent lengths L (mm).
     """
     n = points.shape[0]
     if corner_index.size == 0:
-        return points, s, np.zeros(n), np.zeros((0, 3))
+        return points, s, np.zeros(n), np.zeros((0, BLEND_KNOTS)), np.zeros(0)
     length, actual = blend_geometry(theta, depth, len_prev, len_next, kappa, curved_offset)
     vertex = points[corner_index]
     sc = s[corner_index]
@@ -130,6 +145,8 @@ def round_corners(points, s, corner_index, t_in, t_out, theta, depth, len_prev, 
     inside = (j >= 0) & (s < hi[np.maximum(j, 0)] + eps)
     bp, phi = blend_points(vertex, t_in, t_out, theta, length)
     bs = lo[:, None] + phi * (hi - lo)[:, None]
+    if np.any(kappa > 0):
+        bp = bp + _leg_offsets(points, s, vertex, sc, t_in, t_out, bs, length) * (kappa > 0)[:, None, None]
     be = np.broadcast_to(actual[:, None], phi.shape)
     keep = ~inside
     all_p = np.concatenate([points[keep], bp.reshape(-1, 3)])
@@ -139,4 +156,4 @@ def round_corners(points, s, corner_index, t_in, t_out, theta, depth, len_prev, 
     big = actual >= KNOT_DEPTH * depth
     q = np.linspace(0.0, 1.0, BLEND_KNOTS)
     spans = lo[big, None] + q[None, :] * (hi - lo)[big, None]
-    return all_p[order], all_s[order], all_e[order], spans
+    return all_p[order], all_s[order], all_e[order], spans, length

@@ -65,6 +65,8 @@ import numpy as np
 from scipy.interpolate import BSpline
 from scipy.linalg import solveh_banded
 
+from .exact import control_points, gap_knots, inside_pieces
+
 K = 3  # cubic
 #: First knot spacing, in tolerances of length.
 INITIAL_SPAN = 300.0
@@ -83,6 +85,11 @@ MAX_ROUNDS = 40
 #: Knot spans shorter than this (in tolerances of length) are not bisected further:
 #: a deviation that persists at that scale is in the data, not in the fit.
 MIN_SPAN = 0.25
+#: Inside corner blends spans may get this much narrower than MIN_SPAN: a blend of
+#: 0.95 tolerances leaves the fit 0.03 tolerances, and the apex of a sharp corner's
+#: blend is a few tolerances long (measured: a 170 degree corner at 0.01 mm needs spans
+#: of 0.05 tolerances there).
+FINE_SPAN = 0.05
 #: Work in chunks of this many points (bounds the memory of the distance search).
 CHUNK = 1 << 17
 
@@ -94,7 +101,8 @@ class FitResult:
     t : knots (clamped: K + 1 copies of 0 and of 1); c : (n, 3) control points;
     to_program / from_program : largest distance measured curve -> program and
     program -> curve (mm); rounds : fit rounds run; converged : both within bound;
-    data_u : the data points' parameters.
+    data_u : the data points' parameters; bad_u : where the last fit missed (empty
+    when converged).
     """
 
     t: np.ndarray
@@ -104,6 +112,7 @@ class FitResult:
     rounds: int
     converged: bool
     data_u: np.ndarray | None = None
+    bad_u: np.ndarray | None = None
 
     @property
     def spline(self) -> BSpline:
@@ -177,10 +186,13 @@ def cubic_basis(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return i, np.stack(basis, axis=1)
 
 
-def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None = None, ends=None) -> np.ndarray:
+def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None = None, ends=None,
+               fixed=None) -> np.ndarray:
     """Control points (n, 3) of the penalised weighted least squares of step 2 at
-    parameters u (increasing) with values p and weights w; the end control points are
-    held at ``ends`` = (first, last), by default p[0] and p[-1]."""
+    parameters u (increasing) with values p and weights w.  Held control points:
+    ``fixed`` = (indices, values (m, 3)) if given (the exact pieces of
+    ``jerkpost.postproc.geometry.exact``), and always the two end control points, at
+    ``ends`` = (first, last), by default p[0] and p[-1]."""
     n = t.size - K - 1
     if w is None:
         w = np.ones(u.size)
@@ -209,18 +221,46 @@ def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None
             pen[K - 1, q + 1 : q + 1 + rows] += wd[q] * wd[q + 1]
         pen[K - 2, 2 : 2 + rows] += wd[0] * wd[2]
         ab += lam * pen
-    # hold the end control points: eliminate them from the system
     p0, p1 = (p[0], p[-1]) if ends is None else ends
-    for m in range(1, min(K, n - 1) + 1):
-        rhs[m] -= ab[K - m, m] * p0  # A[0, m]
-        rhs[n - 1 - m] -= ab[K - m, n - 1] * p1  # A[n-1-m, n-1]
-    for m in range(1, K + 1):
-        if m < n:
-            ab[K - m, m] = 0.0
-            ab[K - m, n - 1] = 0.0
-    ab[K, 0] = ab[K, n - 1] = 1.0
-    rhs[0], rhs[n - 1] = p0, p1
+    idx = [np.array([0, n - 1])]
+    vals = [np.stack([p0, p1])]
+    if fixed is not None and len(fixed[0]):
+        idx.append(np.asarray(fixed[0], dtype=np.int64))
+        vals.append(np.asarray(fixed[1], dtype=float))
+    idx = np.concatenate(idx)
+    vals = np.concatenate(vals)
+    if fixed is not None and len(fixed[0]):
+        # an exact piece that reaches an end holds that end itself
+        idx, first = np.unique(idx[::-1], return_index=True)
+        vals = vals[::-1][first]
+    _hold(ab, rhs, idx, vals)
     return solveh_banded(ab, rhs, check_finite=False)
+
+
+def _hold(ab: np.ndarray, rhs: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> None:
+    """Eliminate the held control points idx (values vals) from the banded normal
+    equations in place: their columns move to the right-hand side, their rows and
+    columns become those of the identity."""
+    n = ab.shape[1]
+    if n == 1:
+        ab[K, 0] = 1.0
+        rhs[0] = vals[-1]
+        return
+    sub = []
+    for m in range(1, K + 1):
+        up = idx - m >= 0  # A[j - m, j] = ab[K - m, j]
+        sub.append((idx[up] - m, ab[K - m, idx[up]][:, None] * vals[up]))
+        dn = idx + m < n  # A[j + m, j] = A[j, j + m] = ab[K - m, j + m]
+        sub.append((idx[dn] + m, ab[K - m, idx[dn] + m][:, None] * vals[dn]))
+    for rows, amount in sub:
+        np.subtract.at(rhs, rows, amount)
+    for m in range(1, K + 1):
+        up = idx[idx - m >= 0]
+        ab[K - m, up] = 0.0
+        dn = idx[idx + m < n]
+        ab[K - m, dn + m] = 0.0
+    ab[K, idx] = 1.0
+    rhs[idx] = vals
 
 
 # ----------------------------------------------------------------------------------
@@ -326,26 +366,33 @@ def deviation(spl: BSpline, ref: np.ndarray, ref_u: np.ndarray, length: float, d
     )
 
 
-def _refine(t: np.ndarray, bad_u: np.ndarray, ratio: np.ndarray, min_span_u: float) -> np.ndarray | None:
+def _refine(t: np.ndarray, bad_u: np.ndarray, ratio: np.ndarray, min_span_u, fine=None) -> np.ndarray | None:
     """Interior knots with every span that holds a bad parameter split into m equal
     spans, m = clip(ceil(sqrt(ratio)), 2, MAX_SPLIT) from the worst ratio of deviation
     to bound in it (the deviation near a curvature jump falls with the square of the
-    span); None if no span can be split (all narrower than min_span_u)."""
+    span); None if no span can be split (all narrower than min_span_u, or than
+    min_span_u * FINE_SPAN inside the ``fine`` intervals of u)."""
     br = np.unique(t)
     span = np.clip(np.searchsorted(br, bad_u, side="right") - 1, 0, br.size - 2)
     worst = np.zeros(br.size - 1)
     np.maximum.at(worst, span, ratio)
     span = np.nonzero(worst > 0)[0]
     width = br[span + 1] - br[span]
+    floor = np.full(br.size - 1, float(min_span_u))
+    if fine is not None and len(fine):
+        mid = 0.5 * (br[:-1] + br[1:])
+        f = np.asarray(fine, dtype=float).reshape(-1, 2)
+        k = np.clip(np.searchsorted(f[:, 0], mid, side="right") - 1, 0, f.shape[0] - 1)
+        floor = np.where((mid >= f[k, 0]) & (mid <= f[k, 1]), FINE_SPAN * min_span_u, floor)
     m = np.clip(np.ceil(np.sqrt(worst[span])), 2, MAX_SPLIT).astype(np.int64)
-    m = np.minimum(m, np.maximum(1, np.floor(width / min_span_u))).astype(np.int64)
+    m = np.minimum(m, np.maximum(1, np.floor(width / floor[span]))).astype(np.int64)
     ok = m >= 2
     if not ok.all():
         # spans too narrow to split: split their neighbours instead (the deviation
         # there comes from beside them)
         narrow = span[~ok]
         nb = np.unique(np.clip(np.concatenate([narrow - 1, narrow + 1]), 0, br.size - 2))
-        nb = nb[(br[nb + 1] - br[nb]) >= 2 * min_span_u]
+        nb = nb[(br[nb + 1] - br[nb]) >= 2 * floor[nb]]
         nb = np.setdiff1d(nb, span[ok])
         span = np.concatenate([span[ok], nb])
         width = br[span + 1] - br[span]
@@ -358,6 +405,20 @@ def _refine(t: np.ndarray, bad_u: np.ndarray, ratio: np.ndarray, min_span_u: flo
     j = np.arange(owner.size) - np.repeat(np.cumsum(m - 1) - (m - 1), m - 1) + 1
     new = br[span][owner] + width[owner] * j / m[owner]
     return np.union1d(br[1:-1], new)
+
+
+#: speed samples per knot span of :func:`_uneven`
+SPEED_SAMPLES = 16
+
+
+def _uneven(spl: BSpline, t: np.ndarray, length: float, band) -> np.ndarray:
+    """Parameters where |r'(u)| leaves band x length (SPEED_SAMPLES per knot span)."""
+    br = np.unique(t)
+    f = np.arange(SPEED_SAMPLES) / SPEED_SAMPLES
+    u = np.concatenate([(br[:-1, None] + np.diff(br)[:, None] * f[None, :]).ravel(), [1.0]])
+    speed = np.linalg.norm(spl(u, 1), axis=1)
+    out = (speed <= band[0] * length) | (speed >= band[1] * length)
+    return u[out]
 
 
 def initial_knots(length: float, bound: float, n_points: int) -> np.ndarray:
@@ -392,6 +453,10 @@ def fit_curve(
     length: float,
     knots: np.ndarray | None = None,
     uniform: bool = True,
+    exact: list | None = None,
+    joined: list | None = None,
+    fine: np.ndarray | None = None,
+    speed_band: tuple[float, float] | None = None,
 ) -> FitResult:
     """Fit a clamped cubic B-spline to ``data`` at parameters ``data_u`` (increasing,
     0 and 1 at the ends) such that each data point lies within ``targets`` of the curve
@@ -401,22 +466,36 @@ def fit_curve(
     ``length`` is the path length (mm) that u = 0..1 covers; ``knots`` are interior
     knots the fit must have from the start (e.g. at the ends and middle of corner
     blends), added to the uniform first knots (``uniform``; False: ``knots`` alone are
-    the first knots).  Returns a
-    :class:`FitResult`; ``converged`` is False only if the spans could not be refined
-    further (the result is then the last fit, with its measured deviation).
+    the first knots).  ``exact``: :class:`jerkpost.postproc.geometry.exact.ExactPiece` s in
+    u order where the curve must equal a programmed polynomial (their control points
+    are held, their spans never split); ``joined[k]``: pieces k and k + 1 meet C2.
+    Returns a :class:`FitResult`; ``converged`` is False only if the spans could not be
+    refined further (the result is then the last fit, with its measured deviation).
+    ``fine`` (k, 2): intervals of u, in order, where spans may be split down to
+    ``FINE_SPAN`` times the usual smallest span (corner blends: the fit follows them to a
+    small share of the tolerance).  ``speed_band`` (lo, hi): the curve's speed |r'(u)|
+    must also stay within lo..hi times ``length`` (sampled SPEED_SAMPLES times per knot
+    span); spans where it does not are split like spans that miss the tolerance (a
+    fit to data whose parameter is their arc length then follows that parameter too).
     """
     if data.shape[0] < 2:
         raise ValueError("a curve fit needs at least 2 points")
     interior = initial_knots(length, bound, data.shape[0]) if uniform else np.zeros(0)
+    min_gap = MIN_SPAN * bound / length
     if knots is not None and knots.size:
-        interior = _merge_knots(interior, knots, MIN_SPAN * bound / length)
+        interior = _merge_knots(interior, knots, min_gap)
+    pieces = list(exact or [])
+    if pieces:
+        interior = gap_knots(pieces, list(joined if joined is not None else [False] * (len(pieces) - 1)),
+                             interior, min_gap)
     rounds = 0
     dev = None
     while True:
         rounds += 1
         t = clamped_knots(interior)
         qu, qw, qp = polyline_quadrature(t, data_u, data)
-        c = lsq_spline(t, qu, qp, qw, ends=(data[0], data[-1]))
+        fixed = control_points(t, pieces) if pieces else None
+        c = lsq_spline(t, qu, qp, qw, ends=(data[0], data[-1]), fixed=fixed)
         spl = BSpline(t, c, K, extrapolate=False)
         feet = project(spl, data, data_u)
         d = np.linalg.norm(spl(feet) - data, axis=1)
@@ -426,13 +505,19 @@ def fit_curve(
             ratio = d[miss] / targets[miss]
         else:
             dev = deviation(spl, ref, ref_u, length, dense, bound)
-            if dev.bad_u.size == 0:
-                return FitResult(t, c, dev.to_program, dev.from_program, rounds, True, data_u)
             bad_u = dev.bad_u
+            if bad_u.size == 0 and speed_band is not None:
+                bad_u = _uneven(spl, t, length, speed_band)
+            if bad_u.size == 0:
+                return FitResult(t, c, dev.to_program, dev.from_program, rounds, True, data_u)
             ratio = np.full(bad_u.size, 2.0)
-        new = _refine(t, bad_u, ratio, MIN_SPAN * bound / length) if rounds < MAX_ROUNDS else None
+        new = _refine(t, bad_u, ratio, min_gap, fine) if rounds < MAX_ROUNDS else None
+        if new is not None and pieces:
+            new = new[~inside_pieces(new, pieces)]
+            if new.size == interior.size:  # only exact spans missed: nothing left to split
+                new = None
         if new is None:
             if dev is None:
                 dev = deviation(spl, ref, ref_u, length, dense, bound)
-            return FitResult(t, c, dev.to_program, dev.from_program, rounds, False, data_u)
+            return FitResult(t, c, dev.to_program, dev.from_program, rounds, False, data_u, bad_u)
         interior = new

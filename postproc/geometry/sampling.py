@@ -42,11 +42,14 @@ class Samples:
     block_start : (n_blocks + 1,) index into ``points`` of each block's start point; the
         last entry is N - 1 (the end).  A zero-length block starts and ends at the same index.
     lengths : (n_blocks,) length of each block (mm).
+    params : (N,) each point's parameter s in its own block's [0, 1) (the last point: 1,
+        the end of the last block).
     """
 
     points: np.ndarray
     block_start: np.ndarray
     lengths: np.ndarray
+    params: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,11 +143,12 @@ def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float) -> S
             s = _arc_params(g, sagitta, spacing, lengths[i])
         else:
             s = _adaptive_params(g, sagitta, spacing, lengths[i])
-        curved[int(i)] = g.evaluate(s)
+        curved[int(i)] = (s, g.evaluate(s))
         counts[i] = s.size - 1
     block_start = np.concatenate([[0], np.cumsum(counts)])
     n_pts = int(block_start[-1]) + 1
     points = np.empty((n_pts, 3))
+    params = np.empty(n_pts)
     # lines, vectorised: chord j of line i is start + (j / n_i) (end - start)
     li = np.nonzero(is_line & live)[0]
     if li.size:
@@ -156,12 +160,15 @@ def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float) -> S
         j = np.arange(owner.size) - np.repeat(np.cumsum(rep) - rep, rep)
         frac = (j / rep[owner])[:, None]
         points[first + j] = starts[owner] + frac * (ends[owner] - starts[owner])
-    for i, pts in curved.items():
+        params[first + j] = frac[:, 0]
+    for i, (s_i, pts) in curved.items():
         points[block_start[i] : block_start[i] + counts[i]] = pts[:-1]
+        params[block_start[i] : block_start[i] + counts[i]] = s_i[:-1]
     # the end point of the run
     last_live = np.nonzero(live)[0]
     points[-1] = geo.end[int(last_live[-1])] if last_live.size else geo.end[-1]
-    return Samples(points=points, block_start=block_start, lengths=lengths)
+    params[-1] = 1.0
+    return Samples(points=points, block_start=block_start, lengths=lengths, params=params)
 
 
 def _curve_end_directions(g) -> tuple[np.ndarray, np.ndarray]:

@@ -43,7 +43,8 @@ from jerkpost.planner.path import PiecewisePolyPath
 
 from . import corners
 from .sampling import ZERO_LENGTH, end_curvatures, run_geometry, sample_blocks
-from .fit import INITIAL_SPAN, chord_parameters, fit_curve, initial_knots
+from .fit import curve_samples, fit_curve, initial_knots
+from .pieces import Layout, RunJoints, arc_length_map, layout
 from ..errors import GCodeError
 from ..gcode.program import Motion, Program, Verbatim
 
@@ -230,7 +231,7 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
     theta = corners.turn_angles(t1[prev], t0[nxt]) if prev.size else np.zeros(0)
     mode = np.fromiter((m.modal.path_mode == "exact_path" for m in blocks), bool, count=n)
     exact = mode[prev] | mode[nxt]
-    split = (theta > corners.SPLIT_ANGLE) | (exact & (theta > corners.TANGENT_ANGLE))
+    split = (theta > corners.STOP_ANGLE) | (exact & (theta > corners.TANGENT_ANGLE))
     starts = np.concatenate([[0], nxt[split], [n]])
     out = []
     for a, b in zip(starts[:-1], starts[1:]):
@@ -242,38 +243,45 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
     return out
 
 
-#: a fitted curve's path speed |r'(u)| must stay within these multiples of its length
-#: (u roughly proportional to arc length: the planner's grid is spaced in u)
-SPEED_BAND = (0.02, 4.0)
-
-
-#: samples of :func:`_even` (a spike of |r'| at a blend can be narrower than 1/2000 of
-#: the parameter: measured, 4.9 x the mean seen at 20,001 points and missed at 2,001)
+#: a fitted curve's path speed |r'(u)| stays within these multiples of its mean (its
+#: length, u in [0, 1]): u close to arc length, the planner's grid is spaced in u
+SPEED_BAND = (0.5, 2.0)
+#: the band each fit refines its knots for (inside SPEED_BAND: the fit samples the
+#: speed less densely than the final check)
+FIT_SPEED_BAND = (0.6, 1.7)
+#: the fallback's band: a run whose fit leaves it even after re-parametrisation is
+#: fitted piece by piece between its corners (each then a stop)
+SPLIT_BAND = (0.02, 4.0)
+#: samples of :func:`_speed_range` (a spike of |r'| at a blend can be narrower than
+#: 1/2000 of the parameter: measured, 4.9 x the mean seen at 20,001 points and missed
+#: at 2,001)
 EVEN_SAMPLES = 20_001
 
 
-def _even(path) -> bool:
-    """|r'(u)| within SPEED_BAND x the length, sampled at EVEN_SAMPLES points."""
+def _speed_range(path) -> tuple[float, float]:
+    """(min, max) of |r'(u)| / length, sampled at EVEN_SAMPLES points."""
     speed = np.linalg.norm(path(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
     length = path.length()
-    return bool(np.all(speed > SPEED_BAND[0] * length) and np.all(speed < SPEED_BAND[1] * length))
+    return float(speed.min() / length), float(speed.max() / length)
+
+
+def _within(band, rng) -> bool:
+    return band[0] < rng[0] and rng[1] < band[1]
 
 
 def _fit_or_split(blocks, geo, a, b, prev, nxt, theta, exact, override) -> list[Segment]:
-    """The fit of blocks a..b-1, or, if it misses the tolerance or its parameter is
-    far from proportional to arc length (:func:`_even`) and the run has blended
-    corners, one fit per piece between those corners (each corner then an exact
-    stop).  Measured: a 1 mm line along Z, a 344 degree XY arc of radius 0.81 mm and a
-    line along Z, at tolerance 0.05 mm, fitted 0.062 mm off the program with its two
-    right-angle corners blended; an XZ arc into an XY arc at a right angle, fitted with
-    a path speed 4.2 x its mean at the blend."""
+    """The fit of blocks a..b-1 (:func:`_fit_run`), or, if it still misses the
+    tolerance or its parameter is still far from proportional to arc length
+    (SPLIT_BAND) and the run has blended corners, one fit per piece between those
+    corners (each corner then an exact stop)."""
     def fit(a, b, sel):
         sub_geo = type(geo)(*(getattr(geo, f)[a:b] for f in ("is_line", "start", "end", "lengths", "t0", "t1")))
         return _fit_run(blocks[a:b], sub_geo, prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel], override)
 
     seg = fit(a, b, np.ones(prev.size, dtype=bool))
     blended = nxt[(theta > corners.BLEND_MIN_ANGLE) & ~exact]
-    if blended.size == 0 or (seg.deviation <= seg.tolerance * (1.0 + 1e-9) and _even(seg.path)):
+    if blended.size == 0 or (seg.deviation <= seg.tolerance * (1.0 + 1e-9)
+                             and _within(SPLIT_BAND, _speed_range(seg.path))):
         return [seg]
     lengths = geo.lengths
     out = []
@@ -283,77 +291,226 @@ def _fit_or_split(blocks, geo, a, b, prev, nxt, theta, exact, override) -> list[
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class _Run:
+    """A run of blocks being fitted, with what every attempt shares."""
+
+    blocks: tuple
+    geo: object
+    prev: np.ndarray
+    nxt: np.ndarray
+    theta: np.ndarray
+    rounded: np.ndarray  # joints with a corner blend
+    tol: float
+    feeds: np.ndarray
+    smp: object
+    s_raw: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class _Data:
+    """The data of one attempt: blended points, their program arc length s and
+    parameters, how far each may lie from the program, the polyline of the program."""
+
+    points: np.ndarray
+    s: np.ndarray
+    excess: np.ndarray
+    ref: np.ndarray
+    ref_s: np.ndarray
+    blend_spans: np.ndarray
+    blend_s: np.ndarray  # (K, 2) s of each rounded corner's T1, T2
+
+
 def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
-    lengths, t0, t1 = geo.lengths, geo.t0, geo.t1
+    """One segment for the run: exact pieces where the program is polynomial, the fit
+    elsewhere (jerkpost.postproc.geometry.pieces); corners that miss the tolerance get
+    a smaller share of it, and their blocks are fitted, in turn; a parameter far from
+    arc length is re-parametrised by the curve's own arc length."""
+    lengths = geo.lengths
     tol = min(_block_tolerance(m, override) for m in blocks)
     feeds = _feeds(blocks, lengths)
     live = np.nonzero(lengths > ZERO_LENGTH)[0]
-    if live.size == 1 and geo.is_line[live[0]]:
-        return _line_segment(blocks, geo, live[0], feeds, tol)
+    if _straight(geo, live, prev, nxt, theta):
+        return _line_segment(blocks, geo, live, feeds, tol)
     smp = sample_blocks(blocks, geo, sagitta=SAGITTA_SHARE * tol, spacing=DATA_SPACING * tol)
-    raw = smp.points
-    step = np.linalg.norm(np.diff(raw, axis=0), axis=1)
-    s_raw = np.concatenate([[0.0], np.cumsum(step)])
-    # corner blends (joints turning between BLEND_MIN_ANGLE and SPLIT_ANGLE)
-    rb = (theta > corners.BLEND_MIN_ANGLE) & ~exact
-    ci = smp.block_start[nxt[rb]]
-    pb, nb = prev[rb], nxt[rb]
-    k0, k1 = end_curvatures([blocks[i] for i in np.union1d(pb, nb)]) if pb.size else (np.zeros(0), np.zeros(0))
-    where = {int(b): j for j, b in enumerate(np.union1d(pb, nb))}
-    kappa = np.array([max(k1[where[int(i)]], k0[where[int(j)]]) for i, j in zip(pb, nb)])
-    data, data_s, excess, blend_spans = corners.round_corners(
-        raw, s_raw, ci, t1[pb], t0[nb], theta[rb], corners.BLEND_SHARE * tol, lengths[pb], lengths[nb],
-        kappa, corners.CURVED_SHARE * tol,
-    )
-    data, data_s, excess = _dedupe(data, data_s, excess, tol)
-    ref, ref_s, _ = _dedupe(raw, s_raw, np.zeros(raw.shape[0]), tol)
-    data_u, length = chord_parameters(data)
-    ref_u = np.interp(ref_s, data_s, data_u)
+    step = np.linalg.norm(np.diff(smp.points, axis=0), axis=1)
+    run = _Run(tuple(blocks), geo, prev, nxt, theta, (theta > corners.BLEND_MIN_ANGLE) & ~exact, tol, feeds, smp,
+               np.concatenate([[0.0], np.cumsum(step)]))
+    pb, nb = prev[run.rounded], nxt[run.rounded]
+    straight = geo.is_line[pb] & geo.is_line[nb]
+    shares = np.where(straight, corners.STRAIGHT_SHARE, corners.CURVED_BLEND_SHARE)
+    allow = np.ones(len(blocks), dtype=bool)
+    seg = None
+    for level in range(len(corners.SHARE_STEPS) + 1):
+        data = _blended_data(run, shares)
+        lay = _layout(run, data, allow)
+        seg, fit = _fit_layout(run, data, lay)
+        if fit.converged:
+            break
+        near_c, near_b = _near_miss(run, data, lay, fit)
+        if level == len(corners.SHARE_STEPS):
+            break
+        shares = np.where(near_c, np.minimum(shares, corners.SHARE_STEPS[level]), shares)
+        allow &= ~near_b
+    if fit.converged and not _within(SPEED_BAND, _speed_range(seg.path)):
+        even = _refit_even(run, data, lay, seg, fit)
+        if even is not None:
+            seg = even
+    return seg
+
+
+#: the even refit holds the new curve this close to the first one, in shares of the
+#: tolerance the first one left (it is checked against the program as every fit is)
+EVEN_SHARE = 0.8
+
+
+def _refit_even(run: _Run, data: _Data, lay: Layout, seg: Segment, fit) -> Segment | None:
+    """The curve re-fitted to itself with u its own arc length (``pieces.arc_length_map``):
+    the first fit's speed |r'(u)| leaves SPEED_BAND where it cuts across detail of the
+    data, and a fit to the curve itself has no such detail.  None if that fit misses
+    the tolerance or is no more even."""
+    tol = run.tol
     bound = (1.0 - SAGITTA_SHARE) * tol
-    targets = bound - excess
-    # first knots: uniform, except inside long lines (a line needs no knot of its own),
-    # plus the ends and middle of every corner blend
-    knots = initial_knots(length, bound, data.shape[0])
-    long_line = np.nonzero(geo.is_line & (lengths > 0.5 * INITIAL_SPAN * bound))[0]
-    if long_line.size and knots.size:
-        lo = np.interp(s_raw[smp.block_start[long_line]], data_s, data_u)
-        hi = np.interp(s_raw[smp.block_start[long_line + 1]], data_s, data_u)
-        j = np.searchsorted(lo, knots, side="right") - 1
-        inside = (j >= 0) & (knots < hi[np.maximum(j, 0)])
-        knots = knots[~inside]
-    knots = np.concatenate([knots, np.interp(blend_spans.reshape(-1), data_s, data_u)])
-    fit = fit_curve(data, data_u, targets, ref, ref_u, bound=bound, dense=DENSE_STEP * tol, length=length,
-                    knots=knots, uniform=False)
-    path = PiecewisePolyPath.from_bspline(fit.t, fit.c, 3)
-    bu = np.interp(s_raw[smp.block_start], data_s, fit.data_u)
+    grid, mapped, pieces = arc_length_map(lay, seg.path)
+    length = seg.path.length()
+    u_old = curve_samples(fit.t, length, DENSE_STEP * tol)
+    pts = seg.path(u_old)
+    w = np.interp(u_old, grid, mapped)
+    keep = np.concatenate([[True], np.diff(w) > 0])
+    pts, w = pts[keep], w[keep]
+    w[-1] = 1.0
+    slack = max(bound - seg.deviation, 0.05 * bound)
+    targets = np.full(w.size, EVEN_SHARE * slack)
+    ref_u = np.interp(np.interp(data.ref_s, data.s, fit.data_u), grid, mapped)
+    knots = np.interp(np.unique(fit.t)[1:-1], grid, mapped)
+    new = fit_curve(pts, w, targets, data.ref, ref_u, bound=bound, dense=DENSE_STEP * tol, length=length,
+                    knots=knots, uniform=False, exact=list(pieces), joined=list(lay.joined),
+                    fine=np.array([[0.0, 1.0]]), speed_band=FIT_SPEED_BAND)
+    if not new.converged:
+        return None
+    path = PiecewisePolyPath.from_bspline(new.t, new.c, 3)
+    old_rng, new_rng = _speed_range(seg.path), _speed_range(path)
+    if max(new_rng[1], 1 / new_rng[0]) >= max(old_rng[1], 1 / old_rng[0]):
+        return None
+    bu = np.interp(seg.block_u, grid, mapped)
     bu = np.maximum.accumulate(np.clip(bu, 0.0, 1.0))
     bu[0], bu[-1] = 0.0, 1.0
     bu = _ro(bu)
-    return Segment(
-        kind="feed",
-        path=path,
-        blocks=tuple(blocks),
-        block_u=bu,
-        feed_breaks=bu,
-        feed=_ro(feeds),
-        tolerance=tol,
-        to_program=fit.to_program,
-        from_program=fit.from_program,
-        spline=(fit.t, fit.c),
+    return Segment(kind="feed", path=path, blocks=run.blocks, block_u=bu, feed_breaks=bu, feed=_ro(run.feeds),
+                   tolerance=tol, to_program=new.to_program, from_program=new.from_program, spline=(new.t, new.c))
+
+
+def _straight(geo, live, prev, nxt, theta) -> bool:
+    """Every live block a line and every joint collinear: one straight segment."""
+    if not np.all(geo.is_line[live]):
+        return False
+    if prev.size == 0:
+        return True
+    if np.any(theta > 0.0):
+        d = geo.end[live[-1]] - geo.start[live[0]]
+        total = float(np.linalg.norm(d))
+        if not total > 0:
+            return False
+        off = np.cross(geo.end[live] - geo.start[live[0]], d / total)
+        return bool(np.all(np.linalg.norm(off, axis=1) <= 1e-12 * max(1.0, total)) and np.all(theta < 1e-6))
+    return True
+
+
+def _blended_data(run: _Run, shares) -> _Data:
+    geo, smp, tol = run.geo, run.smp, run.tol
+    raw, s_raw = smp.points, run.s_raw
+    pb, nb = run.prev[run.rounded], run.nxt[run.rounded]
+    ci = smp.block_start[nb]
+    if pb.size:
+        k0, k1 = end_curvatures([run.blocks[i] for i in np.union1d(pb, nb)])
+        where = {int(b): j for j, b in enumerate(np.union1d(pb, nb))}
+        kappa = np.array([max(k1[where[int(i)]], k0[where[int(j)]]) for i, j in zip(pb, nb)])
+    else:
+        kappa = np.zeros(0)
+    data, data_s, excess, spans, blend_len = corners.round_corners(
+        raw, s_raw, ci, geo.t1[pb], geo.t0[nb], run.theta[run.rounded], shares * tol, geo.lengths[pb],
+        geo.lengths[nb], kappa, corners.CURVED_SHARE * tol,
     )
+    data, data_s, excess = _dedupe(data, data_s, excess, tol)
+    ref, ref_s, _ = _dedupe(raw, s_raw, np.zeros(raw.shape[0]), tol)
+    sc = s_raw[ci] if ci.size else np.zeros(0)
+    return _Data(data, data_s, excess, ref, ref_s, spans, np.stack([sc - blend_len, sc + blend_len], axis=1)
+                 if ci.size else np.zeros((0, 2)))
 
 
-def _line_segment(blocks, geo, i, feeds, tol) -> Segment:
-    """A segment whose only move of non-zero length is a line: the cubic with control
-    points at 0, 1/3, 2/3 and 1 of it is that line, run at constant speed (exact)."""
-    a, b = geo.start[i], geo.end[i]
+def _layout(run: _Run, data: _Data, allow) -> Layout:
+    u_mm = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(data.points, axis=0), axis=1))])
+    blend_len = np.zeros(run.prev.size)
+    blend_len[run.rounded] = 0.5 * (data.blend_s[:, 1] - data.blend_s[:, 0])
+    joints = RunJoints(run.prev, run.nxt, run.theta, run.rounded, blend_len)
+    lay = layout(run.blocks, run.geo, run.smp, run.s_raw, joints, data.s, u_mm, run.tol, allow)
+    return lay.scaled(float(lay.data_u[-1]))
+
+
+def _fit_layout(run: _Run, data: _Data, lay: Layout):
+    """The fit of ``data`` with the exact pieces and parameters of ``lay`` (u in [0, 1])."""
+    tol, smp, s_raw = run.tol, run.smp, run.s_raw
+    data_u = lay.data_u
+    length = float(np.sum(np.linalg.norm(np.diff(data.points, axis=0), axis=1)))
+    ref_u = np.interp(data.ref_s, data.s, data_u)
+    bound = (1.0 - SAGITTA_SHARE) * tol
+    targets = bound - data.excess
+    knots = initial_knots(length, bound, data.points.shape[0])
+    knots = np.concatenate([knots, np.interp(data.blend_spans.reshape(-1), data.s, data_u)])
+    fit = fit_curve(data.points, data_u, targets, data.ref, ref_u, bound=bound, dense=DENSE_STEP * tol,
+                    length=length, knots=knots, uniform=False, exact=list(lay.pieces), joined=list(lay.joined),
+                    fine=np.sort(np.interp(data.blend_s, data.s, data_u), axis=0) if data.blend_s.size else None)
+    path = PiecewisePolyPath.from_bspline(fit.t, fit.c, 3)
+    bu = np.interp(s_raw[smp.block_start], data.s, fit.data_u)
+    bu = np.maximum.accumulate(np.clip(bu, 0.0, 1.0))
+    bu[0], bu[-1] = 0.0, 1.0
+    bu = _ro(bu)
+    seg = Segment(kind="feed", path=path, blocks=run.blocks, block_u=bu, feed_breaks=bu, feed=_ro(run.feeds),
+                  tolerance=tol, to_program=fit.to_program, from_program=fit.from_program, spline=(fit.t, fit.c))
+    return seg, fit
+
+
+#: where a fit misses, corners and blocks within this many tolerances (in u, times the
+#: run's length) of a miss count as near it
+NEAR_MISS = 50.0
+
+
+def _near_miss(run: _Run, data: _Data, lay: Layout, fit):
+    """(rounded corners, blocks) near where ``fit`` missed the tolerance."""
+    bad = np.asarray(fit.bad_u if fit.bad_u is not None else np.zeros(0))
+    length = float(np.sum(np.linalg.norm(np.diff(data.points, axis=0), axis=1)))
+    reach = NEAR_MISS * run.tol / max(length, 1e-300)
+    bs = np.interp(data.blend_s, data.s, lay.data_u) if data.blend_s.size else np.zeros((0, 2))
+    if bad.size == 0:
+        return np.ones(bs.shape[0], dtype=bool), np.ones(len(run.blocks), dtype=bool)
+    bad = np.sort(bad)
+
+    def hit(lo, hi):
+        k = np.searchsorted(bad, lo - reach)
+        return (k < bad.size) & (bad[np.minimum(k, bad.size - 1)] <= hi + reach)
+
+    near_c = hit(bs[:, 0], bs[:, 1]) if bs.size else np.zeros(0, dtype=bool)
+    b_lo = np.interp(run.s_raw[run.smp.block_start[:-1]], data.s, lay.data_u)
+    b_hi = np.interp(run.s_raw[run.smp.block_start[1:]], data.s, lay.data_u)
+    return near_c, hit(b_lo, b_hi)
+
+
+def _line_segment(blocks, geo, live, feeds, tol) -> Segment:
+    """A segment whose moves of non-zero length are one straight line: r(u) = a + u (b -
+    a), of degree 1 (affine: the planner's closed-form S-curve plans it), each block
+    its share of u by length (exact)."""
+    a, b = geo.start[live[0]], geo.end[live[-1]]
+    path = PiecewisePolyPath([0.0, 1.0], np.stack([a, b - a])[None, :, :])
+    total = float(np.linalg.norm(b - a))
+    ends = np.zeros(len(blocks) + 1)
+    ends[1:] = np.cumsum(np.where(geo.lengths > ZERO_LENGTH, geo.lengths, 0.0))
+    bu = np.clip(ends / ends[-1], 0.0, 1.0)
+    bu[-1] = 1.0
+    bu = _ro(np.maximum.accumulate(bu))
     t = np.concatenate([np.zeros(4), np.ones(4)])
     c = a + np.array([0.0, 1 / 3, 2 / 3, 1.0])[:, None] * (b - a)
-    bu = np.zeros(len(blocks) + 1)
-    bu[i + 1 :] = 1.0
-    bu = _ro(bu)
-    return Segment(kind="feed", path=PiecewisePolyPath.from_bspline(t, c, 3), blocks=tuple(blocks), block_u=bu,
-                   feed_breaks=bu, feed=_ro(feeds), tolerance=tol, spline=(t, c))
+    return Segment(kind="feed", path=path, blocks=tuple(blocks), block_u=bu, feed_breaks=bu, feed=_ro(feeds),
+                   tolerance=tol, spline=(t, c))
 
 
 def _dedupe(p: np.ndarray, s: np.ndarray, e: np.ndarray, tol: float):

@@ -14,7 +14,7 @@ from jerkpost.planner.limits import PathConstraints
 from jerkpost.postproc.geometry import corners
 from jerkpost.postproc.errors import GCodeError, InputError
 from jerkpost.postproc.gcode.program import Modal, Motion
-from jerkpost.postproc.geometry.toolpath import DEFAULT_TOLERANCE, Pause, Segment, build_segments
+from jerkpost.postproc.geometry.toolpath import DEFAULT_TOLERANCE, SPEED_BAND, Pause, Segment, build_segments
 from tests.helpers.path_deviation import (
     arc,
     bezier,
@@ -44,7 +44,7 @@ def check_within(seg: Segment, tol: float | None = None):
     return d_out, d_in
 
 
-def check_speed(seg: Segment, band=(0.5, 1.5)):
+def check_speed(seg: Segment, band=SPEED_BAND):
     """|r'(u)| > 0 everywhere and u roughly proportional to arc length: the speed
     stays within ``band`` times its mean (the length)."""
     u = np.linspace(0.0, 1.0, 20001)
@@ -150,24 +150,26 @@ def _corner(angle_deg, leg=5.0):
     return polyline([[0, 0, 0], [leg, 0, 0], [leg + leg * np.cos(a), leg * np.sin(a), 0]])
 
 
-@pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 92.5])
-def test_corner_that_can_be_rounded_is_rounded_within_tolerance(angle):
-    assert np.radians(angle) < corners.SPLIT_ANGLE
+@pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 92.5, 135.0, 170.0, 179.0])
+def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
+    assert np.radians(angle) < corners.STOP_ANGLE
     items = build_segments(program(_corner(angle)))
     assert len(items) == 1
     seg = items[0]
     check_within(seg)
-    # the curve really cuts the corner (it is rounded, not a stop with a kink)
+    # the curve cuts the corner by at least 95 % of the tolerance less the fit's own
+    # share (straight legs are exact: the blend gets the tolerance)
     u = np.linspace(0, 1, 200001)
     d_vertex = np.linalg.norm(seg.path(u) - [5.0, 0, 0], axis=1).min()
-    assert 0.1 * DEFAULT_TOLERANCE < d_vertex <= DEFAULT_TOLERANCE
+    assert corners.STRAIGHT_SHARE >= 0.95
+    assert 0.93 * DEFAULT_TOLERANCE < d_vertex <= DEFAULT_TOLERANCE
     check_c2(seg)
-    check_speed(seg)
+    check_speed(seg, band=SPEED_BAND)
 
 
-@pytest.mark.parametrize("angle", [93.0, 135.0, 179.0])
-def test_corner_sharper_than_the_tolerance_allows_splits(angle):
-    assert np.radians(angle) > corners.SPLIT_ANGLE
+@pytest.mark.parametrize("angle", [179.6, 180.0])
+def test_reversal_stops(angle):
+    assert np.radians(angle) > corners.STOP_ANGLE or angle == 180.0
     items = build_segments(program(_corner(angle)))
     assert len(items) == 2
     np.testing.assert_allclose(items[0].path(np.array(1.0)), [5, 0, 0], atol=1e-12)
@@ -401,7 +403,7 @@ def test_read_program_end_to_end_rules():
     g93 = next(s for s in segments_of(items) if s.blocks[0].source.line == 12)
     assert g93.feed[0] == pytest.approx(10.0 / 1.0)  # 10 mm in 1/F min = 1 s
     tol = {tuple(x): s.tolerance for x, s in zip(lines, segments_of(items))}
-    assert tol[(18,)] == 0.05 and tol[(3, 4, 5)] == DEFAULT_TOLERANCE
+    assert tol[(18, 19)] == 0.05 and tol[(3, 4, 5)] == DEFAULT_TOLERANCE
     for seg in segments_of(items):
         check_within(seg)
         check_c2(seg)
@@ -478,34 +480,38 @@ def test_random_chains_stay_within_tolerance_and_c2(blocks, tol):
         assert np.all(np.diff(seg.block_u) >= 0)
 
 
-def test_run_whose_blends_miss_the_tolerance_is_split_at_its_corners():
+def test_run_whose_blends_missed_the_tolerance_is_one_segment_within_it():
     """A 1 mm line along Z, a 344 degree XY arc of radius 0.8125 mm and a line along Z,
     at 0.05 mm (found by test_random_chains_stay_within_tolerance_and_c2): fitted as one
-    curve with both right-angle corners blended it strayed 0.0616 mm from the program.
-    It is now one segment per piece between the corners, each within the tolerance."""
+    curve with both right-angle corners blended it strayed 0.0616 mm from the program,
+    and was then split into three segments at its corners (two stops).  With the lines
+    exact and the corners' share of the tolerance lowered where the fit misses, it is
+    one segment within the tolerance."""
     p1 = np.array([0.0, 0.0, 1.0])
     blocks = [line(np.zeros(3), p1, n=1)]
     blocks.append(arc(p1, np.array([-0.8125, 0.0, 1.0]), 6.0, dz=0.0, plane=17, n=2))
     blocks.append(line(blocks[-1].end, blocks[-1].end + np.array([0.0, 0.0, 1.0]), n=3))
     segs = segments_of(build_segments(program(blocks), tolerance=0.05))
-    assert len(segs) == 3
+    assert len(segs) == 1
     for seg in segs:
         check_within(seg)
         check_c2(seg)
+        check_speed(seg)
     assert [b.source.line for s in segs for b in s.blocks] == [1, 2, 3]
 
 
-
-def test_run_whose_fit_is_uneven_in_u_is_split_at_its_corners():
+def test_run_whose_fit_was_uneven_in_u_is_one_even_segment():
     """A line, three arcs (XZ, helical XZ, helical XY) and a zero-length line at 0.05 mm
     (found by test_random_chains_stay_within_tolerance_and_c2): fitted as one curve its
-    path speed reached 4.9 x its mean in a spike that 2,001 samples missed.  Split at
-    its corners, each piece keeps u roughly proportional to arc length."""
+    path speed reached 4.9 x its mean in a spike that 2,001 samples missed, and it was
+    then split at its corners (stops).  Now one segment whose speed stays in SPEED_BAND."""
     b = [line(np.zeros(3), np.array([0.0, 0.0, 1.25]), n=1)]
     b.append(arc(b[-1].end, np.array([0.0, 0.0, -3.75]), 2.0, dz=0.0, plane=18, n=2))
     b.append(arc(b[-1].end, np.array([4.12575164, 0.0, -6.10088534]), 1.0, dz=0.375, plane=18, n=3))
     b.append(arc(b[-1].end, np.array([0.89290036, 0.375, -6.30895875]), 2.359375, dz=0.8125, plane=17, n=4))
     b.append(line(b[-1].end, b[-1].end, n=5))
-    for seg in segments_of(build_segments(program(b), tolerance=0.05)):
+    segs = segments_of(build_segments(program(b), tolerance=0.05))
+    assert len(segs) == 1
+    for seg in segs:
         check_within(seg)
-        check_speed(seg, band=(0.02, 4.0))
+        check_speed(seg)
