@@ -11,7 +11,7 @@ theta in the XY plane), at feed ``--feed`` mm/s, under the ``linuxcnc_scurve`` l
 
 ``shapes``: for each shape of ``jerkpost.postproc.geometry.blends`` cutting the corner by
 the same depth d, the path is the shape itself, sampled densely and fitted in arc length
-by a C2 cubic with knots every 1/20 of the blend (its largest distance from the shape is
+by a C2 cubic with knots every 1/12 of the blend (its largest distance from the shape is
 printed: it is far below d), between the exact legs.  Its planned time is compared
 with the stop (each leg planned on its own, rest to rest) and with the straight line of
 the same length (the corner's cost is T - T_straight).
@@ -38,7 +38,7 @@ from jerkpost.planner.path import PiecewisePolyPath
 from jerkpost.postproc.geometry import blends
 from jerkpost.postproc.geometry.fit import clamped_knots, lsq_spline, polyline_quadrature
 
-ANGLES = (5, 15, 30, 60, 90, 120, 150, 165, 175, 179)
+ANGLES = (5, 30, 60, 90, 120, 150, 165, 175, 179)
 LIMITS = AxisLimits(jerk=[1e4] * 3, acceleration=[1e3] * 3, velocity=[300.0] * 3)
 
 
@@ -59,7 +59,7 @@ def corner_legs(theta, leg):
     return v, a, b
 
 
-def shape_path(shape, theta, depth, leg, spans=20):
+def shape_path(shape, theta, depth, leg, spans=12):
     """Leg, blend, leg as one C2 cubic in arc length (module docstring); returns the path
     and the largest distance of the fit from the shape's samples (mm)."""
     v, a, b = corner_legs(theta, leg)
@@ -74,8 +74,8 @@ def shape_path(shape, theta, depth, leg, spans=20):
     total = s[-1]
     u = s / total
     s1, s2 = (leg - L) / total, s[n_leg + bp.shape[0] - 1] / total
-    interior = np.concatenate([np.linspace(0, s1, 6)[1:], np.linspace(s1, s2, spans + 1)[1:-1],
-                               np.linspace(s2, 1.0, 6)[:-1]])
+    interior = np.concatenate([np.linspace(0, s1, 3)[1:], np.linspace(s1, s2, spans + 1)[1:-1],
+                               np.linspace(s2, 1.0, 3)[:-1]])
     t = clamped_knots(np.unique(interior))
     qu, qw, qp = polyline_quadrature(t, u, data)
     c = lsq_spline(t, qu, qp, qw, ends=(data[0], data[-1]))
@@ -89,7 +89,7 @@ def run_shapes(a) -> dict:
     rows = []
     for tol in a.tolerances:
         depth = 0.95 * tol
-        for deg in ANGLES:
+        for deg in a.angles:
             theta = np.radians(deg)
             v, ta, tb = corner_legs(theta, a.leg)
             t_stop = _plan_time(_line(np.zeros(3), v), a.feed) + _plan_time(_line(v, v + a.leg * tb), a.feed)
@@ -113,7 +113,7 @@ def run_pipeline(a) -> dict:
 
     rows = []
     for tol in a.tolerances:
-        for deg in ANGLES:
+        for deg in a.angles:
             theta = np.radians(deg)
             v, ta, tb = corner_legs(theta, a.leg)
             out = {"tolerance": tol, "angle": deg}
@@ -169,7 +169,8 @@ def main(argv=None) -> int:
     ap.add_argument("files", nargs="*")
     ap.add_argument("--leg", type=float, default=10.0)
     ap.add_argument("--feed", type=float, default=50.0)
-    ap.add_argument("--tolerances", type=float, nargs="+", default=[0.01, 0.1])
+    ap.add_argument("--tolerances", type=float, nargs="+", default=[0.01])
+    ap.add_argument("--angles", type=float, nargs="+", default=list(ANGLES))
     ap.add_argument("--shapes", nargs="+", default=list(blends.SHAPES))
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)

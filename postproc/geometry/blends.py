@@ -138,17 +138,19 @@ SHAPE = {
 }
 
 
-def blend_points(shape: Shape, vertex, t_in, t_out, theta, length, m: int):
+def blend_points(shape, vertex, t_in, t_out, theta, length, m: int):
     """Points of each corner's blend, T1 to T2, mapped into space.
 
-    vertex, t_in, t_out (K, 3); theta, length (K,); m points per blend at parameters
+    shape: a :class:`Shape`, or one per corner; vertex, t_in, t_out (K, 3); theta,
+    length (K,); m points per blend at parameters
     spaced uniformly in the shape's own parameter.  Returns (points (K, m, 3), phase (K, m)
     in [0, 1], the chord-length fraction along each blend)."""
     s = np.linspace(0.0, 1.0, m)
     k = vertex.shape[0]
     pts = np.empty((k, m, 3))
+    shapes = [shape] * k if isinstance(shape, Shape) else list(shape)
     for i in range(k):
-        local = shape.points(float(theta[i]), s)  # (m, 2), T1 at origin, a = x
+        local = shapes[i].points(float(theta[i]), s)  # (m, 2), T1 at origin, a = x
         a = t_in[i]
         perp = t_out[i] - np.dot(t_out[i], a) * a
         nrm = np.linalg.norm(perp)

@@ -3,11 +3,11 @@
 At a joint the programmed path turns by the angle theta between the incoming block's
 end tangent a and the outgoing block's start tangent b (0: tangent, pi: reversal).
 
-Rounding.  The corner is replaced by a blend of the shape ``SHAPE``
-(``jerkpost.postproc.geometry.blends``: tangent to both legs at T1 = V - L a and
+Rounding.  The corner is replaced by a blend of the shape ``SHAPE_BY_ANGLE`` gives for
+its turn (``jerkpost.postproc.geometry.blends``: tangent to both legs at T1 = V - L a and
 T2 = V + L b, zero curvature there, cutting the corner by its depth d = L
-depth_ratio(theta)).  The shape is the one of least corner time measured through the
-planner (docs/design/geometry.md, benchmarks/bench_corners.py).
+depth_ratio(theta)).  At each turn angle the shape is the one of least corner time
+measured through the planner (docs/results/corners.md, benchmarks/bench_corners.py).
 
 The depth is the corner's share of the tolerance: ``STRAIGHT_SHARE`` between two straight
 legs (lines are exact pieces of the curve, the fit has only the blend itself to follow),
@@ -40,8 +40,22 @@ import numpy as np
 from .blends import SHAPE as _SHAPES
 from .blends import blend_points as _shape_points
 
-#: The blend shape (module docstring).
-SHAPE = _SHAPES["bezier"]
+#: The blend shape by turn angle (module docstring): (largest turn in degrees, shape).
+SHAPE_BY_ANGLE = ((10.0, "clothoid"), (150.0, "bezier"), (180.0, "clothoid"))
+
+
+def shapes_for(theta) -> list:
+    """The blend shape of each corner (SHAPE_BY_ANGLE)."""
+    deg = np.degrees(np.atleast_1d(np.asarray(theta, dtype=float)))
+    limits = np.array([a for a, _ in SHAPE_BY_ANGLE])
+    k = np.minimum(np.searchsorted(limits, deg, side="left"), limits.size - 1)
+    return [_SHAPES[SHAPE_BY_ANGLE[i][1]] for i in k]
+
+
+def depth_ratios(theta) -> np.ndarray:
+    """d / L of each corner's blend shape."""
+    th = np.atleast_1d(np.asarray(theta, dtype=float))
+    return np.array([float(sh.depth_ratio(t)) for sh, t in zip(shapes_for(th), th)])
 #: Share of the tolerance a blend between two straight legs may cut.
 STRAIGHT_SHARE = 0.95
 #: Share of the tolerance a blend may cut where a leg is curved (the fit gets the rest).
@@ -78,7 +92,7 @@ def blend_geometry(theta, depth, len_prev, len_next, kappa, curved_offset):
     """Tangent length L of the blends and their deviation from the program, with L
     capped at half of each adjacent block and, where the blocks are curved (larger end
     curvature ``kappa``), at sqrt(2 curved_offset / kappa).  Vectorised over corners."""
-    ratio = SHAPE.depth_ratio(np.asarray(theta, dtype=float))
+    ratio = depth_ratios(theta)
     l_tol = depth / ratio
     l_cap = 0.5 * np.minimum(len_prev, len_next)
     l_curv = np.where(kappa > 0, np.sqrt(2.0 * curved_offset / np.maximum(kappa, 1e-300)), np.inf)
@@ -94,7 +108,7 @@ def blend_points(vertex, t_in, t_out, theta, length):
     the blend), M the same for all corners (set by the sharpest).
     """
     m = max(4, int(np.ceil(float(np.max(theta)) / BLEND_STEP))) + 1
-    return _shape_points(SHAPE, vertex, t_in, t_out, theta, length, m)
+    return _shape_points(shapes_for(theta), vertex, t_in, t_out, theta, length, m)
 
 
 def _smootherstep(x):

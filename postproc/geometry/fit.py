@@ -85,11 +85,6 @@ MAX_ROUNDS = 40
 #: Knot spans shorter than this (in tolerances of length) are not bisected further:
 #: a deviation that persists at that scale is in the data, not in the fit.
 MIN_SPAN = 0.25
-#: Inside corner blends spans may get this much narrower than MIN_SPAN: a blend of
-#: 0.95 tolerances leaves the fit 0.03 tolerances, and the apex of a sharp corner's
-#: blend is a few tolerances long (measured: a 170 degree corner at 0.01 mm needs spans
-#: of 0.05 tolerances there).
-FINE_SPAN = 0.05
 #: Work in chunks of this many points (bounds the memory of the distance search).
 CHUNK = 1 << 17
 
@@ -371,7 +366,7 @@ def _refine(t: np.ndarray, bad_u: np.ndarray, ratio: np.ndarray, min_span_u, fin
     spans, m = clip(ceil(sqrt(ratio)), 2, MAX_SPLIT) from the worst ratio of deviation
     to bound in it (the deviation near a curvature jump falls with the square of the
     span); None if no span can be split (all narrower than min_span_u, or than
-    min_span_u * FINE_SPAN inside the ``fine`` intervals of u)."""
+    min_span_u times their factor inside the ``fine`` intervals of u)."""
     br = np.unique(t)
     span = np.clip(np.searchsorted(br, bad_u, side="right") - 1, 0, br.size - 2)
     worst = np.zeros(br.size - 1)
@@ -381,9 +376,10 @@ def _refine(t: np.ndarray, bad_u: np.ndarray, ratio: np.ndarray, min_span_u, fin
     floor = np.full(br.size - 1, float(min_span_u))
     if fine is not None and len(fine):
         mid = 0.5 * (br[:-1] + br[1:])
-        f = np.asarray(fine, dtype=float).reshape(-1, 2)
+        f = np.asarray(fine, dtype=float).reshape(-1, 3)
+        f = f[np.argsort(f[:, 0])]
         k = np.clip(np.searchsorted(f[:, 0], mid, side="right") - 1, 0, f.shape[0] - 1)
-        floor = np.where((mid >= f[k, 0]) & (mid <= f[k, 1]), FINE_SPAN * min_span_u, floor)
+        floor = np.where((mid >= f[k, 0]) & (mid <= f[k, 1]), f[k, 2] * min_span_u, floor)
     m = np.clip(np.ceil(np.sqrt(worst[span])), 2, MAX_SPLIT).astype(np.int64)
     m = np.minimum(m, np.maximum(1, np.floor(width / floor[span]))).astype(np.int64)
     ok = m >= 2
@@ -471,9 +467,9 @@ def fit_curve(
     are held, their spans never split); ``joined[k]``: pieces k and k + 1 meet C2.
     Returns a :class:`FitResult`; ``converged`` is False only if the spans could not be
     refined further (the result is then the last fit, with its measured deviation).
-    ``fine`` (k, 2): intervals of u, in order, where spans may be split down to
-    ``FINE_SPAN`` times the usual smallest span (corner blends: the fit follows them to a
-    small share of the tolerance).  ``speed_band`` (lo, hi): the curve's speed |r'(u)|
+    ``fine`` (k, 3): intervals of u (lo, hi, in order) where spans may be split down to
+    the third column times the usual smallest span (corner blends: the fit follows
+    them to a small share of the tolerance).  ``speed_band`` (lo, hi): the curve's speed |r'(u)|
     must also stay within lo..hi times ``length`` (sampled SPEED_SAMPLES times per knot
     span); spans where it does not are split like spans that miss the tolerance (a
     fit to data whose parameter is their arc length then follows that parameter too).

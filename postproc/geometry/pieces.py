@@ -46,6 +46,11 @@ TRANSITION = 48.0
 #: A chain of tangent Beziers is C1 in u only while each du_b stays within these
 #: multiples of its chord length (else the speed |r'(u)| would be far from even).
 CHAIN_BAND = (2.0 / 3.0, 1.5)
+#: A Bezier is exact only while its own speed stays within these multiples of its mean
+#: (inside the segment's band toolpath.SPEED_BAND, 0.5-2).
+OWN_BAND = (0.6, 1.65)
+#: Runs of exact pieces shorter than this (tolerances) are fitted instead.
+MIN_EXACT = 40.0
 #: Two exact pieces meet C2 when their jets agree to this (mm) (exact.joins_c2).
 JOIN_EPS = 1e-9
 
@@ -54,17 +59,18 @@ JOIN_EPS = 1e-9
 class Layout:
     """Exact pieces in u order (u in mm), ``joined[k]``: pieces k and k + 1 meet C2 and
     touch; ``groups``: (first, last) piece index of each run of joined pieces;
-    ``data_u`` the data points' parameters (mm)."""
+    ``data_u`` the data points' parameters (mm); ``owners`` the block of each piece."""
 
     pieces: tuple[ExactPiece, ...]
     joined: tuple[bool, ...]
     groups: tuple[tuple[int, int], ...]
     data_u: np.ndarray
+    owners: tuple[int, ...] = ()
 
     def scaled(self, factor: float) -> "Layout":
         """The layout with u divided by ``factor`` (normalised to [0, 1])."""
         return Layout(tuple(p.mapped(1.0 / factor, 0.0) for p in self.pieces), self.joined, self.groups,
-                      self.data_u / factor)
+                      self.data_u / factor, self.owners)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,8 +86,15 @@ class RunJoints:
 
 
 def _is_bezier(m) -> bool:
+    """A G5 / G5.1 Bezier whose own speed |B'(s)| stays within OWN_BAND of its mean (its
+    length): exact, its parameter is the segment's, so the segment's speed band holds
+    on it too; a Bezier run far from evenly in its own parameter is fitted instead."""
     g = m.geometry
-    return isinstance(g, Bezier) and g.control.shape[0] in (3, 4)
+    if not (isinstance(g, Bezier) and g.control.shape[0] in (3, 4)):
+        return False
+    speed = np.linalg.norm(g.derivative(np.linspace(0.0, 1.0, 65)), axis=-1)
+    mean = g.length
+    return bool(mean > 0 and speed.min() > OWN_BAND[0] * mean and speed.max() < OWN_BAND[1] * mean)
 
 
 def layout(blocks, geo, smp, s_raw, joints: RunJoints, data_s, data_u, tol, allow) -> Layout:
@@ -97,18 +110,35 @@ def layout(blocks, geo, smp, s_raw, joints: RunJoints, data_s, data_u, tol, allo
     near_blend = np.zeros(n, dtype=bool)
     near_blend[j.prev[j.blended]] = near_blend[j.nxt[j.blended]] = True
     bez &= ~near_blend
-    cand = (~j.blended) & (j.theta <= corners.TANGENT_ANGLE) & (
-        (line[j.prev] & line[j.nxt]) | (bez[j.prev] & bez[j.nxt]))
+    cand = (~j.blended) & (j.theta <= corners.TANGENT_ANGLE)
     margin = _margins(blocks, geo, j, tol)
-    joined = cand.copy()
-    for _ in range(2):
-        u = _bezier_parameters(blocks, geo, smp, s_raw, j, joined, bez, data_s, data_u)
-        pieces, owner = _pieces(blocks, geo, smp, s_raw, j, joined, margin, line, bez, data_s, u)
-        ok = _check_joins(pieces, owner, j, joined, geo)
-        if np.array_equal(ok, joined):
-            break
-        joined = ok
-    return _ordered(pieces, owner, j, joined, u)
+    for _ in range(3):
+        joined = cand & ((line[j.prev] & line[j.nxt]) | (bez[j.prev] & bez[j.nxt]))
+        for _ in range(2):
+            u = _bezier_parameters(blocks, geo, smp, s_raw, j, joined, bez, data_s, data_u)
+            pieces, owner = _pieces(blocks, geo, smp, s_raw, j, joined, margin, line, bez, data_s, u)
+            ok = _check_joins(pieces, owner, j, joined, geo)
+            if np.array_equal(ok, joined):
+                break
+            joined = ok
+        lay = _ordered(pieces, owner, j, joined, u)
+        short = _short_groups(lay, MIN_EXACT * tol)
+        if not short:
+            return lay
+        line[short] = False
+        bez[short] = False
+    return lay
+
+
+def _short_groups(lay, least) -> list[int]:
+    """Blocks of the runs of joined pieces shorter than ``least`` (mm): too short to be
+    worth exact (at a run's end a short exact line would straighten the smooth fit
+    through a CAM polyline)."""
+    out = []
+    for first, last in lay.groups:
+        if lay.pieces[last].hi - lay.pieces[first].lo < least:
+            out.extend(lay.owners[first : last + 1])
+    return out
 
 
 def _margins(blocks, geo, j: RunJoints, tol) -> np.ndarray:
@@ -261,7 +291,7 @@ def _ordered(pieces, owner, j, joined, u) -> Layout:
         if k == len(pieces) - 1 or not flags[k]:
             groups.append((start, k))
             start = k + 1
-    return Layout(tuple(pieces), flags, tuple(groups), u)
+    return Layout(tuple(pieces), flags, tuple(groups), u, tuple(owner))
 
 
 def arc_length_map(lay: Layout, path, samples: int = 20_001):

@@ -124,11 +124,30 @@ def _adaptive_params(g, sagitta: float, spacing: float, length: float) -> np.nda
         n *= 2
 
 
-def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float) -> Samples:
+def _dense_ends(s: np.ndarray, length: float, head: float, tail: float, step: float) -> np.ndarray:
+    """s with samples ``step`` (mm, as a share of the block's length) apart added within
+    ``head`` of the start and ``tail`` of the end (the block's parameter is taken as
+    proportional to its length there: exact for arcs, close for splines)."""
+    if not (length > 0 and step > 0):
+        return s
+    extra = []
+    if head > 0:
+        extra.append(np.arange(0.0, min(head, 0.5 * length), step) / length)
+    if tail > 0:
+        extra.append(1.0 - np.arange(0.0, min(tail, 0.5 * length), step) / length)
+    if not extra:
+        return s
+    return np.union1d(s, np.clip(np.concatenate(extra), 0.0, 1.0))
+
+
+def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float, ends=None) -> Samples:
     """Sample a run of motions into one polyline (see the module docstring).
 
     The blocks must join (each starts where the previous one ends, as the reader makes
-    them); lines are sampled vectorised, other blocks one by one.
+    them); lines are sampled vectorised, other blocks one by one.  ``ends``: {block:
+    (head, tail, step)} (mm): curved blocks sampled at most ``step`` apart within
+    ``head`` of their start and ``tail`` of their end (where a corner blend meets them,
+    so that the fit there follows the curve, not its chords).
     """
     n_blocks = len(blocks)
     lengths = geo.lengths
@@ -143,6 +162,8 @@ def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float) -> S
             s = _arc_params(g, sagitta, spacing, lengths[i])
         else:
             s = _adaptive_params(g, sagitta, spacing, lengths[i])
+        if ends and int(i) in ends:
+            s = _dense_ends(s, lengths[i], *ends[int(i)])
         curved[int(i)] = (s, g.evaluate(s))
         counts[i] = s.size - 1
     block_start = np.concatenate([[0], np.cumsum(counts)])

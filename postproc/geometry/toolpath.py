@@ -319,6 +319,7 @@ class _Data:
     ref_s: np.ndarray
     blend_spans: np.ndarray
     blend_s: np.ndarray  # (K, 2) s of each rounded corner's T1, T2
+    straight: np.ndarray  # (K,) both legs of the corner straight
 
 
 def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
@@ -332,9 +333,11 @@ def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
     live = np.nonzero(lengths > ZERO_LENGTH)[0]
     if _straight(geo, live, prev, nxt, theta):
         return _line_segment(blocks, geo, live, feeds, tol)
-    smp = sample_blocks(blocks, geo, sagitta=SAGITTA_SHARE * tol, spacing=DATA_SPACING * tol)
+    rounded = (theta > corners.BLEND_MIN_ANGLE) & ~exact
+    smp = sample_blocks(blocks, geo, sagitta=SAGITTA_SHARE * tol, spacing=DATA_SPACING * tol,
+                        ends=_curved_ends(blocks, geo, prev[rounded], nxt[rounded], theta[rounded], tol))
     step = np.linalg.norm(np.diff(smp.points, axis=0), axis=1)
-    run = _Run(tuple(blocks), geo, prev, nxt, theta, (theta > corners.BLEND_MIN_ANGLE) & ~exact, tol, feeds, smp,
+    run = _Run(tuple(blocks), geo, prev, nxt, theta, rounded, tol, feeds, smp,
                np.concatenate([[0.0], np.cumsum(step)]))
     pb, nb = prev[run.rounded], nxt[run.rounded]
     straight = geo.is_line[pb] & geo.is_line[nb]
@@ -385,7 +388,7 @@ def _refit_even(run: _Run, data: _Data, lay: Layout, seg: Segment, fit) -> Segme
     knots = np.interp(np.unique(fit.t)[1:-1], grid, mapped)
     new = fit_curve(pts, w, targets, data.ref, ref_u, bound=bound, dense=DENSE_STEP * tol, length=length,
                     knots=knots, uniform=False, exact=list(pieces), joined=list(lay.joined),
-                    fine=np.array([[0.0, 1.0]]), speed_band=FIT_SPEED_BAND)
+                    fine=np.array([[0.0, 1.0, FINE_SPAN["curved"]]]), speed_band=FIT_SPEED_BAND)
     if not new.converged:
         return None
     path = PiecewisePolyPath.from_bspline(new.t, new.c, 3)
@@ -398,6 +401,38 @@ def _refit_even(run: _Run, data: _Data, lay: Layout, seg: Segment, fit) -> Segme
     bu = _ro(bu)
     return Segment(kind="feed", path=path, blocks=run.blocks, block_u=bu, feed_breaks=bu, feed=_ro(run.feeds),
                    tolerance=tol, to_program=new.to_program, from_program=new.from_program, spline=(new.t, new.c))
+
+
+#: a curved block is sampled at most 1/END_STEPS of its corner blend's tangent length
+#: apart within END_REACH tangent lengths of that corner
+END_STEPS = 16
+END_REACH = 3.0
+
+
+def _curved_ends(blocks, geo, pb, nb, theta, tol) -> dict:
+    """{block: (head, tail, step)} for sample_blocks: the curved legs of rounded
+    corners, densely near the corner (the blend's tangent length at the largest share a
+    curved corner gets, corners.blend_geometry)."""
+    curved = ~geo.is_line
+    sel = curved[pb] | curved[nb]
+    if not np.any(sel):
+        return {}
+    pb, nb, theta = pb[sel], nb[sel], theta[sel]
+    k0, k1 = end_curvatures([blocks[i] for i in np.union1d(pb, nb)])
+    where = {int(b): j for j, b in enumerate(np.union1d(pb, nb))}
+    kappa = np.array([max(k1[where[int(i)]], k0[where[int(j)]]) for i, j in zip(pb, nb)])
+    length, _ = corners.blend_geometry(theta, corners.CURVED_BLEND_SHARE * tol, geo.lengths[pb], geo.lengths[nb],
+                                       kappa, corners.CURVED_SHARE * tol)
+    out: dict = {}
+    for i, j, L in zip(pb, nb, length):
+        step = L / END_STEPS
+        if curved[i]:
+            h, t, s0 = out.get(int(i), (0.0, 0.0, step))
+            out[int(i)] = (h, max(t, END_REACH * L), min(s0, step))
+        if curved[j]:
+            h, t, s0 = out.get(int(j), (0.0, 0.0, step))
+            out[int(j)] = (max(h, END_REACH * L), t, min(s0, step))
+    return out
 
 
 def _straight(geo, live, prev, nxt, theta) -> bool:
@@ -435,7 +470,7 @@ def _blended_data(run: _Run, shares) -> _Data:
     ref, ref_s, _ = _dedupe(raw, s_raw, np.zeros(raw.shape[0]), tol)
     sc = s_raw[ci] if ci.size else np.zeros(0)
     return _Data(data, data_s, excess, ref, ref_s, spans, np.stack([sc - blend_len, sc + blend_len], axis=1)
-                 if ci.size else np.zeros((0, 2)))
+                 if ci.size else np.zeros((0, 2)), geo.is_line[pb] & geo.is_line[nb])
 
 
 def _layout(run: _Run, data: _Data, allow) -> Layout:
@@ -459,7 +494,7 @@ def _fit_layout(run: _Run, data: _Data, lay: Layout):
     knots = np.concatenate([knots, np.interp(data.blend_spans.reshape(-1), data.s, data_u)])
     fit = fit_curve(data.points, data_u, targets, data.ref, ref_u, bound=bound, dense=DENSE_STEP * tol,
                     length=length, knots=knots, uniform=False, exact=list(lay.pieces), joined=list(lay.joined),
-                    fine=np.sort(np.interp(data.blend_s, data.s, data_u), axis=0) if data.blend_s.size else None)
+                    fine=_fine(data, data_u), speed_band=FIT_SPEED_BAND)
     path = PiecewisePolyPath.from_bspline(fit.t, fit.c, 3)
     bu = np.interp(s_raw[smp.block_start], data.s, fit.data_u)
     bu = np.maximum.accumulate(np.clip(bu, 0.0, 1.0))
@@ -468,6 +503,24 @@ def _fit_layout(run: _Run, data: _Data, lay: Layout):
     seg = Segment(kind="feed", path=path, blocks=run.blocks, block_u=bu, feed_breaks=bu, feed=_ro(run.feeds),
                   tolerance=tol, to_program=fit.to_program, from_program=fit.from_program, spline=(fit.t, fit.c))
     return seg, fit
+
+
+#: Inside corner blends spans may get this much narrower than fit.MIN_SPAN: a blend of
+#: 0.95 tolerances between straight legs leaves the fit 0.03 tolerances, and the apex
+#: of a sharp corner's blend is a few tolerances long (measured: a 170 degree corner at
+#: 0.01 mm needs spans of 0.05 of MIN_SPAN there); on a curved leg the data is a
+#: polyline of chords, and spans far shorter than a chord make the fit ring (measured:
+#: a Z line into an XY arc of radius 0.81 mm at 0.05 mm rang at 0.05, not at 0.3).
+FINE_SPAN = {"straight": 0.05, "curved": 0.3}
+
+
+def _fine(data: _Data, data_u) -> np.ndarray | None:
+    """The blends in u, each with its FINE_SPAN factor (fit.fit_curve's ``fine``)."""
+    if data.blend_s.size == 0:
+        return None
+    lohi = np.interp(data.blend_s, data.s, data_u)
+    f = np.where(data.straight, FINE_SPAN["straight"], FINE_SPAN["curved"])
+    return np.column_stack([lohi, f])
 
 
 #: where a fit misses, corners and blocks within this many tolerances (in u, times the

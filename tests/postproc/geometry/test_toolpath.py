@@ -157,12 +157,13 @@ def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
     assert len(items) == 1
     seg = items[0]
     check_within(seg)
-    # the curve cuts the corner by at least 95 % of the tolerance less the fit's own
-    # share (straight legs are exact: the blend gets the tolerance)
+    # the blend cuts the corner by STRAIGHT_SHARE (>= 95 %) of the tolerance, the fit
+    # follows it to within bound - depth (3 %)
+    # (straight legs are exact pieces: the fit has only the blend to follow)
     u = np.linspace(0, 1, 200001)
     d_vertex = np.linalg.norm(seg.path(u) - [5.0, 0, 0], axis=1).min()
     assert corners.STRAIGHT_SHARE >= 0.95
-    assert 0.93 * DEFAULT_TOLERANCE < d_vertex <= DEFAULT_TOLERANCE
+    assert 0.91 * DEFAULT_TOLERANCE < d_vertex <= DEFAULT_TOLERANCE
     check_c2(seg)
     check_speed(seg, band=SPEED_BAND)
 
@@ -478,6 +479,69 @@ def test_random_chains_stay_within_tolerance_and_c2(blocks, tol):
         # 0.05 and 2.97 times the length); no zero-speed point anywhere.
         check_speed(seg, band=(0.02, 4.0))
         assert np.all(np.diff(seg.block_u) >= 0)
+
+
+@st.composite
+def random_mixed_chains(draw):
+    """Chains of lines, arcs, G5 cubic and G5.1 quadratic Beziers in 3D whose features
+    are at least 0.5 mm (50 default tolerances): random lengths, radii and turns."""
+    n = draw(st.integers(1, 10))
+    p = np.zeros(3)
+    blocks = []
+    for i in range(n):
+        kind = draw(st.sampled_from(["line", "line", "arc", "cubic", "quadratic"]))
+        direction = np.array([draw(st.floats(-1, 1)) for _ in range(3)])
+        if np.linalg.norm(direction) < 0.1:
+            direction = np.array([1.0, 0.0, 0.0])
+        direction /= np.linalg.norm(direction)
+        if kind == "line":
+            q = p + draw(st.floats(0.5, 5)) * direction
+            blocks.append(line(p, q, n=i + 1))
+        elif kind == "arc":
+            plane = draw(st.sampled_from([17, 18, 19]))
+            a, b, _ = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}[plane]
+            r = draw(st.floats(0.5, 5))
+            phi = draw(st.floats(0, 2 * np.pi))
+            centre = p.copy()
+            centre[a] -= r * np.cos(phi)
+            centre[b] -= r * np.sin(phi)
+            sweep = draw(st.floats(0.5 / r, 6).map(lambda x: x * draw(st.sampled_from([-1, 1]))))
+            blocks.append(arc(p, centre, sweep, dz=draw(st.floats(-1, 1)), plane=plane, n=i + 1))
+        else:
+            k = 4 if kind == "cubic" else 3
+            ctrl = [p]
+            for _ in range(k - 1):
+                ctrl.append(ctrl[-1] + np.array([draw(st.floats(0.3, 2)) * draw(st.sampled_from([-1, 1]))
+                                                 for _ in range(3)]))
+            blocks.append(bezier(np.array(ctrl), n=i + 1))
+        p = blocks[-1].end
+    return blocks
+
+
+def _reversals(blocks) -> int:
+    from jerkpost.postproc.geometry.sampling import run_geometry
+
+    g = run_geometry(blocks)
+    if len(blocks) < 2:
+        return 0
+    th = corners.turn_angles(g.t1[:-1], g.t0[1:])
+    return int(np.count_nonzero(th > corners.STOP_ANGLE))
+
+
+@pytest.mark.slow
+@settings(max_examples=30)
+@given(random_mixed_chains())
+def test_random_mixed_chains_are_even_and_stop_only_at_reversals(blocks):
+    """The guarantees of exact geometry on random chains of lines, arcs and splines: the
+    deviation within the tolerance both ways, C2, |r'(u)| within SPEED_BAND of its mean,
+    and no stop but at reversals."""
+    items = build_segments(program(blocks))
+    segs = segments_of(items)
+    assert len(segs) == 1 + _reversals(blocks)
+    for seg in segs:
+        check_within(seg)
+        check_c2(seg)
+        check_speed(seg)
 
 
 def test_run_whose_blends_missed_the_tolerance_is_one_segment_within_it():
