@@ -41,7 +41,7 @@ from .blends import SHAPE as _SHAPES
 from .blends import blend_points as _shape_points
 
 #: The blend shape by turn angle (module docstring): (largest turn in degrees, shape).
-SHAPE_BY_ANGLE = ((10.0, "clothoid"), (150.0, "bezier"), (180.0, "clothoid"))
+SHAPE_BY_ANGLE = ((15.0, "clothoid"), (180.0, "bezier"))
 
 
 def shapes_for(theta) -> list:
