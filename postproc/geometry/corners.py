@@ -76,8 +76,13 @@ CURVED_SHARE = 0.05
 KNOT_DEPTH = 0.2
 #: Knots per blend that gets knots: evenly spaced from T1 to T2 (in the blend's s).
 BLEND_KNOTS = 5
-#: Angle step (rad) between the sample points of a blend.
-BLEND_STEP = 0.05
+#: Angle step (rad) between the sample points of a blend, and the fewest chords of a
+#: blend: the fit follows a blend to a few hundredths of the tolerance, so its polygon
+#: must be far closer than that to it (measured: a 5 degree blend of 4 chords, 0.9 um
+#: from its clothoid at 0.01 mm, made the fit follow the polygon's vertices, with
+#: curvature 35 x the clothoid's there and the corner planned 0.4 s slower than a stop).
+BLEND_STEP = 0.02
+BLEND_MIN_CHORDS = 32
 
 
 def turn_angles(t_out_prev: np.ndarray, t_in_next: np.ndarray) -> np.ndarray:
@@ -107,7 +112,7 @@ def blend_points(vertex, t_in, t_out, theta, length):
     Returns (points (K, M, 3), phase (K, M) in [0, 1], the chord-length fraction along
     the blend), M the same for all corners (set by the sharpest).
     """
-    m = max(4, int(np.ceil(float(np.max(theta)) / BLEND_STEP))) + 1
+    m = max(BLEND_MIN_CHORDS, int(np.ceil(float(np.max(theta)) / BLEND_STEP))) + 1
     return _shape_points(shapes_for(theta), vertex, t_in, t_out, theta, length, m)
 
 

@@ -101,9 +101,12 @@ def layout(blocks, geo, smp, s_raw, joints: RunJoints, data_s, data_u, tol, allo
     """The exact pieces of a run and the parameters of its data (module docstring).
     ``allow`` (n_blocks,) bool: blocks that may be exact."""
     n = len(blocks)
-    live = geo.lengths > ZERO_LENGTH
-    line = geo.is_line & live & allow
-    bez = np.fromiter((_is_bezier(m) for m in blocks), bool, count=n) & live & allow
+    # blocks shorter than MIN_EXACT tolerances are fitted (module docstring)
+    live = (geo.lengths >= MIN_EXACT * tol) & allow
+    line = geo.is_line & live
+    bez = np.zeros(n, dtype=bool)
+    for i in np.nonzero(live & ~geo.is_line)[0]:
+        bez[i] = _is_bezier(blocks[i])
     j = joints
     # Beziers next to a rounded corner are fitted (the blend there is built on their
     # tangent lines, not on them)
