@@ -75,7 +75,7 @@ CURVED_SHARE = 0.05
 #: smooth surface, are left to the fit).
 KNOT_DEPTH = 0.2
 #: Knots per blend that gets knots: evenly spaced from T1 to T2 (in the blend's s).
-BLEND_KNOTS = 5
+BLEND_KNOTS = 25
 #: Angle step (rad) between the sample points of a blend, and the fewest chords of a
 #: blend: the fit follows a blend to a few hundredths of the tolerance, so its polygon
 #: must be far closer than that to it (measured: a 5 degree blend of 4 chords, 0.9 um
