@@ -62,8 +62,21 @@ STRAIGHT_SHARE = 0.95
 CURVED_BLEND_SHARE = 0.6
 #: Lower shares tried, in turn, at a corner whose fit misses the tolerance.
 SHARE_STEPS = (0.45, 0.25, 0.1)
-#: Corners turning more than this (rad) stop the machine: reversals (module docstring).
-STOP_ANGLE = float(np.radians(179.5))
+#: Corners turning more than this (rad) always stop the machine: reversals.
+REVERSAL_ANGLE = float(np.radians(179.5))
+#: Measured blend-or-stop rule (module docstring): (tolerance in mm, largest turn in
+#: degrees that is blended), in increasing tolerance; between two rows the angle is
+#: interpolated in log(tolerance), beyond the first and last row it is theirs.
+STOP_ANGLES = ((0.01, 179.5), (0.1, 179.5))
+
+
+def stop_angle(tol) -> np.ndarray:
+    """The turn (rad) above which a corner at tolerance ``tol`` (mm) stops (STOP_ANGLES),
+    vectorised; never above REVERSAL_ANGLE."""
+    t = np.log(np.array([r[0] for r in STOP_ANGLES]))
+    a = np.radians([r[1] for r in STOP_ANGLES])
+    x = np.log(np.maximum(np.asarray(tol, dtype=float), 1e-300))
+    return np.minimum(np.interp(x, t, a), REVERSAL_ANGLE)
 #: Joints turning less than this (rad) are left to the fit, no explicit blend.
 BLEND_MIN_ANGLE = np.radians(3.0)
 #: Joints turning less than this (rad) are tangent.

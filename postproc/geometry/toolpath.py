@@ -15,7 +15,8 @@ Where the tool must stop (a segment ends):
 3. where the feed mode changes (G93 / G94) between two feed moves;
 4. after every block under exact stop (``Modal.path_mode == "exact_stop"``); under
    exact path (``"exact_path"``) at every joint that is not tangent;
-5. at corners sharper than the tolerance allows to round (``corners.SPLIT_ANGLE``).
+5. at corners where a stop is faster than a blend within the tolerance, and at
+   reversals (``corners.stop_angle``, measured: docs/results/corners.md).
 Verbatim blocks that need no rest (comments, mode changes) stop nothing and are in no
 item: they keep their place in ``program.blocks``.  Moves of zero length keep their
 place in a feed segment's block map (a zero-width interval of u); a zero-length rapid
@@ -28,8 +29,12 @@ the tolerance of the programmed path both ways (curve to program and program to 
 sampled at least every ``DENSE_STEP`` tolerances, see ``jerkpost.postproc.geometry.fit``).
 
 Budget of the tolerance tol: the program polyline approximates arcs and splines within
-``SAGITTA_SHARE`` tol; corner blends cut at most ``corners.BLEND_SHARE`` tol; the fit is
-accepted when the curve and the polyline are within (1 - SAGITTA_SHARE) tol both ways.
+``SAGITTA_SHARE`` tol; a corner blend cuts ``corners.STRAIGHT_SHARE`` tol between straight
+legs, ``corners.CURVED_BLEND_SHARE`` tol where a leg is curved (lower shares in turn where
+the fit misses, ``corners.SHARE_STEPS``); the fit is accepted when the curve and the
+polyline are within (1 - SAGITTA_SHARE) tol both ways.  Lines and Beziers are exact
+pieces of the curve where they can be (``jerkpost.postproc.geometry.pieces``): there the
+curve is the program.  Design and figures: docs/design/geometry.md.
 """
 
 from __future__ import annotations
@@ -231,7 +236,8 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
     theta = corners.turn_angles(t1[prev], t0[nxt]) if prev.size else np.zeros(0)
     mode = np.fromiter((m.modal.path_mode == "exact_path" for m in blocks), bool, count=n)
     exact = mode[prev] | mode[nxt]
-    split = (theta > corners.STOP_ANGLE) | (exact & (theta > corners.TANGENT_ANGLE))
+    tol = np.fromiter((_block_tolerance(m, override) for m in blocks), float, count=n)
+    split = (theta > corners.stop_angle(np.minimum(tol[prev], tol[nxt]))) | (exact & (theta > corners.TANGENT_ANGLE))
     starts = np.concatenate([[0], nxt[split], [n]])
     out = []
     for a, b in zip(starts[:-1], starts[1:]):

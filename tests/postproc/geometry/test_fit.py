@@ -141,9 +141,9 @@ def test_blend_is_tangent_with_zero_end_curvature_and_cuts_by_its_depth():
     np.testing.assert_allclose(p[0], v[0] - length[0] * a[0], atol=1e-15)
     np.testing.assert_allclose(p[-1], v[0] + length[0] * b[0], atol=1e-15)
     assert np.all(np.diff(phase[0]) > 0) and phase[0, 0] == 0 and phase[0, -1] == 1
-    # the middle sample (odd count) is the deepest point: depth d from the vertex
-    mid = p[p.shape[0] // 2]
-    assert np.linalg.norm(mid - v[0]) == pytest.approx(dev[0], rel=1e-12)
+    # the deepest point is the depth d from the vertex (samples at least 32 chords apart)
+    near = np.linalg.norm(p - v[0], axis=1).min()
+    assert dev[0] <= near <= dev[0] * (1 + 1e-3)
     # end curvature zero: the first three samples are collinear to O(h^3)
     h1, h2 = p[1] - p[0], p[2] - p[1]
     kappa0 = 2 * np.linalg.norm(np.cross(h1, h2)) / (np.linalg.norm(h1) * np.linalg.norm(h2) * np.linalg.norm(h1 + h2))

@@ -152,7 +152,7 @@ def _corner(angle_deg, leg=5.0):
 
 @pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 92.5, 135.0, 170.0, 179.0])
 def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
-    assert np.radians(angle) < corners.STOP_ANGLE
+    assert np.radians(angle) < corners.stop_angle(DEFAULT_TOLERANCE)
     items = build_segments(program(_corner(angle)))
     assert len(items) == 1
     seg = items[0]
@@ -170,7 +170,7 @@ def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
 
 @pytest.mark.parametrize("angle", [179.6, 180.0])
 def test_reversal_stops(angle):
-    assert np.radians(angle) > corners.STOP_ANGLE or angle == 180.0
+    assert np.radians(angle) > corners.REVERSAL_ANGLE or angle == 180.0
     items = build_segments(program(_corner(angle)))
     assert len(items) == 2
     np.testing.assert_allclose(items[0].path(np.array(1.0)), [5, 0, 0], atol=1e-12)
@@ -525,7 +525,7 @@ def _reversals(blocks) -> int:
     if len(blocks) < 2:
         return 0
     th = corners.turn_angles(g.t1[:-1], g.t0[1:])
-    return int(np.count_nonzero(th > corners.STOP_ANGLE))
+    return int(np.count_nonzero(th > corners.stop_angle(DEFAULT_TOLERANCE)))
 
 
 @pytest.mark.slow
@@ -544,19 +544,19 @@ def test_random_mixed_chains_are_even_and_stop_only_at_reversals(blocks):
         check_speed(seg)
 
 
-def test_run_whose_blends_miss_the_tolerance_is_split_at_its_corners():
+def test_run_whose_blends_missed_the_tolerance_is_one_segment_within_it():
     """A 1 mm line along Z, a 344 degree XY arc of radius 0.8125 mm and a line along Z,
     at 0.05 mm (found by test_random_chains_stay_within_tolerance_and_c2): fitted as one
-    curve with both right-angle corners blended it strayed 0.0616 mm from the program.
-    Lower shares of the tolerance at its corners do not bring its speed |r'(u)| into
-    the band either (a radius of 16 tolerances), so it is still one segment per piece
-    between the corners (the fallback's stops), each within the tolerance."""
+    curve with both right-angle corners blended it strayed 0.0616 mm from the program,
+    and was then split into three segments at its corners (two stops).  With the
+    blends meeting the arc C2, the arc sampled densely beside them and the fit refined
+    where its speed leaves the band, it is one even segment within the tolerance."""
     p1 = np.array([0.0, 0.0, 1.0])
     blocks = [line(np.zeros(3), p1, n=1)]
     blocks.append(arc(p1, np.array([-0.8125, 0.0, 1.0]), 6.0, dz=0.0, plane=17, n=2))
     blocks.append(line(blocks[-1].end, blocks[-1].end + np.array([0.0, 0.0, 1.0]), n=3))
     segs = segments_of(build_segments(program(blocks), tolerance=0.05))
-    assert len(segs) == 3
+    assert len(segs) == 1
     for seg in segs:
         check_within(seg)
         check_c2(seg)
