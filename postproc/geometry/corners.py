@@ -67,7 +67,7 @@ REVERSAL_ANGLE = float(np.radians(179.5))
 #: Measured blend-or-stop rule (module docstring): (tolerance in mm, largest turn in
 #: degrees that is blended), in increasing tolerance; between two rows the angle is
 #: interpolated in log(tolerance), beyond the first and last row it is theirs.
-STOP_ANGLES = ((0.01, 100.0), (0.1, 120.0))
+STOP_ANGLES = ((0.01, 95.0), (0.1, 125.0))
 
 
 def stop_angle(tol) -> np.ndarray:

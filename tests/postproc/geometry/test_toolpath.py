@@ -150,7 +150,7 @@ def _corner(angle_deg, leg=5.0):
     return polyline([[0, 0, 0], [leg, 0, 0], [leg + leg * np.cos(a), leg * np.sin(a), 0]])
 
 
-@pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 92.5, 135.0, 170.0, 179.0])
+@pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 94.0])
 def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
     assert np.radians(angle) < corners.stop_angle(DEFAULT_TOLERANCE)
     items = build_segments(program(_corner(angle)))
@@ -168,13 +168,23 @@ def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
     check_speed(seg, band=SPEED_BAND)
 
 
-@pytest.mark.parametrize("angle", [179.6, 180.0])
-def test_reversal_stops(angle):
-    assert np.radians(angle) > corners.REVERSAL_ANGLE or angle == 180.0
+@pytest.mark.parametrize("angle", [96.0, 135.0, 170.0, 179.6, 180.0])
+def test_corner_where_a_stop_is_faster_stops(angle):
+    """Above the measured angle (corners.stop_angle: at 0.01 mm a blend is slower than a
+    stop from about 96 degrees, docs/results/corners.md) and at reversals the machine
+    stops at the corner."""
+    assert np.radians(angle) > corners.stop_angle(DEFAULT_TOLERANCE)
     items = build_segments(program(_corner(angle)))
     assert len(items) == 2
     np.testing.assert_allclose(items[0].path(np.array(1.0)), [5, 0, 0], atol=1e-12)
     np.testing.assert_allclose(items[1].path(np.array(0.0)), [5, 0, 0], atol=1e-12)
+
+
+def test_stop_angle_grows_with_the_tolerance():
+    """A larger tolerance gives a larger blend radius and a faster corner: blends pay
+    off up to sharper corners (measured at 0.01 and 0.1 mm)."""
+    a = corners.stop_angle(np.array([0.001, 0.01, 0.03, 0.1, 1.0]))
+    assert np.all(np.diff(a) >= 0) and a[1] < a[3] <= corners.REVERSAL_ANGLE
 
 
 def test_reversal_splits():
@@ -518,7 +528,7 @@ def random_mixed_chains(draw):
     return blocks
 
 
-def _reversals(blocks) -> int:
+def _stops(blocks) -> int:
     from jerkpost.postproc.geometry.sampling import run_geometry
 
     g = run_geometry(blocks)
@@ -531,13 +541,13 @@ def _reversals(blocks) -> int:
 @pytest.mark.slow
 @settings(max_examples=30)
 @given(random_mixed_chains())
-def test_random_mixed_chains_are_even_and_stop_only_at_reversals(blocks):
+def test_random_mixed_chains_are_even_and_stop_only_where_a_stop_is_faster(blocks):
     """The guarantees of exact geometry on random chains of lines, arcs and splines: the
     deviation within the tolerance both ways, C2, |r'(u)| within SPEED_BAND of its mean,
-    and no stop but at reversals."""
+    and no stop but where the measured rule stops (corners.stop_angle, reversals)."""
     items = build_segments(program(blocks))
     segs = segments_of(items)
-    assert len(segs) == 1 + _reversals(blocks)
+    assert len(segs) == 1 + _stops(blocks)
     for seg in segs:
         check_within(seg)
         check_c2(seg)
