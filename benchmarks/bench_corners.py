@@ -2,7 +2,7 @@
 
     python3 benchmarks/bench_corners.py shapes [--out docs/results/corners_shapes.json]
     python3 benchmarks/bench_corners.py pipeline [--out docs/results/corners_pipeline.json]
-    python3 benchmarks/bench_corners.py markdown SHAPES.json PIPELINE.json > docs/results/corners.md
+    python3 benchmarks/bench_corners.py markdown RUN.json ... > docs/results/corners.md
 
 A corner: two straight legs of ``--leg`` mm (the first along +X, the second turned by
 theta in the XY plane), at feed ``--feed`` mm/s, under the ``linuxcnc_scurve`` limits
@@ -17,8 +17,9 @@ with the stop (each leg planned on its own, rest to rest) and with the straight 
 the same length (the corner's cost is T - T_straight).
 
 ``pipeline``: the same corners through ``build_segments`` (the geometry jerkpost
-really plans, with its tolerance split and its blend-or-stop rule), and with the corner
-forced to a stop (exact stop mode, G61.1), at each tolerance.
+really plans, with its tolerance split; the blend-or-stop rule set aside, so that every
+corner up to a reversal is blended), and with the corner forced to a stop (exact stop
+mode, G61.1), at each tolerance: the measurement ``corners.STOP_ANGLES`` comes from.
 """
 
 from __future__ import annotations
@@ -109,7 +110,11 @@ def run_shapes(a) -> dict:
 
 def run_pipeline(a) -> dict:
     from jerkpost.postproc.gcode.program import Line, Modal, Motion, Program, Source
+    from jerkpost.postproc.geometry import corners
     from jerkpost.postproc.geometry.toolpath import Segment, build_segments
+
+    # measure the blend at every angle up to reversals, whatever the rule it sets says
+    corners.STOP_ANGLES = ((1.0, float(np.degrees(corners.REVERSAL_ANGLE))),)
 
     rows = []
     for tol in a.tolerances:
@@ -130,36 +135,50 @@ def run_pipeline(a) -> dict:
             "feed": a.feed, "rows": rows}
 
 
-def markdown(shapes: dict, pipeline: dict | None) -> str:
-    out = [f"# Corner time against turn angle", "",
-           f"Measured {shapes['date']} with `python3 benchmarks/bench_corners.py shapes` "
-           f"(legs {shapes['leg']} mm, feed {shapes['feed']} mm/s, per axis J 10,000 mm/s^3, "
-           "A 1,000 mm/s^2, V 300 mm/s; engine auto with polish).  Each entry is the planned time "
-           "through the corner minus the time of the straight line of the same length (s): "
-           "the corner's cost.  `stop` plans each leg on its own, rest to rest.", ""]
+def _shape_table(shapes: dict) -> list[str]:
     names = [n for n in blends.SHAPES if n in shapes["rows"][0]]
+    out = []
     for tol in sorted({r["tolerance"] for r in shapes["rows"]}):
         rows = [r for r in shapes["rows"] if r["tolerance"] == tol]
-        out += [f"## Blend shapes, depth {rows[0]['depth']:.4g} mm (0.95 of a {tol:g} mm tolerance)", "",
+        out += [f"Depth {rows[0]['depth']:.4g} mm (0.95 of a {tol:g} mm tolerance); `{shapes['command']}`, "
+                f"{shapes['date']}.", "",
                 "| angle (deg) | stop | " + " | ".join(names) + " | fastest |",
                 "|---:|---:|" + "---:|" * len(names) + "---|"]
         for r in rows:
             cost = {n: r[n] - r["straight"] for n in names}
             best = min(cost, key=cost.get)
-            out.append(f"| {r['angle']} | {r['stop'] - r['straight']:.4f} | "
+            out.append(f"| {r['angle']:g} | {r['stop'] - r['straight']:.4f} | "
                        + " | ".join(f"{cost[n]:.4f}" for n in names) + f" | {best} |")
         fe = max(max(r[n + "_fit_error"] for n in names) for r in rows)
-        out += ["", f"Largest distance of a fitted shape from the shape itself: {fe:.2e} mm.", ""]
-    if pipeline:
-        out += [f"## Blend or stop through jerkpost's geometry", "",
-                f"Measured {pipeline['date']} with `python3 benchmarks/bench_corners.py pipeline`: the same "
-                "corners through `build_segments` (blend: default path mode; stop: G61.1), planned "
-                "time of the whole program (s) and the deviation of the blended curve (mm).", "",
-                "| tolerance (mm) | angle (deg) | blend (s) | stop (s) | blend - stop (s) | deviation (mm) | segments |",
-                "|---:|---:|---:|---:|---:|---:|---:|"]
-        for r in pipeline["rows"]:
-            out.append(f"| {r['tolerance']:g} | {r['angle']} | {r['blend']:.4f} | {r['stop']:.4f} | "
-                       f"{r['blend'] - r['stop']:+.4f} | {r['blend_deviation']:.4g} | {r['blend_segments']} |")
+        out += ["", f"Largest distance of a fitted shape from the shape itself: {fe:.1e} mm.", ""]
+    return out
+
+
+def _pipeline_table(pipes: list[dict]) -> list[str]:
+    out = ["| tolerance (mm) | angle (deg) | blend (s) | stop (s) | blend / stop | deviation (mm) |",
+           "|---:|---:|---:|---:|---:|---:|"]
+    rows = sorted((r for p in pipes for r in p["rows"]), key=lambda r: (r["tolerance"], r["angle"]))
+    for r in rows:
+        out.append(f"| {r['tolerance']:g} | {r['angle']:g} | {r['blend']:.4f} | {r['stop']:.4f} | "
+                   f"{r['blend'] / r['stop']:.4f} | {r['blend_deviation']:.4g} |")
+    return out + [""]
+
+
+def markdown(shapes: list[dict], pipes: list[dict]) -> str:
+    """docs/results/corners.md from the JSON of ``shapes`` and ``pipeline`` runs."""
+    out = ["# Corner time against turn angle", "",
+           f"`benchmarks/bench_corners.py`: legs {shapes[0]['leg']} mm, feed {shapes[0]['feed']} mm/s, per axis "
+           "J 10,000 mm/s^3, A 1,000 mm/s^2, V 300 mm/s, engine auto with polish.", "",
+           "## Blend shapes at equal depth", "",
+           "Each entry is the planned time through the corner minus that of the straight line of "
+           "the same length (s): the corner's cost.  `stop` plans each leg on its own.", ""]
+    for sh in shapes:
+        out += _shape_table(sh)
+    if pipes:
+        out += ["## Blend or stop through jerkpost's geometry", "",
+                "The same corners through `build_segments` (blend: the default path mode; stop: "
+                "G61.1), planned time of the whole two-line program.", ""]
+        out += _pipeline_table(pipes)
     return "\n".join(out) + "\n"
 
 
@@ -175,9 +194,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     if a.what == "markdown":
-        shapes = json.loads(Path(a.files[0]).read_text())
-        pipe = json.loads(Path(a.files[1]).read_text()) if len(a.files) > 1 else None
-        sys.stdout.write(markdown(shapes, pipe))
+        runs = [json.loads(Path(f).read_text()) for f in a.files]
+        shapes = [r for r in runs if "stop_segments" not in r["rows"][0]]
+        pipes = [r for r in runs if "stop_segments" in r["rows"][0]]
+        sys.stdout.write(markdown(shapes, pipes))
         return 0
     res = run_shapes(a) if a.what == "shapes" else run_pipeline(a)
     if a.out:
