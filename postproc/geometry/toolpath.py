@@ -237,7 +237,9 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
     mode = np.fromiter((m.modal.path_mode == "exact_path" for m in blocks), bool, count=n)
     exact = mode[prev] | mode[nxt]
     tol = np.fromiter((_block_tolerance(m, override) for m in blocks), float, count=n)
-    split = (theta > corners.stop_angle(np.minimum(tol[prev], tol[nxt]))) | (exact & (theta > corners.TANGENT_ANGLE))
+    limit = corners.stop_angle(np.minimum(tol[prev], tol[nxt]))
+    limit = np.where(geo.is_line[prev] & geo.is_line[nxt], limit, np.minimum(limit, corners.CURVED_STOP_ANGLE))
+    split = (theta > limit) | (exact & (theta > corners.TANGENT_ANGLE))
     starts = np.concatenate([[0], nxt[split], [n]])
     out = []
     for a, b in zip(starts[:-1], starts[1:]):

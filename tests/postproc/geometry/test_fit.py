@@ -141,9 +141,15 @@ def test_blend_is_tangent_with_zero_end_curvature_and_cuts_by_its_depth():
     np.testing.assert_allclose(p[0], v[0] - length[0] * a[0], atol=1e-15)
     np.testing.assert_allclose(p[-1], v[0] + length[0] * b[0], atol=1e-15)
     assert np.all(np.diff(phase[0]) > 0) and phase[0, 0] == 0 and phase[0, -1] == 1
-    # the deepest point is the depth d from the vertex (samples at least 32 chords apart)
-    near = np.linalg.norm(p - v[0], axis=1).min()
-    assert dev[0] <= near <= dev[0] * (1 + 1e-3)
+    # the shape's middle (its own parameter 1/2) is the depth d from the vertex, and no
+    # sample is nearer
+    from jerkpost.postproc.geometry import blends
+
+    shape = corners.shapes_for(theta)[0]
+    mid = shape.points(float(theta[0]), np.array([0.5]))[0] * length[0]  # frame: T1 at 0, V at (L, 0)
+    assert np.hypot(mid[0] - length[0], mid[1]) == pytest.approx(dev[0], rel=1e-12)
+    assert np.linalg.norm(p - v[0], axis=1).min() >= dev[0] * (1 - 1e-12)
+    assert shape is blends.SHAPE["bezier"]
     # end curvature zero: the first three samples are collinear to O(h^3)
     h1, h2 = p[1] - p[0], p[2] - p[1]
     kappa0 = 2 * np.linalg.norm(np.cross(h1, h2)) / (np.linalg.norm(h1) * np.linalg.norm(h2) * np.linalg.norm(h1 + h2))
