@@ -363,7 +363,8 @@ def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
             break
         shares = np.where(near_c, np.minimum(shares, corners.SHARE_STEPS[level]), shares)
         allow &= ~near_b
-    if fit.converged and not _within(SPEED_BAND, _speed_range(seg.path)):
+    within_tol = seg.deviation <= (1.0 - SAGITTA_SHARE) * tol
+    if within_tol and not _within(SPEED_BAND, _speed_range(seg.path)):
         even = _refit_even(run, data, lay, seg, fit)
         if even is not None:
             seg = even
