@@ -535,7 +535,9 @@ def _stops(blocks) -> int:
     if len(blocks) < 2:
         return 0
     th = corners.turn_angles(g.t1[:-1], g.t0[1:])
-    return int(np.count_nonzero(th > corners.stop_angle(DEFAULT_TOLERANCE)))
+    straight = g.is_line[:-1] & g.is_line[1:]
+    limit = np.where(straight, corners.stop_angle(DEFAULT_TOLERANCE), corners.CURVED_STOP_ANGLE)
+    return int(np.count_nonzero(th > limit))
 
 
 @pytest.mark.slow
