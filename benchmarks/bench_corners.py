@@ -7,7 +7,7 @@
 A corner: two straight legs of ``--leg`` mm (the first along +X, the second turned by
 theta in the XY plane), at feed ``--feed`` mm/s, under the ``linuxcnc_scurve`` limits
 (per axis J 10,000 mm/s^3, A 1,000 mm/s^2, V 300 mm/s), planned rest to rest with
-``jerkpost.planner.engines.plan_segment`` (engine "auto", polish on).
+``jerkpost.planner.engines.plan_segment`` (engine "auto").
 
 ``shapes``: for each shape of ``jerkpost.postproc.geometry.blends`` cutting the corner by
 the same depth d, the path is the shape itself, sampled densely and fitted in arc length
@@ -45,7 +45,7 @@ LIMITS = AxisLimits(jerk=[1e4] * 3, acceleration=[1e3] * 3, velocity=[300.0] * 3
 
 def _plan_time(path, feed):
     plan = plan_segment(path, LIMITS, PathConstraints(feed_breaks=np.array([0.0, 1.0]), feed=np.array([feed])),
-                        engine="auto", polish=True)
+                        engine="auto")
     return plan.duration
 
 
@@ -168,7 +168,7 @@ def markdown(shapes: list[dict], pipes: list[dict]) -> str:
     """docs/results/corners.md from the JSON of ``shapes`` and ``pipeline`` runs."""
     out = ["# Corner time against turn angle", "",
            f"`benchmarks/bench_corners.py`: legs {shapes[0]['leg']} mm, feed {shapes[0]['feed']} mm/s, per axis "
-           "J 10,000 mm/s^3, A 1,000 mm/s^2, V 300 mm/s, engine auto with polish.", "",
+           "J 10,000 mm/s^3, A 1,000 mm/s^2, V 300 mm/s, engine auto.", "",
            "## Blend shapes at equal depth", "",
            "Each entry is the planned time through the corner minus that of the straight line of "
            "the same length (s): the corner's cost.  `stop` plans each leg on its own.", ""]
