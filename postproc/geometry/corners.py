@@ -67,7 +67,7 @@ REVERSAL_ANGLE = float(np.radians(179.5))
 #: Measured blend-or-stop rule (module docstring): (tolerance in mm, largest turn in
 #: degrees that is blended), in increasing tolerance; between two rows the angle is
 #: interpolated in log(tolerance), beyond the first and last row it is theirs.
-STOP_ANGLES = ((0.01, 95.0), (0.1, 125.0))
+STOP_ANGLES = ((0.01, 68.0), (0.1, 125.0))
 #: Corners with a curved leg stop above this (rad) at any tolerance: their blend gets a
 #: smaller share of the tolerance (CURVED_BLEND_SHARE) and is shorter on the curve
 #: (measured on LinuxCNC's arc_parabolic: its two 93.5 degree line-to-arc corners

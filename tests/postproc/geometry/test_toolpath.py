@@ -150,7 +150,7 @@ def _corner(angle_deg, leg=5.0):
     return polyline([[0, 0, 0], [leg, 0, 0], [leg + leg * np.cos(a), leg * np.sin(a), 0]])
 
 
-@pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 94.0])
+@pytest.mark.parametrize("angle", [10.0, 45.0, 60.0, 67.0])
 def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
     assert np.radians(angle) < corners.stop_angle(DEFAULT_TOLERANCE)
     items = build_segments(program(_corner(angle)))
@@ -168,10 +168,10 @@ def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
     check_speed(seg, band=SPEED_BAND)
 
 
-@pytest.mark.parametrize("angle", [96.0, 135.0, 170.0, 179.6, 180.0])
+@pytest.mark.parametrize("angle", [69.0, 90.0, 135.0, 170.0, 179.6, 180.0])
 def test_corner_where_a_stop_is_faster_stops(angle):
     """Above the measured angle (corners.stop_angle: at 0.01 mm a blend is slower than a
-    stop from about 96 degrees, docs/results/corners.md) and at reversals the machine
+    stop from about 68 degrees with the interior-point engine, docs/results/corners.md) and at reversals the machine
     stops at the corner."""
     assert np.radians(angle) > corners.stop_angle(DEFAULT_TOLERANCE)
     items = build_segments(program(_corner(angle)))
