@@ -22,10 +22,11 @@ tangent line by about kappa L^2 / 2 within L of the corner, so on curved blocks 
 also capped at sqrt(2 CURVED_SHARE tol / kappa), and that offset is added to the
 blend's deviation from the program.
 
-Stopping.  Measured through the planner at every turn angle from 5 to 179 degrees, a
-blend within the tolerance is never slower than a stop (docs/results/corners.md), so
-every corner is blended except reversals: corners turning more than ``STOP_ANGLE`` stop
-(a U-turn has no blend of positive radius inside the corner).
+Stopping.  Measured through the planner (docs/results/corners.md): a blend within the
+tolerance is faster than a stop up to a turn that grows with the tolerance (the blend's
+radius grows with its depth), and slower beyond, up to a reversal.  ``stop_angle`` blends
+corners between straight legs up to the measured crossing (``STOP_ANGLES``), corners with
+a curved leg up to ``CURVED_STOP_ANGLE``; reversals always stop.
 
 Joints that turn by less than ``BLEND_MIN_ANGLE`` are left to the least-squares fit (a
 polyline over a smooth surface turns by a fraction of a degree per vertex); joints that
