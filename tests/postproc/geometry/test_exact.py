@@ -168,7 +168,7 @@ def test_collinear_lines_are_one_affine_line():
 def test_long_lines_of_a_polyline_are_exact_between_the_corners():
     """Each leg is its line exactly (zero curvature, the program's points) outside its
     corner blends."""
-    pts = np.array([[0, 0, 0], [20, 0, 0], [20, 15, 0], [5, 30, 3]], float)
+    pts = np.array([[0, 0, 0], [20, 0, 0], [32, 10, 0], [40, 25, 3]], float)  # turns of 40 and 24 degrees
     tol = 0.01
     seg, = feed_segments(build_segments(program(polyline(pts)), tol))
     for i in range(3):

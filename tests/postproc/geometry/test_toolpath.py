@@ -536,7 +536,8 @@ def _stops(blocks) -> int:
         return 0
     th = corners.turn_angles(g.t1[:-1], g.t0[1:])
     straight = g.is_line[:-1] & g.is_line[1:]
-    limit = np.where(straight, corners.stop_angle(DEFAULT_TOLERANCE), corners.CURVED_STOP_ANGLE)
+    limit = corners.stop_angle(DEFAULT_TOLERANCE)
+    limit = np.where(straight, limit, min(limit, corners.CURVED_STOP_ANGLE))
     return int(np.count_nonzero(th > limit))
 
 
