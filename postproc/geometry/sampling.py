@@ -42,11 +42,14 @@ class Samples:
     block_start : (n_blocks + 1,) index into ``points`` of each block's start point; the
         last entry is N - 1 (the end).  A zero-length block starts and ends at the same index.
     lengths : (n_blocks,) length of each block (mm).
+    params : (N,) each point's parameter s in its own block's [0, 1) (the last point: 1,
+        the end of the last block).
     """
 
     points: np.ndarray
     block_start: np.ndarray
     lengths: np.ndarray
+    params: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,11 +124,30 @@ def _adaptive_params(g, sagitta: float, spacing: float, length: float) -> np.nda
         n *= 2
 
 
-def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float) -> Samples:
+def _dense_ends(s: np.ndarray, length: float, head: float, tail: float, step: float) -> np.ndarray:
+    """s with samples ``step`` (mm, as a share of the block's length) apart added within
+    ``head`` of the start and ``tail`` of the end (the block's parameter is taken as
+    proportional to its length there: exact for arcs, close for splines)."""
+    if not (length > 0 and step > 0):
+        return s
+    extra = []
+    if head > 0:
+        extra.append(np.arange(0.0, min(head, 0.5 * length), step) / length)
+    if tail > 0:
+        extra.append(1.0 - np.arange(0.0, min(tail, 0.5 * length), step) / length)
+    if not extra:
+        return s
+    return np.union1d(s, np.clip(np.concatenate(extra), 0.0, 1.0))
+
+
+def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float, ends=None) -> Samples:
     """Sample a run of motions into one polyline (see the module docstring).
 
     The blocks must join (each starts where the previous one ends, as the reader makes
-    them); lines are sampled vectorised, other blocks one by one.
+    them); lines are sampled vectorised, other blocks one by one.  ``ends``: {block:
+    (head, tail, step)} (mm): curved blocks sampled at most ``step`` apart within
+    ``head`` of their start and ``tail`` of their end (where a corner blend meets them,
+    so that the fit there follows the curve, not its chords).
     """
     n_blocks = len(blocks)
     lengths = geo.lengths
@@ -140,11 +162,14 @@ def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float) -> S
             s = _arc_params(g, sagitta, spacing, lengths[i])
         else:
             s = _adaptive_params(g, sagitta, spacing, lengths[i])
-        curved[int(i)] = g.evaluate(s)
+        if ends and int(i) in ends:
+            s = _dense_ends(s, lengths[i], *ends[int(i)])
+        curved[int(i)] = (s, g.evaluate(s))
         counts[i] = s.size - 1
     block_start = np.concatenate([[0], np.cumsum(counts)])
     n_pts = int(block_start[-1]) + 1
     points = np.empty((n_pts, 3))
+    params = np.empty(n_pts)
     # lines, vectorised: chord j of line i is start + (j / n_i) (end - start)
     li = np.nonzero(is_line & live)[0]
     if li.size:
@@ -156,12 +181,15 @@ def sample_blocks(blocks, geo: RunGeometry, sagitta: float, spacing: float) -> S
         j = np.arange(owner.size) - np.repeat(np.cumsum(rep) - rep, rep)
         frac = (j / rep[owner])[:, None]
         points[first + j] = starts[owner] + frac * (ends[owner] - starts[owner])
-    for i, pts in curved.items():
+        params[first + j] = frac[:, 0]
+    for i, (s_i, pts) in curved.items():
         points[block_start[i] : block_start[i] + counts[i]] = pts[:-1]
+        params[block_start[i] : block_start[i] + counts[i]] = s_i[:-1]
     # the end point of the run
     last_live = np.nonzero(live)[0]
     points[-1] = geo.end[int(last_live[-1])] if last_live.size else geo.end[-1]
-    return Samples(points=points, block_start=block_start, lengths=lengths)
+    params[-1] = 1.0
+    return Samples(points=points, block_start=block_start, lengths=lengths, params=params)
 
 
 def _curve_end_directions(g) -> tuple[np.ndarray, np.ndarray]:

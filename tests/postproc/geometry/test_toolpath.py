@@ -14,7 +14,7 @@ from jerkpost.planner.limits import PathConstraints
 from jerkpost.postproc.geometry import corners
 from jerkpost.postproc.errors import GCodeError, InputError
 from jerkpost.postproc.gcode.program import Modal, Motion
-from jerkpost.postproc.geometry.toolpath import DEFAULT_TOLERANCE, Pause, Segment, build_segments
+from jerkpost.postproc.geometry.toolpath import DEFAULT_TOLERANCE, SPEED_BAND, Pause, Segment, build_segments
 from tests.helpers.path_deviation import (
     arc,
     bezier,
@@ -44,7 +44,7 @@ def check_within(seg: Segment, tol: float | None = None):
     return d_out, d_in
 
 
-def check_speed(seg: Segment, band=(0.5, 1.5)):
+def check_speed(seg: Segment, band=SPEED_BAND):
     """|r'(u)| > 0 everywhere and u roughly proportional to arc length: the speed
     stays within ``band`` times its mean (the length)."""
     u = np.linspace(0.0, 1.0, 20001)
@@ -150,28 +150,41 @@ def _corner(angle_deg, leg=5.0):
     return polyline([[0, 0, 0], [leg, 0, 0], [leg + leg * np.cos(a), leg * np.sin(a), 0]])
 
 
-@pytest.mark.parametrize("angle", [10.0, 45.0, 90.0, 92.5])
-def test_corner_that_can_be_rounded_is_rounded_within_tolerance(angle):
-    assert np.radians(angle) < corners.SPLIT_ANGLE
+@pytest.mark.parametrize("angle", [10.0, 45.0, 60.0, 67.0])
+def test_corner_between_lines_is_rounded_with_most_of_the_tolerance(angle):
+    assert np.radians(angle) < corners.stop_angle(DEFAULT_TOLERANCE)
     items = build_segments(program(_corner(angle)))
     assert len(items) == 1
     seg = items[0]
     check_within(seg)
-    # the curve really cuts the corner (it is rounded, not a stop with a kink)
+    # the blend cuts the corner by STRAIGHT_SHARE (>= 95 %) of the tolerance, the fit
+    # follows it to within bound - depth (3 %)
+    # (straight legs are exact pieces: the fit has only the blend to follow)
     u = np.linspace(0, 1, 200001)
     d_vertex = np.linalg.norm(seg.path(u) - [5.0, 0, 0], axis=1).min()
-    assert 0.1 * DEFAULT_TOLERANCE < d_vertex <= DEFAULT_TOLERANCE
+    assert corners.STRAIGHT_SHARE >= 0.95
+    assert 0.91 * DEFAULT_TOLERANCE < d_vertex <= DEFAULT_TOLERANCE
     check_c2(seg)
-    check_speed(seg)
+    check_speed(seg, band=SPEED_BAND)
 
 
-@pytest.mark.parametrize("angle", [93.0, 135.0, 179.0])
-def test_corner_sharper_than_the_tolerance_allows_splits(angle):
-    assert np.radians(angle) > corners.SPLIT_ANGLE
+@pytest.mark.parametrize("angle", [69.0, 90.0, 135.0, 170.0, 179.6, 180.0])
+def test_corner_where_a_stop_is_faster_stops(angle):
+    """Above the measured angle (corners.stop_angle: at 0.01 mm a blend is slower than a
+    stop from about 68 degrees with the interior-point engine, docs/results/corners.md) and at reversals the machine
+    stops at the corner."""
+    assert np.radians(angle) > corners.stop_angle(DEFAULT_TOLERANCE)
     items = build_segments(program(_corner(angle)))
     assert len(items) == 2
     np.testing.assert_allclose(items[0].path(np.array(1.0)), [5, 0, 0], atol=1e-12)
     np.testing.assert_allclose(items[1].path(np.array(0.0)), [5, 0, 0], atol=1e-12)
+
+
+def test_stop_angle_grows_with_the_tolerance():
+    """A larger tolerance gives a larger blend radius and a faster corner: blends pay
+    off up to sharper corners (measured at 0.01 and 0.1 mm)."""
+    a = corners.stop_angle(np.array([0.001, 0.01, 0.03, 0.1, 1.0]))
+    assert np.all(np.diff(a) >= 0) and a[1] < a[3] <= corners.REVERSAL_ANGLE
 
 
 def test_reversal_splits():
@@ -401,7 +414,7 @@ def test_read_program_end_to_end_rules():
     g93 = next(s for s in segments_of(items) if s.blocks[0].source.line == 12)
     assert g93.feed[0] == pytest.approx(10.0 / 1.0)  # 10 mm in 1/F min = 1 s
     tol = {tuple(x): s.tolerance for x, s in zip(lines, segments_of(items))}
-    assert tol[(18,)] == 0.05 and tol[(3, 4, 5)] == DEFAULT_TOLERANCE
+    assert tol[(18, 19)] == 0.05 and tol[(3, 4, 5)] == DEFAULT_TOLERANCE
     for seg in segments_of(items):
         check_within(seg)
         check_c2(seg)
@@ -478,34 +491,104 @@ def test_random_chains_stay_within_tolerance_and_c2(blocks, tol):
         assert np.all(np.diff(seg.block_u) >= 0)
 
 
-def test_run_whose_blends_miss_the_tolerance_is_split_at_its_corners():
+@st.composite
+def random_mixed_chains(draw):
+    """Chains of lines, arcs, G5 cubic and G5.1 quadratic Beziers in 3D whose features
+    are at least 0.5 mm (50 default tolerances): random lengths, radii and turns."""
+    n = draw(st.integers(1, 10))
+    p = np.zeros(3)
+    blocks = []
+    for i in range(n):
+        kind = draw(st.sampled_from(["line", "line", "arc", "cubic", "quadratic"]))
+        direction = np.array([draw(st.floats(-1, 1)) for _ in range(3)])
+        if np.linalg.norm(direction) < 0.1:
+            direction = np.array([1.0, 0.0, 0.0])
+        direction /= np.linalg.norm(direction)
+        if kind == "line":
+            q = p + draw(st.floats(0.5, 5)) * direction
+            blocks.append(line(p, q, n=i + 1))
+        elif kind == "arc":
+            plane = draw(st.sampled_from([17, 18, 19]))
+            a, b, _ = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}[plane]
+            r = draw(st.floats(0.5, 5))
+            phi = draw(st.floats(0, 2 * np.pi))
+            centre = p.copy()
+            centre[a] -= r * np.cos(phi)
+            centre[b] -= r * np.sin(phi)
+            sweep = draw(st.floats(0.5 / r, 6).map(lambda x: x * draw(st.sampled_from([-1, 1]))))
+            blocks.append(arc(p, centre, sweep, dz=draw(st.floats(-1, 1)), plane=plane, n=i + 1))
+        else:
+            k = 4 if kind == "cubic" else 3
+            ctrl = [p]
+            for _ in range(k - 1):
+                ctrl.append(ctrl[-1] + np.array([draw(st.floats(0.3, 2)) * draw(st.sampled_from([-1, 1]))
+                                                 for _ in range(3)]))
+            blocks.append(bezier(np.array(ctrl), n=i + 1))
+        p = blocks[-1].end
+    return blocks
+
+
+def _stops(blocks) -> int:
+    from jerkpost.postproc.geometry.sampling import run_geometry
+
+    g = run_geometry(blocks)
+    if len(blocks) < 2:
+        return 0
+    th = corners.turn_angles(g.t1[:-1], g.t0[1:])
+    straight = g.is_line[:-1] & g.is_line[1:]
+    limit = corners.stop_angle(DEFAULT_TOLERANCE)
+    limit = np.where(straight, limit, min(limit, corners.CURVED_STOP_ANGLE))
+    return int(np.count_nonzero(th > limit))
+
+
+@pytest.mark.slow
+@settings(max_examples=30)
+@given(random_mixed_chains())
+def test_random_mixed_chains_are_even_and_stop_only_where_a_stop_is_faster(blocks):
+    """The guarantees of exact geometry on random chains of lines, arcs and splines: the
+    deviation within the tolerance both ways, C2, |r'(u)| within SPEED_BAND of its mean,
+    and no stop but where the measured rule stops (corners.stop_angle, reversals)."""
+    items = build_segments(program(blocks))
+    segs = segments_of(items)
+    assert len(segs) == 1 + _stops(blocks)
+    for seg in segs:
+        check_within(seg)
+        check_c2(seg)
+        check_speed(seg)
+
+
+def test_run_whose_blends_missed_the_tolerance_is_one_segment_within_it():
     """A 1 mm line along Z, a 344 degree XY arc of radius 0.8125 mm and a line along Z,
     at 0.05 mm (found by test_random_chains_stay_within_tolerance_and_c2): fitted as one
-    curve with both right-angle corners blended it strayed 0.0616 mm from the program.
-    It is now one segment per piece between the corners, each within the tolerance."""
+    curve with both right-angle corners blended it strayed 0.0616 mm from the program,
+    and was then split into three segments at its corners (two stops).  With the
+    blends meeting the arc C2, the arc sampled densely beside them and the fit refined
+    where its speed leaves the band, it is one even segment within the tolerance."""
     p1 = np.array([0.0, 0.0, 1.0])
     blocks = [line(np.zeros(3), p1, n=1)]
     blocks.append(arc(p1, np.array([-0.8125, 0.0, 1.0]), 6.0, dz=0.0, plane=17, n=2))
     blocks.append(line(blocks[-1].end, blocks[-1].end + np.array([0.0, 0.0, 1.0]), n=3))
     segs = segments_of(build_segments(program(blocks), tolerance=0.05))
-    assert len(segs) == 3
+    assert len(segs) == 1
     for seg in segs:
         check_within(seg)
         check_c2(seg)
+        check_speed(seg)
     assert [b.source.line for s in segs for b in s.blocks] == [1, 2, 3]
 
 
-
-def test_run_whose_fit_is_uneven_in_u_is_split_at_its_corners():
+def test_run_whose_fit_was_uneven_in_u_is_one_even_segment():
     """A line, three arcs (XZ, helical XZ, helical XY) and a zero-length line at 0.05 mm
     (found by test_random_chains_stay_within_tolerance_and_c2): fitted as one curve its
-    path speed reached 4.9 x its mean in a spike that 2,001 samples missed.  Split at
-    its corners, each piece keeps u roughly proportional to arc length."""
+    path speed reached 4.9 x its mean in a spike that 2,001 samples missed, and it was
+    then split at its corners (stops).  Now one segment whose speed stays in SPEED_BAND."""
     b = [line(np.zeros(3), np.array([0.0, 0.0, 1.25]), n=1)]
     b.append(arc(b[-1].end, np.array([0.0, 0.0, -3.75]), 2.0, dz=0.0, plane=18, n=2))
     b.append(arc(b[-1].end, np.array([4.12575164, 0.0, -6.10088534]), 1.0, dz=0.375, plane=18, n=3))
     b.append(arc(b[-1].end, np.array([0.89290036, 0.375, -6.30895875]), 2.359375, dz=0.8125, plane=17, n=4))
     b.append(line(b[-1].end, b[-1].end, n=5))
-    for seg in segments_of(build_segments(program(b), tolerance=0.05)):
+    segs = segments_of(build_segments(program(b), tolerance=0.05))
+    assert len(segs) == 1
+    for seg in segs:
         check_within(seg)
-        check_speed(seg, band=(0.02, 4.0))
+        check_speed(seg)
