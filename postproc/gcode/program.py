@@ -243,12 +243,17 @@ Geometry = Line | Arc | Bezier | Nurbs
 # ----------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Source:
-    """Where a block came from: file name for messages, 1-based line, raw text
-    (without the line ending)."""
+    """Where a block came from: file name for messages, 1-based line, and the text the
+    G-code writers give back (without the line ending): the raw line, or for a line the
+    reader evaluated (parameters, expressions, polar words) the same words with their
+    values, so that the text means the same thing wherever it is written.  ``visit``
+    counts the executions of a line run more than once (loops, subroutines), so that two
+    passes through one line are two distinct sources."""
 
     file: str
     line: int
     text: str
+    visit: int = 0
 
 
 @dataclass(frozen=True)
@@ -288,14 +293,13 @@ class Motion:
     line, comments included).
 
     ``unknown_axes`` names the axes (e.g. "XZ") whose START coordinate is not known
-    from the program: at program start, and after blocks that move or re-offset the
-    machine in ways only the controller knows (G28, G53, probing, canned cycles,
-    G92.x, G10, work-offset or tool-length changes, M6 tool changes).  The reader then uses
-    placeholder values (rs274's convention: 0 at program start, else the last
-    programmed value).  A rapid, or a feed move that is incremental in the unknown
-    axes (its shape is known, its absolute position is not), can have unknown axes;
-    a feed move whose shape depends on an unknown start becomes a Verbatim "opaque"
-    block.
+    from the program: after a probing move (G38.x), which stops where the probe touched
+    the workpiece.  The reader then uses the probe's programmed end as a placeholder.  A
+    rapid, or a feed move that is incremental in the unknown axes (its shape is known,
+    its absolute position is not), can have unknown axes; a feed move whose shape
+    depends on an unknown start becomes a Verbatim "opaque" block.  Everything else
+    (canned cycles, G28/G30, G53, G92, G10, work offsets, tool lengths) the reader turns
+    into known moves, in machine coordinates (see machine.py).
     """
 
     kind: str
@@ -323,9 +327,9 @@ class Verbatim:
     kind: "comment" (nothing but a comment, blank or %), "mode" (modal settings
     only, machine need not stop), "dwell" (G4, ``dwell`` seconds), "stop" (needs the
     machine at rest: spindle, coolant, tool change, program stop or end, feed-mode
-    change), "opaque" (moves whose path depends on the machine's own state: canned
-    cycles, G53, G28/G30, G92/G10, probing; passed through for G-code output with the
-    machine at rest before and after, refused for stream output).
+    change), "opaque" (moves whose path cannot be known from the program: probing,
+    feed moves from where a probe stopped, G88's manual retract; passed through for
+    G-code output with the machine at rest before and after, refused for stream output).
 
     ``shares_line`` is True when this block is the non-motion part of a line that
     also produced a Motion (same ``source``): LinuxCNC executes S, T, M6, M3-M9,
@@ -351,10 +355,13 @@ Block = Motion | Verbatim
 
 @dataclass(frozen=True)
 class Program:
-    """An ordered list of blocks read from one file."""
+    """An ordered list of blocks read from one file (with the subroutine files it
+    calls), and the reader's warnings: defaults assumed for values the program never
+    sets, each naming the line, the assumption and the option that changes it."""
 
     name: str
     blocks: tuple[Block, ...] = field(default_factory=tuple)
+    warnings: tuple[str, ...] = ()
 
     @property
     def motions(self) -> tuple[Motion, ...]:
@@ -362,6 +369,7 @@ class Program:
 
     @property
     def opaque(self) -> tuple[Verbatim, ...]:
-        """The blocks passed through unplanned whose motion depends on the machine's
-        own state (canned cycles, G28/G30, G53, offsets, probing, unknown starts)."""
+        """The blocks passed through unplanned whose motion cannot be known from the
+        program: probing (G38.x), the feed moves that start where a probe stopped, and
+        the manual retract of G88."""
         return tuple(b for b in self.blocks if isinstance(b, Verbatim) and b.kind == "opaque")

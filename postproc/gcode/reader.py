@@ -1,12 +1,15 @@
 """Read an RS274/NGC (LinuxCNC dialect) G-code program into a :class:`Program`.
 
-pygcode reads the words of each line; jerkpost keeps its own modal state (pygcode's
-``Machine`` moves straight to the end point of any spline and cannot be trusted with
-positions) and builds exact geometry in millimetres, program coordinates.
+The reader is an interpreter: it runs the program as LinuxCNC's does (parameters,
+expressions, O-word control flow and subroutines, polar coordinates, rotation, canned
+cycles, offsets) and keeps what the machine does: exact geometry in millimetres, in
+machine coordinates (machine.py), and the blocks that need the machine at rest.  It
+does its own lexing (lexer.py; pygcode is not used).
 
 LinuxCNC's interpreter (``rs274``, 2.9) is the reference; the rules below are the ones
 it applies, measured with ``rs274 -g`` and read in its source (interp_arc.cc,
-interp_convert.cc, interp_internal.hh, nurbs_additional_functions.cc):
+interp_convert.cc, interp_cycles.cc, interp_execute.cc, interp_find.cc,
+interp_internal.hh, interp_read.cc, interp_o_word.cc, nurbs_additional_functions.cc):
 
 Lexical
     Whitespace anywhere is ignored, letters are case-insensitive, ``N`` may only start
@@ -17,8 +20,27 @@ Lexical
     so a ``/`` line is EXECUTED; jerkpost does the same.  Lines after M2/M30 or the
     closing ``%`` are not executed; they are kept as comment blocks.  A program
     without M2/M30 or closing ``%`` is read (rs274 complains only at end of file,
-    after executing everything).  Refused:
-    #parameters and [expressions], O-words, M98/M99, and everything unknown.
+    after executing everything).  Refused: M98/M99 (Fanuc subroutines) and everything
+    unknown.
+
+Parameters and expressions (parameters.py, expressions.py)
+    Every value may be an expression.  All the values of a line are read before any
+    of its parameter settings takes effect, then the settings are made in line order,
+    then the line runs (LinuxCNC's rule).
+
+O-words (owords.py)
+    sub/endsub/call/return, if/elseif/else/endif, while/endwhile, do/while,
+    repeat/endrepeat, break/continue; subroutine files found in the program's folder
+    or ``ReadOptions.subroutine_path``.  Each block keeps the file and line it came
+    from; lines run more than once get distinct ``Source.visit`` numbers, and lines
+    that were evaluated get a plain text (their words with values) for the writers.
+    O-word lines and lines that only set parameters produce no block.
+
+Polar coordinates and rotation
+    ``@`` (radius) and ``^`` (angle, degrees) replace X Y: absolute under G90, added to
+    the current polar position under G91 (interp_find.cc find_ends).  G10 L2/L20 R
+    rotates the coordinate system about its origin; arcs outside G17 under a rotation
+    are refused (their plane is no longer an axis plane).
 
 Arcs (G2/G3, every plane; IJK or R; P turns; helical)
     Centre from IJK (incremental unless G90.1) or from R (|R| > half chord; R < 0
@@ -36,7 +58,7 @@ Arcs (G2/G3, every plane; IJK or R; P turns; helical)
     the spiral that program.Arc describes.  P must be an integer >= 1; start == end
     is a full circle.
 
-Splines
+Splines (splines.py)
     G5 (cubic Bezier: I J from the start, P Q from the end; without I J it continues
     from the previous G5 with I J = -P, -Q) and G5.1 (quadratic: I J) are XY only
     (G17), no Z, as in LinuxCNC.  G5.2 ... G5.3: the first control point is the
@@ -66,66 +88,50 @@ Units and feeds
 Modes
     G61 is exact PATH and G61.1 exact STOP (LinuxCNC; Modal.path_mode "exact_path"
     and "exact_stop"); G64 P Q tolerances are converted to mm.  G54-G59.3 are
-    recorded in Modal.wcs; positions stay in program coordinates.
+    recorded in Modal.wcs.
 
 Mixed lines
     LinuxCNC executes F, S, T, M6, M3-M5, M7-M9, G4 before the motion of the same
     line and M0/M1/M2/M30/M60 after it: a Verbatim "stop"/"dwell" with
     ``shares_line=True`` is put before or after the Motion (same Source).
 
-Positions the program does not define
-    The start position is not known (rs274 assumes 0, 0, 0; jerkpost uses 0 as a
-    placeholder).  G28/G30, G53 moves, G38 probing, canned cycles, G92.1-G92.3, G52,
-    G10 on the active offsets, a work-offset change, G43/G49 and M6 (after a tool
-    change LinuxCNC re-reads the machine position) make the affected axes unknown
-    again; G92 with axes sets them exactly.  Rapids, and feed moves incremental in
-    the unknown axes, are Motions with ``unknown_axes``; a feed move whose shape
-    would depend on an unknown coordinate becomes a Verbatim "opaque" block.
+The machine's state (machine.py, cycles.py)
+    G92/G92.1/G92.2/G92.3, G52, G10 L1/L2/L10/L20, G54-G59.3 and G43/G43.1/G49 change
+    the offsets; G28/G30 go through their intermediate point to the stored position,
+    G53 moves are in machine coordinates; canned cycles G73, G81-G83, G85-G89 become
+    their rapids, feeds, dwells and stops.  All of these are "mode" Verbatims or
+    Motions: the program stays plannable and streamable.  The defaults are rs274's:
+    every offset and stored position 0 (or from ``ReadOptions.var_file``), the start
+    at machine X0 Y0 Z0 (or ``ReadOptions.start``).  Where the motion depends on such
+    a default, the Program carries one warning naming the line, the assumption and
+    the option that changes it.  Probing (G38.x) stays opaque: after it the probed
+    axes are unknown (Motion.unknown_axes).
 
 Speed
     Plain G0/G1/axis-only lines take a fast path (one regular expression, no word
-    objects); tests check that it gives the same blocks as the general path.
+    objects); tests check that it gives the same blocks as the general path.  Lines
+    are parsed once and the parse is reused when loops and subroutines run them again.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import GCodeError, InputError
-from .program import (
-    PLANES,
-    Arc,
-    Bezier,
-    Line,
-    Modal,
-    Motion,
-    Nurbs,
-    Program,
-    Source,
-    Verbatim,
-)
-
-try:  # pygcode reads the words
-    from pygcode.words import text2words
-except Exception as exc:  # pragma: no cover - dependency missing
-    raise ImportError("jerkpost needs pygcode") from exc
-
-MM_PER_INCH = 25.4
-#: LinuxCNC CENTER_ARC_RADIUS_TOLERANCE_{MM,INCH}, in mm
-ARC_ABS_TOL_MM = {"mm": 2 * 0.01 * math.sqrt(2.0), "inch": 2 * 0.001 * math.sqrt(2.0) * MM_PER_INCH}
-#: LinuxCNC SPIRAL_RELATIVE_TOLERANCE
-ARC_REL_TOL = 0.001
-#: LinuxCNC RADIUS_TOLERANCE_INCH (and its mm equivalent), in mm
-RADIUS_TOL_MM = 0.00005 * MM_PER_INCH
-#: two plane points closer than this (mm) make an IJK arc a full circle
-FULL_CIRCLE_FUZZ = 1e-9
-
-AXES = "XYZ"
-_TWO_PI = 2.0 * math.pi
+from . import codes as C
+from .codes import AXES, MM_PER_INCH, LineError as _Fail, gname as _gname
+from .cycles import CycleError, CycleState, expand as expand_cycle
+from .expressions import ExprError, evaluate
+from .lexer import LexError, parse_oword, parse_statement, split_comments, squeeze
+from .machine import Offsets
+from .owords import Executor, FlowError, index_file
+from .parameters import Parameters, read_var_file
+from .program import PLANES, Line, Modal, Motion, Program, Source, Verbatim
+from .splines import SplineBlocks, nurbs_knot_vector  # noqa: F401  (re-exported)
+from .arcs import ArcBlocks
 
 # A line of words after comments, whitespace and case are dealt with.
 _WORDS_RE = re.compile(r"(?:[A-Z][+-]?(?:\d+\.?\d*|\.\d+))*")
@@ -138,147 +144,50 @@ _FAST_RE = re.compile(
     r"(?:Z([+-]?(?:\d+\.?\d*|\.\d+)))?"
     r"(?:F([+-]?(?:\d+\.?\d*|\.\d+)))?"
 )
-
-# G codes (value * 10) -> modal group, as in LinuxCNC (interp_internal.hh)
-_G_GROUP = {}
-for _c in (0, 10, 20, 30, 50, 51, 52, 53, 62, 382, 383, 384, 385, 730, 760, 800,
-           810, 820, 830, 840, 850, 860, 870, 880, 890):
-    _G_GROUP[_c] = "motion"
-for _c in (40, 100, 280, 281, 300, 301, 520, 530, 920, 921, 922, 923):
-    _G_GROUP[_c] = "nonmodal"
-_G_GROUP.update({170: "plane", 180: "plane", 190: "plane",
-                 900: "distance", 910: "distance", 901: "arc_distance", 911: "arc_distance",
-                 930: "feed_mode", 940: "feed_mode", 200: "units", 210: "units",
-                 400: "cutter", 430: "tool_length", 431: "tool_length", 432: "tool_length",
-                 490: "tool_length", 980: "retract", 990: "retract",
-                 610: "control", 611: "control", 640: "control",
-                 960: "spindle_mode", 970: "spindle_mode", 80: "lathe"})
-for _c in (540, 550, 560, 570, 580, 590, 591, 592, 593):
-    _G_GROUP[_c] = "wcs"
-
-_G_REFUSED = {
-    410: "cutter radius compensation (G41) is not supported",
-    420: "cutter radius compensation (G42) is not supported",
-    411: "dynamic cutter radius compensation (G41.1) is not supported",
-    421: "dynamic cutter radius compensation (G42.1) is not supported",
-    680: "coordinate rotation (G68) is not supported",
-    690: "coordinate rotation (G69) is not supported",
-    150: "polar coordinates (G15) are not supported",
-    160: "polar coordinates (G16) are not supported",
-    950: "feed per revolution (G95) is not supported",
-    330: "spindle-synchronised motion (G33) is not supported",
-    331: "rigid tapping (G33.1) is not supported",
-    70: "lathe diameter mode (G7) is not supported",
-    171: "plane G17.1 (UV axes) is not supported",
-    181: "plane G18.1 (UW axes) is not supported",
-    191: "plane G19.1 (VW axes) is not supported",
-    740: "G74 is not supported",
-}
-
-_CANNED = {730, 760, 810, 820, 830, 840, 850, 860, 870, 880, 890}
-
-# M codes -> (group, kind): kind "stop" before motion, "after" after motion, "mode"
-_M_GROUP = {0: ("stop", "after"), 1: ("stop", "after"), 2: ("stop", "after"),
-            30: ("stop", "after"), 60: ("stop", "after"),
-            3: ("spindle", "stop"), 4: ("spindle", "stop"), 5: ("spindle", "stop"),
-            19: ("spindle", "stop"), 6: ("toolchange", "stop"), 61: ("toolchange", "stop"),
-            7: ("coolant", "stop"), 8: ("coolant", "stop"), 9: ("coolant", "stop"),
-            48: ("override", "mode"), 49: ("override", "mode"), 50: ("override", "mode"),
-            51: ("override", "mode"), 52: ("override", "mode"), 53: ("override", "mode")}
-for _c in range(62, 69):
-    _M_GROUP[_c] = ("io", "stop")
-for _c in range(100, 200):
-    _M_GROUP[_c] = ("user", "stop")
-_M_REFUSED = {98: "subroutine call M98 is not supported",
-              99: "subroutine return M99 is not supported",
-              70: "modal state save/restore (M70) is not supported",
-              71: "modal state save/restore (M71) is not supported",
-              72: "modal state save/restore (M72) is not supported",
-              73: "modal state save/restore (M73) is not supported"}
-
-_LETTER_REFUSED = {c: f"axis {c} is not supported (jerkpost reads X Y Z only)" for c in "ABCUVW"}
-_LETTER_REFUSED["D"] = "D word is not supported (cutter compensation is refused)"
-_LETTER_REFUSED["E"] = "E word is not supported"
-_LETTER_REFUSED["O"] = "O-word control flow and subroutines are not supported"
-
-_WCS_NAMES = {540: "G54", 550: "G55", 560: "G56", 570: "G57", 580: "G58", 590: "G59",
-              591: "G59.1", 592: "G59.2", 593: "G59.3"}
-_WCS_INDEX = {name: i + 1 for i, name in enumerate(_WCS_NAMES.values())}
+#: var-file parameters that are lengths (converted from the file's units to mm)
+_VAR_LENGTHS = frozenset([5161, 5162, 5163, 5181, 5182, 5183, 5211, 5212, 5213]
+                         + [5221 + 20 * k + a for k in range(9) for a in range(3)])
 
 
-def _gname(code: int) -> str:
-    return f"G{code // 10}" if code % 10 == 0 else f"G{code // 10}.{code % 10}"
+@dataclass(frozen=True)
+class ReadOptions:
+    """What the reader takes from outside the program.
+
+    subroutine_path: folders searched for ``<name>.ngc`` after the program's own folder;
+    var_file: a LinuxCNC parameter file (offsets, stored positions) and var_units the
+    length unit of its values ("mm", or "inch" as standalone rs274 reads it);
+    start: the machine position (mm) where the program starts (default X0 Y0 Z0, rs274's).
+    """
+
+    subroutine_path: tuple = ()
+    var_file: str | None = None
+    var_units: str = "mm"
+    start: tuple | None = None
 
 
-def _fmt(v: float) -> str:
-    return f"{v:.4f}"
+def _num_text(v: float) -> str:
+    if v == int(v) and abs(v) < 1e15:
+        return str(int(v))
+    t = f"{v:.10f}".rstrip("0").rstrip(".")
+    return "0" if t in ("-0", "") else t
 
 
-class _Fail(Exception):
-    """Internal: a message for the current line."""
-
-
-def _split_comments(text: str):
-    """Split a line into code parts and comment texts (LinuxCNC rules)."""
-    if "(" not in text and ";" not in text:
-        return [text], []
-    code, comments = [], []
-    i, n = 0, len(text)
-    while i < n:
-        p = text.find("(", i)
-        q = text.find(";", i)
-        if q != -1 and (p == -1 or q < p):
-            code.append(text[i:q])
-            comments.append(text[q + 1:])
-            return code, comments
-        if p == -1:
-            code.append(text[i:])
-            break
-        code.append(text[i:p])
-        e = text.find(")", p + 1)
-        if e == -1:
-            raise _Fail("unclosed comment '(' on this line")
-        inner = text[p + 1:e]
-        if "(" in inner:
-            raise _Fail("nested comment '(' inside '(...)'")
-        comments.append(inner)
-        i = e + 1
-    return code, comments
-
-
-def _words(part: str):
-    """Words of one comment-free code part: list of (letter, value)."""
-    code = "".join(part.split()).upper()
-    if not code:
-        return []
-    if "#" in code:
-        raise _Fail("#parameters are not supported")
-    if "[" in code or "]" in code:
-        raise _Fail("[expressions] are not supported")
-    if code[0] == "O":
-        raise _Fail("O-word control flow and subroutines are not supported")
+def _plain_words(code: str):
+    """Words of an upper-case plain line (numbers only): list of (letter, value)."""
     if not _WORDS_RE.fullmatch(code):
         m = _WORDS_RE.match(code)
-        bad = code[m.end():]
-        raise _Fail(f"cannot read the words: bad text {bad[:20]!r}")
-    code = code.replace("+", "")
-    try:
-        words = [(w.letter, w.value) for w in text2words(code)]
-    except Exception as exc:  # pygcode raises assorted exceptions
-        raise _Fail(f"cannot read the words: {exc}") from None
-    # pygcode skips text it cannot place (e.g. the last digit of "G64.05"): every word
-    # must be exactly the one the line spells
-    spelled = _WORD_RE.findall(code)
-    wrong = [a + t for (a, t), (b, v) in zip(spelled, words) if a != b or float(t) != float(v)]
-    if wrong or len(spelled) != len(words):
-        raise _Fail(f"cannot read the word {(wrong or [a + t for a, t in spelled[-1:]] or ['?'])[0]}")
-    return words
+        raise _Fail(f"cannot read the words: bad text {code[m.end():][:20]!r}")
+    return [(a, float(t)) for a, t in _WORD_RE.findall(code)]
 
 
-class _Reader:
-    def __init__(self, name: str):
+class _Reader(SplineBlocks, ArcBlocks):
+    def __init__(self, name: str, options: ReadOptions | None = None, path=None):
         self.name = name
+        self.options = options or ReadOptions()
+        self.path = Path(path) if path is not None else None
         self.blocks: list = []
+        self.warnings: list = []
+        self._warned: set = set()
         # modal state
         self.units = "mm"
         self.plane = 17
@@ -289,19 +198,41 @@ class _Reader:
         self.blend_tol = None
         self.naive_tol = None
         self.wcs = "G54"
+        self.retract_r = False  # G99
         self.motion = None  # current motion mode (G code * 10) or None
         self._modal = None
-        # machine state (mm, program coordinates)
-        self.pos = [0.0, 0.0, 0.0]
-        self.known = [False, False, False]
+        # parameters, offsets, position (mm, program coordinates)
+        self.params = Parameters(self._var_values())
+        self.params.computed_num = self._computed_num
+        self.params.computed_named = self._computed_named
+        self.offsets = Offsets(self.params)
+        self.wcs = C.WCS_NAMES.get(540 + 10 * (self.offsets.wcs - 1) if self.offsets.wcs <= 6
+                                   else 590 + self.offsets.wcs - 6, "G54")
+        start = self.options.start
+        self.pos = self.offsets.frame.from_machine(list(start) if start is not None else [0.0] * 3)
+        self.known = [True, True, True]
+        self.set_axes = [start is not None] * 3
         self.feed = 0.0  # mm/min under G94
         self.g5_prev = (0.0, 0.0)  # -P, -Q of the previous G5 (mm)
+        self.cycle = CycleState()
+        self.tools: dict = {}  # tool number -> Z length offset (mm), from G10 L1/L10
+        self.tool = 0  # in the spindle
+        self.next_tool = 0
         # open multi-line splines
         self.nurbs = None
         self.g6 = None
         self.ended = False
         self.percent = False
         self.seen_code = False
+        self._parsed: dict = {}
+
+    def _var_values(self) -> dict:
+        if self.options.var_file is None:
+            return {}
+        values = read_var_file(self.options.var_file)
+        if self.options.var_units == "inch":
+            values = {k: v * MM_PER_INCH if k in _VAR_LENGTHS else v for k, v in values.items()}
+        return values
 
     # -------------------------------------------------------------- helpers
     @property
@@ -332,8 +263,79 @@ class _Reader:
             return ""
         return "".join(AXES[a] for a in range(3) if not k[a])
 
+    def _warn(self, key, src, text):
+        if key not in self._warned:
+            self._warned.add(key)
+            self.warnings.append(f"{src.file}:{src.line}: {text}")
+
+    def _geom(self, g):
+        """Program -> machine coordinates (identity without offsets)."""
+        frame = self.offsets.frame
+        if frame.identity:
+            return g
+        try:
+            return frame.geometry(g)
+        except ValueError:
+            raise _Fail("an arc outside the XY plane (G18/G19) under a coordinate rotation "
+                        "(G10 L2 R) is not supported") from None
+
+    def _note_move(self, src, kind, absolute):
+        """Warn once when a feed move starts from a coordinate the program never set
+        (rs274's start position is assumed); rapids set the axes they give."""
+        sa = self.set_axes
+        if sa[0] and sa[1] and sa[2]:
+            return
+        if kind != "rapid":
+            if self.options.start is None:
+                unset = " ".join(f"{AXES[a]}0" for a in range(3) if not sa[a])
+                self._warn("start", src, f"this feed move starts from {unset} (machine), a position "
+                           "the program never sets: rs274's start position is assumed; "
+                           "--start X Y Z sets it")
+            sa[0] = sa[1] = sa[2] = True
+            return
+        for a in absolute:
+            sa[a] = True
+
+    def _computed_num(self, index):
+        s = self._scale()
+        if 5420 <= index <= 5422:
+            return self.pos[index - 5420] / s
+        if 5423 <= index <= 5428:
+            return 0.0
+        if index == 5220:
+            return float(self.offsets.wcs)
+        if index == 5400:
+            return float(self.tool)
+        if index == 5403:
+            return self.offsets.tool[2] / s
+        if 5401 <= index <= 5409:
+            return 0.0
+        return None
+
+    def _computed_named(self, name):
+        s = self._scale()
+        table = {
+            "_x": lambda: self.pos[0] / s, "_y": lambda: self.pos[1] / s, "_z": lambda: self.pos[2] / s,
+            "_metric": lambda: 1.0 if self.units == "mm" else 0.0,
+            "_imperial": lambda: 1.0 if self.units == "inch" else 0.0,
+            "_absolute": lambda: 1.0 if self.distance == "absolute" else 0.0,
+            "_incremental": lambda: 1.0 if self.distance == "incremental" else 0.0,
+            "_coord_system": lambda: float({v: k for k, v in C.WCS_NAMES.items()}[self.wcs]),
+            "_plane": lambda: float(self.plane * 10),
+            "_feed": lambda: self.feed / s,
+            "_motion_mode": lambda: float(self.motion if self.motion is not None else 800),
+            "_call_level": lambda: float(self.params.depth),
+            "_current_tool": lambda: float(self.tool),
+            "_selected_tool": lambda: float(self.next_tool),
+            "_task": lambda: 0.0,
+            "_value": lambda: 0.0, "_value_returned": lambda: 0.0,
+        }
+        fn = table.get(name)
+        return None if fn is None else fn()
+
     def _end_point(self, params, scale):
-        """find_ends: target point of the axis words (mm), and which are absolute."""
+        """find_ends: target point of the axis words (mm), and which are absolute;
+        polar ``@`` ``^`` in the XY plane (interp_find.cc)."""
         end = list(self.pos)
         absolute = []
         inc = self.distance == "incremental"
@@ -345,7 +347,30 @@ class _Reader:
                 else:
                     end[a] = v * scale
                     absolute.append(a)
+        if "@" in params or "^" in params:
+            self._polar(end, params, scale, inc)
+            if not inc:
+                absolute.extend((0, 1))
         return end, absolute
+
+    def _polar(self, end, params, scale, inc):
+        if "X" in params or "Y" in params:
+            raise _Fail("cannot give X or Y words with polar coordinates (@ ^)")
+        x, y = self.pos[0], self.pos[1]
+        if not inc:
+            rad = params["@"] * scale if "@" in params else None
+            th = math.radians(params["^"]) if "^" in params else None
+            if rad is None or th is None:
+                if x == 0 and y == 0 and th is None:
+                    raise _Fail("an angle (^) is needed for polar coordinates at the origin")
+                rad = math.hypot(y, x) if rad is None else rad
+                th = math.atan2(y, x) if th is None else th
+        else:
+            if x == 0 and y == 0:
+                raise _Fail("incremental (G91) polar coordinates are indeterminate at the origin")
+            rad = math.hypot(y, x) + params.get("@", 0.0) * scale
+            th = math.atan2(y, x) + math.radians(params.get("^", 0.0))
+        end[0], end[1] = rad * math.cos(th), rad * math.sin(th)
 
     # -------------------------------------------------------------- driver
     def run(self, text: str) -> Program:
@@ -353,29 +378,51 @@ class _Reader:
         lines = text.split("\n")
         if lines and lines[-1] == "":
             lines.pop()
-        for number, raw in enumerate(lines, start=1):
-            src = Source(self.name, number, raw)
-            try:
-                self._line(src, raw)
-            except _Fail as exc:
-                raise GCodeError(self.name, number, str(exc)) from None
-            except GCodeError:
-                raise
-            except Exception as exc:  # a bug must still name the line
-                raise GCodeError(self.name, number,
-                                 f"internal error reading this line: {type(exc).__name__}: {exc}") from None
+        try:
+            main = index_file(self.name, lines)
+            Executor(main, self.path, self.options.subroutine_path, self.params,
+                     self._run_line, self._oword_values, lambda: self.ended).run()
+        except FlowError as exc:
+            raise GCodeError(exc.file, exc.line, exc.message) from None
         if self.nurbs is not None:
             raise GCodeError(self.name, self.nurbs["src"].line, "G5.2 NURBS has no closing G5.3")
         if self.g6 is not None:
             self._g6_finish(None)
         if self.percent and not self.ended:
             raise GCodeError(self.name, len(lines), "program starts with '%' but has no closing '%'")
-        return Program(self.name, tuple(self.blocks))
+        return Program(self.name, tuple(self.blocks), tuple(self.warnings))
+
+    def _run_line(self, code, k, visit):
+        raw = code.lines[k]
+        src = Source(code.name, k + 1, raw, visit)
+        try:
+            self._line(src, raw, code)
+        except (_Fail, LexError, ExprError, CycleError) as exc:
+            raise GCodeError(code.name, k + 1, str(exc)) from None
+        except (GCodeError, InputError):
+            raise
+        except Exception as exc:  # a bug must still name the line
+            raise GCodeError(code.name, k + 1,
+                             f"internal error reading this line: {type(exc).__name__}: {exc}") from None
+
+    def _oword_values(self, code, k):
+        key = ("o", id(code), k)
+        ow = self._parsed.get(key)
+        try:
+            if ow is None:
+                parts, _ = split_comments(code.lines[k].strip().lstrip("/"))
+                text = squeeze(parts)
+                if text.startswith("n"):
+                    text = text.lstrip("n0123456789.")
+                ow = self._parsed[key] = parse_oword(text)
+            return ow, [evaluate(a, self.params) for a in ow.args]
+        except (LexError, ExprError) as exc:
+            raise FlowError(code.name, k + 1, str(exc)) from None
 
     def _verbatim(self, kind, src, **kw):
         self.blocks.append(Verbatim(kind, src, self.modal, **kw))
 
-    def _line(self, src: Source, raw: str):
+    def _line(self, src: Source, raw: str, code=None):
         if self.ended:
             self._verbatim("comment", src, reason="after the end of the program")
             return
@@ -384,17 +431,8 @@ class _Reader:
             self._collect_or_comment(src)
             return
         if stripped == "%":
-            if not self.seen_code and not self.percent:
-                self.percent = True
-                self.seen_code = True
-                self._verbatim("comment", src)
-                return
-            if self.percent:
-                self._check_open(src)
-                self.ended = True
-                self._verbatim("comment", src, reason="end of program ('%')")
-                return
-            raise _Fail("'%' is only allowed as the first line and to close such a program")
+            self._percent(src)
+            return
         self.seen_code = True
         if stripped[0] == "/":  # block delete: LinuxCNC's switch is off by default
             stripped = stripped[1:]
@@ -402,14 +440,71 @@ class _Reader:
             m = _FAST_RE.fullmatch(stripped.replace(" ", ""))
             if m is not None and m.group(0) and self._fast(src, m):
                 return
-        parts, comments = _split_comments(stripped)
-        words = []
-        for part in parts:
-            words.extend(_words(part))
+        words, src = self._words(src, stripped, code)
+        if words is None:
+            return
         if not words:
             self._collect_or_comment(src)
             return
         self._block(src, words)
+
+    def _percent(self, src):
+        if not self.seen_code and not self.percent:
+            self.percent = True
+            self.seen_code = True
+            self._verbatim("comment", src)
+            return
+        if self.percent:
+            self._check_open(src)
+            self.ended = True
+            self._verbatim("comment", src, reason="end of program ('%')")
+            return
+        raise _Fail("'%' is only allowed as the first line and to close such a program")
+
+    def _words(self, src, stripped, code):
+        """(words, source) of a line; words None for a line that only sets parameters."""
+        parts, _ = split_comments(stripped)
+        text = "".join("".join(parts).split()).upper()
+        if not text:
+            return [], src
+        if "#" not in text and "[" not in text and "@" not in text and "^" not in text \
+                and text[0] != "O" and _WORDS_RE.fullmatch(text):
+            words = [(a, float(t)) for a, t in _WORD_RE.findall(text)]
+            return words, src
+        if text[0] == "O":
+            raise _Fail("cannot read the O-word (o<name> or oNUMBER followed by sub, call, "
+                        "if, while, do, repeat, ...)")
+        key = (id(code), src.line)
+        st = self._parsed.get(key)
+        if st is None:
+            st = self._parsed[key] = parse_statement(text.lower())
+        ctx = self.params
+        words = [(a, evaluate(v, ctx)) for a, v in st.words]
+        if st.settings:
+            self._settings(st.settings)
+            if not words:
+                return None, src
+        if not st.plain:
+            text = " ".join(f"{a}{_num_text(v)}" for a, v in words)
+            src = Source(src.file, src.line, text, src.visit)
+        return words, src
+
+    def _settings(self, settings):
+        """Read every value first, then set (LinuxCNC: reads before writes on a line)."""
+        ctx = self.params
+        done = []
+        for (kind, target), value in settings:
+            v = evaluate(value, ctx)
+            if kind == "named":
+                done.append((kind, target, v))
+            else:
+                from .expressions import param_index
+                done.append((kind, param_index(evaluate(target, ctx)), v))
+        for kind, target, v in done:
+            if kind == "named":
+                self.params.set_named(target, v)
+            else:
+                self.params.set_num(target, v)
 
     def _collect_or_comment(self, src):
         if self.nurbs is not None:
@@ -446,9 +541,12 @@ class _Reader:
                 return False
             self.feed = f * scale
         if g is not None:
+            if self.motion != code:
+                self.cycle.initial = None
             self.motion = code
         k = self.known
-        if not (k[0] and k[1] and k[2]) or self.distance != "absolute":
+        if not (k[0] and k[1] and k[2] and self.set_axes[0] and self.set_axes[1] and self.set_axes[2]) \
+                or self.distance != "absolute" or not self.offsets.frame.identity:
             params = {}
             if xs is not None:
                 params["X"] = float(xs)
@@ -475,52 +573,7 @@ class _Reader:
 
     # -------------------------------------------------------------- general path
     def _block(self, src, words):
-        # ---- words -> codes and parameters
-        gs, ms, params = [], [], {}
-        for idx, (letter, value) in enumerate(words):
-            if letter == "G":
-                code = int(round(value * 10))
-                if abs(value * 10 - code) > 1e-6:
-                    raise _Fail(f"unknown G-code G{value}")
-                gs.append(code)
-            elif letter == "M":
-                code = int(round(value * 10))
-                if code % 10:
-                    raise _Fail(f"unknown M-code M{value}")
-                ms.append(code // 10)
-            elif letter == "N":
-                if idx != 0:
-                    raise _Fail("N word must start the line")
-            elif letter in _LETTER_REFUSED:
-                raise _Fail(_LETTER_REFUSED[letter])
-            else:
-                if letter in params:
-                    raise _Fail(f"more than one {letter} word on the line")
-                params[letter] = float(value)
-        groups = {}
-        for code in gs:
-            if code in _G_REFUSED:
-                raise _Fail(_G_REFUSED[code])
-            grp = _G_GROUP.get(code)
-            if grp is None:
-                raise _Fail(f"unsupported G-code {_gname(code)}")
-            if grp in groups:
-                raise _Fail("two G-codes from the same modal group: "
-                            f"{_gname(groups[grp])} and {_gname(code)}")
-            groups[grp] = code
-        mgroups = {}
-        for code in ms:
-            if code in _M_REFUSED:
-                raise _Fail(_M_REFUSED[code])
-            if code not in _M_GROUP:
-                raise _Fail(f"unsupported M-code M{code}")
-            grp = _M_GROUP[code][0]
-            if grp in mgroups:
-                raise _Fail(f"two M-codes from the same modal group: M{mgroups[grp]} and M{code}")
-            mgroups[grp] = code
-        if len(ms) > 4:
-            raise _Fail("more than four M words on the line")
-
+        groups, mgroups, params = _classify(words)
         # ---- multi-line splines in progress
         if self.nurbs is not None:
             self._nurbs_line(src, groups, mgroups, params)
@@ -528,12 +581,78 @@ class _Reader:
         if self.g6 is not None:
             if self._g6_line(src, groups, mgroups, params):
                 return
+        rest_reasons, after = [], []  # stop reasons before the motion; (kind, reason) after
+        f_inverse, dwell = self._before_motion(groups, mgroups, params, rest_reasons, after)
+        self._modes(src, groups, params, rest_reasons)
+        scale = self._scale()
+        has_axes = any(a in params for a in "XYZ@^")
+        motion_code = groups.get("motion")
+        nonmodal = groups.get("nonmodal")
+        if nonmodal is not None and nonmodal != 40:
+            if nonmodal in (280, 300, 530) or (motion_code is not None and motion_code != 800):
+                for_before = self._stops_before(src, rest_reasons, dwell)
+                self.blocks.extend(for_before)
+                rest_reasons, dwell = [], None
+            self._nonmodal(src, nonmodal, motion_code, params, scale, rest_reasons, after)
+            return
+        if motion_code is not None:
+            if motion_code not in C.CANNED and motion_code != self.motion:
+                self.cycle.initial = None
+            if motion_code not in C.CANNED:
+                self.cycle.motion = None
+            self.motion = None if motion_code == 800 else motion_code
+            if motion_code == 800:
+                if has_axes:
+                    raise _Fail("axis words with G80 (LinuxCNC: cannot use axis values with G80)")
+                self._emit_simple(src, None, "", rest_reasons, dwell, after)
+                return
+        if self.motion is None and has_axes:
+            raise _Fail("axis words without a motion mode (none active: start, G80 or G5.3)")
+        if not (motion_code is not None or has_axes):
+            for letter in "IJKR":
+                if letter in params:
+                    raise _Fail(f"{letter} word with no G2, G3, G5 or G5.1 to use it")
+            self._emit_simple(src, None, "", rest_reasons, dwell, after)
+            return
+        for_before = self._stops_before(src, rest_reasons, dwell)
+        self.blocks.extend(for_before)
+        self._motion(src, self.motion, params, scale, f_inverse, bool(for_before))
+        self._emit_after(src, after)
 
+    def _stops_before(self, src, rest_reasons, dwell):
+        if rest_reasons:
+            return [Verbatim("stop", src, self.modal, dwell=dwell, shares_line=True,
+                             reason=", ".join(rest_reasons))]
+        if dwell is not None:
+            return [Verbatim("dwell", src, self.modal, dwell=dwell, shares_line=True)]
+        return []
+
+    def _motion(self, src, code, params, scale, f_inverse, shared):
+        if code in C.CANNED:
+            self._cycle(src, code, params, scale)
+        elif code in (382, 383, 384, 385):
+            self._probe(src, code, params, scale, shared)
+        elif code in (0, 10):
+            for letter in "IJKR":
+                if letter in params:
+                    raise _Fail(f"{letter} word with no G2, G3, G5 or G5.1 to use it")
+            self._straight(src, code, params, scale, f_inverse, shared=shared)
+        elif code in (20, 30):
+            self._arc(src, code, params, scale, f_inverse)
+        elif code in (50, 51):
+            self._spline(src, code, params, scale, f_inverse)
+        elif code == 52:
+            self._nurbs_start(src, params, scale)
+        elif code == 53:
+            raise _Fail("G5.3 without G5.2 first")
+        elif code == 62:
+            self._g6_start(src, params, scale)
+        else:  # pragma: no cover - all motion codes handled above
+            raise _Fail(f"unsupported motion {_gname(code)}")
+
+    def _before_motion(self, groups, mgroups, params, rest_reasons, after):
+        """Feed mode, F, S, T, M codes, G4 (LinuxCNC executes them before the motion)."""
         units_before = self.units
-        before, after = [], []  # (kind, reason, dwell)
-        rest_reasons = []
-
-        # ---- feed mode, F
         fm = groups.get("feed_mode")
         if fm is not None:
             new = "inverse_time" if fm == 930 else "per_minute"
@@ -557,37 +676,35 @@ class _Reader:
         if "T" in params:
             if params["T"] < 0 or params["T"] != int(params["T"]):
                 raise _Fail("T word must be a non-negative integer")
-        for grp, code in mgroups.items():
-            kind = _M_GROUP[code][1]
+            self.next_tool = int(params["T"])
+        for code in mgroups.values():
+            kind = C.M_GROUP[code][1]
             if kind == "stop":
                 rest_reasons.append(f"M{code}")
-                if code == 6:  # LinuxCNC re-reads the machine position after a tool change
-                    self._unknown()
+                if code in (6, 61):
+                    self.tool = self.next_tool if code == 6 else int(params.get("Q", self.tool))
             elif kind == "after":
-                after.append(("stop", f"M{code}", None))
+                after.append(("stop", f"M{code}"))
         if "spindle_mode" in groups:
             rest_reasons.append(_gname(groups["spindle_mode"]))
-        nonmodal = groups.get("nonmodal")
         dwell = None
-        if nonmodal == 40:
+        if groups.get("nonmodal") == 40:
             if "P" not in params or params["P"] < 0:
                 raise _Fail("G4 dwell needs a P word >= 0 (seconds)")
             dwell = params["P"]
+        return f_inverse, dwell
 
-        # ---- modal settings (LinuxCNC order)
+    def _modes(self, src, groups, params, rest_reasons):
+        """Plane, units, tool length, work offset, path control, distance modes."""
         if "plane" in groups:
             self._set("plane", groups["plane"] // 10)
         if "units" in groups:
             self._set("units", "inch" if groups["units"] == 200 else "mm")
         scale = self._scale()
         if "tool_length" in groups:
-            rest_reasons.append(_gname(groups["tool_length"]))
-            self._unknown((2,))
+            self._tool_length(src, groups["tool_length"], params, scale)
         if "wcs" in groups:
-            name = _WCS_NAMES[groups["wcs"]]
-            if name != self.wcs:
-                self._set("wcs", name)
-                self._unknown()
+            self._select_wcs(src, groups["wcs"])
         if "control" in groups:
             c = groups["control"]
             if c == 610:
@@ -606,88 +723,47 @@ class _Reader:
             self._set("distance", "absolute" if groups["distance"] == 900 else "incremental")
         if "arc_distance" in groups:
             self._set("arc_distance", "absolute" if groups["arc_distance"] == 901 else "incremental")
+        if "retract" in groups:
+            self.retract_r = groups["retract"] == 990
 
-        has_axes = any(a in params for a in AXES)
-        motion_code = groups.get("motion")
+    def _tool_length(self, src, code, params, scale):
+        off = self.offsets
+        if code == 490:
+            new = 0.0
+        elif code == 431:
+            if "Z" not in params:
+                raise _Fail("G43.1 needs a Z word (the tool length offset)")
+            new = params["Z"] * scale
+        else:
+            h = params.get("H", float(self.tool))
+            if h != int(h) or h < 0:
+                raise _Fail("H must be a non-negative integer")
+            h = int(h)
+            length = self.tools.get(h)
+            if length is None:
+                length = 0.0
+                if h != 0:
+                    self._warn(f"tool{h}", src, f"tool {h}'s length offset is not set by the program "
+                               "(G10 L1): 0 is assumed; set it with G10 L1 P{h} Z... or use G43.1 Z")
+            new = length + (off.tool[2] if code == 432 else 0.0)
+        if new != off.tool[2]:
+            def update():
+                off.tool[2] = new
+            self.pos = off.change(self.pos, update)
 
-        # ---- group 0: passed through or computed
-        if nonmodal is not None and nonmodal != 40:
-            self._nonmodal(src, nonmodal, motion_code, params, scale, rest_reasons, after)
-            return
-
-        if motion_code is not None:
-            # G80 ends a canned cycle (opaque like the cycle: where the cycle leaves the
-            # tool is the machine's business); with no cycle active it only clears the
-            # motion mode, a plain mode change
-            in_cycle = self.motion in _CANNED
-            self.motion = None if motion_code == 800 else motion_code
-            if motion_code == 800:
-                if has_axes:
-                    raise _Fail("axis words with G80 (LinuxCNC: cannot use axis values with G80)")
-                if in_cycle:
-                    self._emit_simple(src, "opaque", "G80 (canned cycle cancel)", rest_reasons, dwell, after)
-                else:
-                    self._emit_simple(src, None, "", rest_reasons, dwell, after)
-                return
-        if self.motion is None and has_axes:
-            raise _Fail("axis words without a motion mode (none active: start, G80 or G5.3)")
-        triggers = motion_code is not None or has_axes
-        if not triggers:
-            for letter in "IJKR":
-                if letter in params:
-                    raise _Fail(f"{letter} word with no G2, G3, G5 or G5.1 to use it")
-            self._emit_simple(src, None, "", rest_reasons, dwell, after)
-            return
-
-        code = self.motion
-        # verbatim parts before the motion
-        for_before = []
-        if rest_reasons:
-            for_before.append(Verbatim("stop", src, self.modal, dwell=dwell, shares_line=True,
-                                       reason=", ".join(rest_reasons)))
-        elif dwell is not None:
-            for_before.append(Verbatim("dwell", src, self.modal, dwell=dwell, shares_line=True))
-
-        if code in _CANNED or code in (382, 383, 384, 385):
-            self.blocks.extend(for_before)
-            if code in _CANNED:
-                reason = f"canned cycle {_gname(code)}"
-                if "L" in params and (params["L"] < 1 or params["L"] != int(params["L"])):
-                    raise _Fail("L (repeat) must be a positive integer")
-            else:
-                reason = f"probing {_gname(code)}"
-            self._verbatim("opaque", src, reason=reason, shares_line=bool(for_before))
-            self._opaque_motion_positions(params, scale)
-            self._unknown()
-            self._emit_after(src, after)
-            return
-
-        if code in (0, 10):
-            for letter in "IJKR":
-                if letter in params:
-                    raise _Fail(f"{letter} word with no G2, G3, G5 or G5.1 to use it")
-            self.blocks.extend(for_before)
-            self._straight(src, code, params, scale, f_inverse, shared=bool(for_before))
-        elif code in (20, 30):
-            self.blocks.extend(for_before)
-            self._arc(src, code, params, scale, f_inverse)
-        elif code in (50, 51):
-            self.blocks.extend(for_before)
-            self._spline(src, code, params, scale, f_inverse)
-        elif code == 52:
-            self.blocks.extend(for_before)
-            self._nurbs_start(src, params, scale)
-        elif code == 53:
-            raise _Fail("G5.3 without G5.2 first")
-        elif code == 62:
-            self.blocks.extend(for_before)
-            self._g6_start(src, params, scale)
-        else:  # pragma: no cover - all motion codes handled above
-            raise _Fail(f"unsupported motion {_gname(code)}")
-        self._emit_after(src, after)
+    def _select_wcs(self, src, code):
+        name = C.WCS_NAMES[code]
+        index = C.WCS_INDEX[name]
+        off = self.offsets
+        base = 5221 + 20 * (index - 1)
+        if index != 1 and not any(base + a in self.params.values for a in range(3)):
+            self._warn(f"wcs{index}", src, f"{name}'s offsets are not set by the program: 0 is "
+                       "assumed (rs274's default); --var-file FILE sets them")
+        self.pos = off.change(self.pos, lambda: off.select(index))
+        self._set("wcs", name)
 
     def _emit_after(self, src, after):
-        for kind, reason, _ in after:
+        for kind, reason in after:
             self._verbatim(kind, src, reason=reason, shares_line=True)
             if reason in ("M2", "M30"):
                 self.ended = True
@@ -697,89 +773,178 @@ class _Reader:
         if kind is None:
             if rest_reasons or after:
                 kind = "stop"
-                reason = ", ".join(rest_reasons + [r for _, r, _ in after])
+                reason = ", ".join(rest_reasons + [r for _, r in after])
             elif dwell is not None:
                 kind = "dwell"
             else:
                 kind = "mode"
         self._verbatim(kind, src, dwell=dwell, reason=reason)
-        if any(r in ("M2", "M30") for _, r, _ in after):
+        if any(r in ("M2", "M30") for _, r in after):
             self.ended = True
 
     # -------------------------------------------------------------- group 0
     def _nonmodal(self, src, code, motion_code, params, scale, rest_reasons, after):
         name = _gname(code)
-        if code == 920:  # G92: exact
-            given = [a for a in range(3) if AXES[a] in params]
-            if not given:
-                raise _Fail("G92 needs at least one axis word")
-            for a in given:
-                self.pos[a] = params[AXES[a]] * scale
-                self.known[a] = True
-            reason = "G92 offset"
-        elif code in (921, 922, 923, 520):
-            self._unknown()
+        if code in (280, 300, 530):
+            self._home_or_machine(src, code, motion_code, params, scale)
+            self._emit_after(src, after)
+            return
+        if code == 100:
+            reason = self._g10(src, params, scale)
+        else:
+            self._offset(src, code, params, scale)
             reason = f"{name} offset"
-        elif code in (280, 300):
-            given = [a for a in range(3) if AXES[a] in params]
-            if given:
-                end, _ = self._end_point(params, scale)  # intermediate point
-                self.pos = end
-            self._unknown(given if given else (0, 1, 2))
-            reason = f"{name} move to a stored position"
+        if code == 281 or code == 301:
+            reason = f"{name} stores the position"
+        if motion_code is not None:
+            if motion_code not in C.CANNED:
+                self.cycle.motion = None
+                self.cycle.initial = None
+            self.motion = None if motion_code == 800 else motion_code
+        kind = "stop" if rest_reasons else "mode"
+        if rest_reasons:
+            reason = reason + "; " + ", ".join(rest_reasons)
+        self._verbatim(kind, src, reason=reason)
+        self._emit_after(src, after)
+
+    def _axis_values(self, params, scale) -> dict:
+        return {a: params[AXES[a]] * scale for a in range(3) if AXES[a] in params}
+
+    def _offset(self, src, code, params, scale):
+        off = self.offsets
+        values = self._axis_values(params, scale)
+        if code == 920:
+            if not values:
+                raise _Fail("G92 needs at least one axis word")
+            pos = list(self.pos)
+            self.pos = off.change(self.pos, lambda: off.g92_set(pos, values))
+            for a in values:
+                self.set_axes[a] = True
+        elif code == 520:
+            self.pos = off.change(self.pos, lambda: off.g52_set(values))
+        elif code in (921, 922):
+            self.pos = off.change(self.pos, lambda: off.g92_reset(keep_parameters=code == 922))
+        elif code == 923:
+            if not any(5211 + a in self.params.values for a in range(3)):
+                self._warn("g92.3", src, "G92.3 restores G92 offsets the program never set: 0 is "
+                           "assumed; --var-file FILE sets them (#5211-#5213)")
+            self.pos = off.change(self.pos, off.g92_restore)
         elif code in (281, 301):
-            reason = f"{name} stores a position"
-        elif code == 100:
-            r = params.get("R")
-            if r is not None and r != 0.0:
-                raise _Fail("coordinate rotation (G10 L2/L20 with R) is not supported")
-            lnum = params.get("L")
-            if lnum in (2.0, 20.0):
-                p = params.get("P", 0.0)
-                if p == 0.0 or p == _WCS_INDEX[self.wcs]:
-                    self._unknown()
-            reason = "G10 offset/table setting"
-        elif code == 530:
-            if (motion_code if motion_code is not None else self.motion) not in (0, 10):
+            off.store(5161 if code == 281 else 5181, self.pos)
+
+    def _g10(self, src, params, scale) -> str:
+        lnum = params.get("L")
+        if lnum not in (1.0, 2.0, 10.0, 11.0, 20.0):
+            raise _Fail("G10 needs L1, L2, L10, L11 or L20")
+        p = params.get("P", 0.0 if lnum in (2.0, 20.0) else None)
+        if p is None or p != int(p):
+            raise _Fail(f"G10 L{int(lnum)} needs an integer P word")
+        p = int(p)
+        values = self._axis_values(params, scale)
+        off = self.offsets
+        if lnum in (2.0, 20.0):
+            if not 0 <= p <= 9:
+                raise _Fail("G10 L2/L20: P must be 0 (active) or 1 (G54) .. 9 (G59.3)")
+            rot = params.get("R")
+            pos = list(self.pos)
+            if lnum == 2.0:
+                self.pos = off.change(self.pos, lambda: off.set_table(p, values, rot))
+            else:
+                self.pos = off.change(self.pos, lambda: off.set_table_here(p, pos, values, rot))
+            return f"G10 L{int(lnum)} coordinate system {p or off.wcs}"
+        if p < 0:
+            raise _Fail("G10 L1/L10/L11: P must be a tool number >= 0")
+        if 2 in values:
+            if lnum == 1.0:
+                self.tools[p] = values[2]
+            else:  # L10/L11: the length that makes the current point read Z
+                m = off.frame.to_machine(self.pos)
+                self.tools[p] = m[2] - off.frame.g5x[2] - off.frame.g92[2] - values[2]
+        return f"G10 L{int(lnum)} tool {p}"
+
+    def _home_or_machine(self, src, code, motion_code, params, scale):
+        """G28/G30 (through the intermediate point to the stored position) and G53 moves."""
+        off = self.offsets
+        given = [a for a in range(3) if AXES[a] in params]
+        if "@" in params or "^" in params:
+            raise _Fail(f"cannot use polar coordinates with {_gname(code)}")
+        if code == 530:
+            move = motion_code if motion_code is not None else self.motion
+            if move not in (0, 10):
                 raise _Fail("G53 (machine coordinates) is only allowed with G0 or G1")
             if motion_code is not None:
                 self.motion = motion_code
-            given = [a for a in range(3) if AXES[a] in params]
+            m = off.frame.to_machine(self.pos)
             for a in given:
-                self.pos[a] = params[AXES[a]] * scale
-            self._unknown(given)
-            reason = "G53 machine-coordinate move"
-        else:  # pragma: no cover
-            raise _Fail(f"unsupported {name}")
-        if motion_code is not None and code != 530:
+                m[a] = params[AXES[a]] * scale + off.tool[a]
+            self._straight_to(src, move, off.frame.from_machine(m), given)
+            return
+        if motion_code is not None:
             self.motion = None if motion_code == 800 else motion_code
-        if rest_reasons:
-            reason = reason + "; " + ", ".join(rest_reasons)
-        self._verbatim("opaque", src, reason=reason)
-        self._emit_after(src, after)
+        base = 5161 if code == 280 else 5181
+        end, absolute = self._end_point(params, scale)
+        self._straight_to(src, 0, end, absolute)
+        if not any(base + a in self.params.values for a in range(3)):
+            self._warn(f"home{base}", src, f"{_gname(code)} goes to the stored position "
+                       f"#{base}-#{base + 2} = 0 0 0, which the program never sets: rs274's default "
+                       "is assumed; --var-file FILE sets it")
+        stored = off.stored(base)
+        m = off.frame.to_machine(self.pos)
+        for a in (given or (0, 1, 2)):
+            m[a] = stored[a] + off.tool[a]
+        self._straight_to(src, 0, off.frame.from_machine(m), given or (0, 1, 2))
 
-    def _opaque_motion_positions(self, params, scale):
+    def _probe(self, src, code, params, scale, shared):
         end, _ = self._end_point(params, scale)
+        self._verbatim("opaque", src, reason=f"probing {_gname(code)} (stops where the probe "
+                       "touches the workpiece)", shares_line=shared)
         self.pos = end
+        self._unknown()
+
+    # -------------------------------------------------------------- canned cycles
+    def _cycle(self, src, code, params, scale):
+        if self.feed <= 0.0:
+            raise _Fail(f"{_gname(code)}: cannot feed with zero feed rate (no F given)")
+        if self.feed_mode == "inverse_time":
+            raise _Fail(f"{_gname(code)}: canned cycles cannot run under inverse time (G93)")
+        moves, final = expand_cycle(code, params, self.cycle, self.pos, self.plane,
+                                    self.distance == "incremental", self.retract_r, scale, self.units)
+        for kind, arg in moves:
+            if kind in ("rapid", "feed"):
+                self._straight_to(src, 0 if kind == "rapid" else 10, arg, (0, 1, 2))
+            elif kind == "dwell":
+                self._verbatim("dwell", src, dwell=arg, shares_line=True)
+            else:
+                self._verbatim("stop", src, reason=arg, shares_line=True)
+        if code == 880:  # the operator retracts by hand: where to, the program cannot know
+            self._verbatim("opaque", src, reason="G88 manual retract", shares_line=True)
+        self.pos = final
 
     # -------------------------------------------------------------- straight moves
+    def _straight_to(self, src, code, end, absolute):
+        self._straight_end(src, code, end, absolute, None, True)
+
     def _straight(self, src, code, params, scale, f_inverse, shared=False):
-        start = self.pos
         end, absolute = self._end_point(params, scale)
+        self._straight_end(src, code, end, absolute, f_inverse, shared)
+
+    def _straight_end(self, src, code, end, absolute, f_inverse, shared):
+        start = self.pos
         unknown = self._unknown_str()
         for a in absolute:
             self.known[a] = True
         self.pos = end
+        self._note_move(src, "rapid" if code == 0 else "line", absolute)
         if code == 0:
-            geom = Line(start, end)
+            geom = self._geom(Line(start, end))
             self.blocks.append(Motion("rapid", geom, None, src, self.modal, unknown_axes=unknown))
             return
         feed, f_inv = self._feed(f_inverse, "G1")
-        geom = Line(start, end)
+        geom = self._geom(Line(start, end))
         inv = None if f_inv is None else self._duration(f_inv, geom.length)
         if any(AXES[a] in unknown for a in absolute):
             self._verbatim("opaque", src, shares_line=shared,
-                           reason=f"feed move from an unknown position ({unknown} not known yet)")
+                           reason=f"feed move from where a probe stopped ({unknown} not known)")
             return
         self.blocks.append(Motion("line", geom, feed, src, self.modal, inverse_time=inv,
                                   unknown_axes=unknown))
@@ -806,355 +971,64 @@ class _Reader:
         rate = max(0.1, length * f_inverse)
         return 60.0 * length / rate
 
-    # -------------------------------------------------------------- arcs
-    def _arc(self, src, code, params, scale, f_inverse):
-        name = "G2" if code == 20 else "G3"
-        i, j, n = PLANES[self.plane]
-        off = "IJK"
-        has_ijk = any(c in params for c in off)
-        if "R" not in params and not has_ijk:
-            raise _Fail(f"{name}: R, I, J, K words all missing for arc")
-        if "R" in params and has_ijk:
-            raise _Fail(f"{name}: mixed radius (R) and centre (I J K) format")
-        if off[n] in params:
-            raise _Fail(f"{name}: {off[n]} word given for an arc in the {_PLANE_NAME[self.plane]} plane")
-        p = params.get("P", 1.0)
-        if p != int(p):
-            raise _Fail(f"{name}: P (turns) must be an integer")
-        turns_abs = int(p)
-        if turns_abs < 1:
-            raise _Fail(f"{name}: P (turns) must be 1 or more")
-        feed, f_inv = self._feed(f_inverse, name)
-        start = list(self.pos)
-        end, absolute = self._end_point(params, scale)
-        unknown = self._unknown_str()
-        s1, s2, e1, e2 = start[i], start[j], end[i], end[j]
-        if "R" in params:
-            if AXES[i] not in params and AXES[j] not in params:
-                raise _Fail(f"{name}: {AXES[i]} and {AXES[j]} words missing for an R arc "
-                            f"in the {_PLANE_NAME[self.plane]} plane")
-            radius = params["R"] * scale
-            if e1 == s1 and e2 == s2:
-                raise _Fail(f"{name}: current point same as end point of an R arc")
-            c1, c2 = _centre_from_r(code, s1, s2, e1, e2, radius)
-        else:
-            if self.arc_distance == "absolute":
-                for a in (i, j):
-                    if off[a] not in params:
-                        raise _Fail(f"{name}: {off[a]} word missing in absolute-centre (G90.1) arc")
-                c1 = params[off[i]] * scale
-                c2 = params[off[j]] * scale
-            else:
-                c1 = s1 + params.get(off[i], 0.0) * scale
-                c2 = s2 + params.get(off[j], 0.0) * scale
-        r0 = math.hypot(s1 - c1, s2 - c2)
-        r1 = math.hypot(e1 - c1, e2 - c2)
-        if "R" not in params:
-            if r0 < RADIUS_TOL_MM or r1 < RADIUS_TOL_MM:
-                raise _Fail(f"{name}: zero-radius arc (r1={_fmt(r0 / scale)}, r2={_fmt(r1 / scale)})")
-            abs_err = abs(r0 - r1)
-            rel_err = abs_err / max(r0, r1)
-            if abs_err > ARC_ABS_TOL_MM[self.units] and rel_err > ARC_REL_TOL:
-                u = "in" if self.units == "inch" else "mm"
-                raise _Fail(
-                    f"{name}: radius to end of arc differs from radius to start: "
-                    f"r1={_fmt(r0 / scale)} r2={_fmt(r1 / scale)} {u} "
-                    f"(|r1-r2| = {abs_err / scale:.4g} {u} exceeds "
-                    f"{ARC_ABS_TOL_MM[self.units] / scale:.4g} {u} and {ARC_REL_TOL:.1%} of the radius)")
-        for a in absolute:
-            self.known[a] = True
-        self.pos = end
-        if any(AXES[a] in unknown for a in (i, j)) or (AXES[n] in unknown and n in absolute):
-            self._verbatim("opaque", src,
-                           reason=f"arc from an unknown position ({unknown} not known yet)")
-            return
-        th0 = math.atan2(s2 - c2, s1 - c1)
-        th1 = math.atan2(e2 - c2, e1 - c1)
-        if math.hypot(e1 - s1, e2 - s2) < FULL_CIRCLE_FUZZ:
-            d = _TWO_PI if code == 30 else -_TWO_PI
-        else:
-            d = th1 - th0
-            if code == 30:
-                while d <= 0.0:
-                    d += _TWO_PI
-                while d > _TWO_PI:
-                    d -= _TWO_PI
-            else:
-                while d >= 0.0:
-                    d -= _TWO_PI
-                while d < -_TWO_PI:
-                    d += _TWO_PI
-        sign = 1 if code == 30 else -1
-        sweep = d + sign * (turns_abs - 1) * _TWO_PI
-        centre = [0.0, 0.0, 0.0]
-        centre[i], centre[j], centre[n] = c1, c2, start[n]
-        geom = Arc(start=start, end=end, center=centre, plane=self.plane, sweep=sweep,
-                   r0=r0, r1=r1, theta0=th0, turns=sign * turns_abs)
-        # LinuxCNC's find_arc_length: start radius times the sweep, with the helix rise
-        inv = self._duration(f_inv, math.hypot(r0 * sweep, end[n] - start[n]))
-        self.blocks.append(Motion("arc", geom, feed, src, self.modal, inverse_time=inv,
-                                  unknown_axes=unknown))
 
-    # -------------------------------------------------------------- G5, G5.1
-    def _spline(self, src, code, params, scale, f_inverse):
-        name = "G5" if code == 50 else "G5.1"
-        if self.plane != 17:
-            raise _Fail(f"{name}: splines must be in the XY plane (G17)")
-        if "Z" in params:
-            raise _Fail(f"{name}: splines may not have motion in Z")
-        if "R" in params or "K" in params:
-            raise _Fail(f"{name}: R and K words are not used by splines")
-        if self.feed_mode == "inverse_time":
-            # rs274 applies no F to G5/G5.1 under G93 (it keeps the last rate)
-            raise _Fail(f"{name}: splines under inverse time (G93) are not supported")
-        feed, f_inv = self._feed(f_inverse, name)
-        start = list(self.pos)
-        end, absolute = self._end_point(params, scale)
-        if code == 51:
-            if "I" not in params or "J" not in params:
-                raise _Fail("G5.1: both I and J must be given")
-            if "P" in params or "Q" in params:
-                raise _Fail("G5.1: P and Q words are not used (quadratic spline: I J only)")
-            p1 = [start[0] + params["I"] * scale, start[1] + params["J"] * scale, start[2]]
-            ctrl = [start, p1, end]
+def _classify(words):
+    """Words -> (G codes by modal group, M codes by group, other words by letter)."""
+    gs, ms, params = [], [], {}
+    for idx, (letter, value) in enumerate(words):
+        if letter == "G":
+            code = int(round(value * 10))
+            if abs(value * 10 - code) > 1e-6:
+                raise _Fail(f"unknown G-code G{value}")
+            gs.append(code)
+        elif letter == "M":
+            code = int(round(value * 10))
+            if code % 10:
+                raise _Fail(f"unknown M-code M{value}")
+            ms.append(code // 10)
+        elif letter == "N":
+            if idx != 0:
+                raise _Fail("N word must start the line")
+        elif letter in C.LETTER_REFUSED:
+            raise _Fail(C.LETTER_REFUSED[letter])
         else:
-            if ("I" in params) != ("J" in params):
-                raise _Fail("G5: give both I and J, or neither")
-            if "I" in params:
-                di, dj = params["I"] * scale, params["J"] * scale
-            else:
-                di, dj = self.g5_prev
-            if "P" not in params or "Q" not in params:
-                raise _Fail("G5: both P and Q must be given")
-            dp, dq = params["P"] * scale, params["Q"] * scale
-            ctrl = [start, [start[0] + di, start[1] + dj, start[2]],
-                    [end[0] + dp, end[1] + dq, start[2]], end]
-            self.g5_prev = (-dp, -dq)
-        unknown = self._unknown_str()
-        for a in absolute:
-            self.known[a] = True
-        self.pos = end
-        if "X" in unknown or "Y" in unknown:
-            self._verbatim("opaque", src, reason=f"spline from an unknown position ({unknown} not known yet)")
-            return
-        geom = Bezier(ctrl)
-        self.blocks.append(Motion("bezier", geom, feed, src, self.modal,
-                                  inverse_time=self._duration(f_inv, geom.length)))
-
-    # -------------------------------------------------------------- G5.2 .. G5.3
-    def _nurbs_start(self, src, params, scale):
-        if self.plane != 17:
-            raise _Fail("G5.2: NURBS must be in the XY plane (G17); jerkpost refuses them in G18/G19")
-        if self.feed_mode != "per_minute":
-            raise _Fail("G5.2: NURBS under inverse time (G93) are not supported")
-        if self.feed <= 0.0:
-            raise _Fail("G5.2: cannot make a NURBS with zero feed rate (no F given)")
-        if self._unknown_str().replace("Z", ""):
-            raise _Fail("G5.2: NURBS from an unknown position (give X and Y absolutely first)")
-        for letter in "IJKRQZ":
             if letter in params:
-                raise _Fail(f"G5.2: {letter} word is not used by NURBS")
-        has_x, has_y = "X" in params, "Y" in params
-        if has_x != has_y:
-            raise _Fail("G5.2: give both X and Y for a control point")
-        p = params.get("P")
-        start = list(self.pos)
-        self.nurbs = {"src": src, "lines": [], "start": start, "order": 3,
-                      "points": [[start[0], start[1]]],
-                      "weights": [p if (p is not None and p > 0 and not has_x) else 1.0]}
-        self._nurbs_words(params, scale, first=True)
-
-    def _nurbs_words(self, params, scale, first):
-        nb = self.nurbs
-        has_x, has_y = "X" in params, "Y" in params
-        if has_x != has_y:
-            raise _Fail("G5.2: give both X and Y for a control point")
-        if "L" in params:
-            lnum = params["L"]
-            if lnum != int(lnum):
-                raise _Fail("G5.2: L (order) must be an integer")
-            if lnum > 3:  # LinuxCNC only takes L > 3; the order is 3 otherwise
-                nb["order"] = int(lnum)
-        if has_x:
-            p = params.get("P")
-            if p is None or p <= 0:
-                raise _Fail("G5.2: every control point needs a positive weight P")
-            inc = self.distance == "incremental"
-            s = nb["start"]
-            x = params["X"] * scale + (s[0] if inc else 0.0)
-            y = params["Y"] * scale + (s[1] if inc else 0.0)
-            nb["points"].append([x, y])
-            nb["weights"].append(p)
-        elif not first and "P" in params:
-            raise _Fail("G5.2: P without X and Y is only allowed on the G5.2 line")
-
-    def _nurbs_line(self, src, groups, mgroups, params):
-        nb = self.nurbs
-        open_msg = f"inside the G5.2 NURBS started on line {nb['src'].line} (close it with G5.3 first)"
-        if mgroups:
-            raise _Fail(f"M{next(iter(mgroups.values()))} {open_msg}")
-        motion = groups.get("motion")
-        others = [g for k, g in groups.items() if k != "motion"]
-        if others:
-            raise _Fail(f"{_gname(others[0])} {open_msg}")
-        if motion == 53:
-            if params:
-                raise _Fail("G5.3 takes no other words")
-            nb["lines"].append(src)
-            self._nurbs_finish(src)
-            return
-        if motion is not None and motion != 52:
-            raise _Fail(f"{_gname(motion)} {open_msg}")
-        for letter in params:
-            if letter not in "XYPL":
-                raise _Fail(f"{letter} word {open_msg}; control point lines take X Y P [L]")
-        nb["lines"].append(src)
-        self._nurbs_words(params, self._scale(), first=False)
-
-    def _nurbs_finish(self, src):
-        nb = self.nurbs
-        self.nurbs = None
-        k = nb["order"]
-        pts = nb["points"]
-        if len(pts) < k:
-            raise _Fail(f"G5.3: a NURBS of order L = {k} needs at least {k} control points "
-                        f"(got {len(pts)})")
-        z = nb["start"][2]
-        ctrl = np.array([[x, y, z] for x, y in pts])
-        knots = np.array(nurbs_knot_vector(len(pts), k), dtype=float)
-        geom = Nurbs(ctrl, np.array(nb["weights"], dtype=float), knots, k - 1)
-        self.pos = [ctrl[-1, 0], ctrl[-1, 1], z]
-        self.known[0] = self.known[1] = True
-        self.motion = None  # LinuxCNC: motion mode none after G5.3
-        first = nb["src"]
-        self.blocks.append(Motion("nurbs", geom, self.feed / 60.0, first, self.modal,
-                                  extra_lines=tuple(nb["lines"])))
-
-    # -------------------------------------------------------------- G6.2
-    def _g6_start(self, src, params, scale):
-        if self.feed_mode != "per_minute":
-            raise _Fail("G6.2: NURBS under inverse time (G93) are not supported")
-        if self.distance != "absolute":
-            raise _Fail("G6.2: NURBS under incremental distance (G91) are not supported")
-        if self.feed <= 0.0:
-            raise _Fail("G6.2: cannot make a NURBS with zero feed rate (no F given)")
-        if "P" not in params or params["P"] != int(params["P"]) or params["P"] < 2:
-            raise _Fail("G6.2: P (order) must be an integer >= 2")
-        if "X" not in params or "Y" not in params or "K" not in params:
-            raise _Fail("G6.2: the first line needs X, Y and K (it is the first control point)")
-        if self._unknown_str():
-            raise _Fail("G6.2: NURBS from an unknown position (give X Y Z absolutely first)")
-        for letter in "IJL":
-            if letter in params:
-                raise _Fail(f"G6.2: {letter} word is not used by G6.2 NURBS")
-        self.g6 = {"src": src, "lines": [], "order": int(params["P"]), "points": [],
-                   "weights": [], "knots": [], "start": list(self.pos), "knot_only": False}
-        self._g6_point(params, scale)
-        first = self.g6["points"][0]
-        if max(abs(first[a] - self.pos[a]) for a in range(3)) > 1e-3:
-            raise _Fail("G6.2: the first control point must be the current position "
-                        f"({', '.join(_fmt(v / scale) for v in self.pos)})")
-        self.g6["points"][0] = list(self.pos)
-
-    def _g6_point(self, params, scale):
-        g6 = self.g6
-        if "X" in params or "Y" in params or "Z" in params:
-            if g6["knot_only"]:
-                raise _Fail("G6.2: control point after the closing knot lines")
-            if "K" not in params:
-                raise _Fail("G6.2: every control point line needs a knot K")
-            prev = g6["points"][-1] if g6["points"] else self.pos
-            pt = [params[AXES[a]] * scale if AXES[a] in params else prev[a] for a in range(3)]
-            w = params.get("R", 1.0)
-            if w <= 0:
-                raise _Fail("G6.2: weight R must be positive")
-            g6["points"].append(pt)
-            g6["weights"].append(w)
-            g6["knots"].append(params["K"])
-        elif "K" in params:
-            if "R" in params:
-                raise _Fail("G6.2: R (weight) without a control point")
-            g6["knot_only"] = True
-            g6["knots"].append(params["K"])
-        else:
-            raise _Fail("G6.2: a NURBS line needs X Y [Z] [R] K or a knot K")
-
-    def _g6_line(self, src, groups, mgroups, params) -> bool:
-        """Returns True when the line belonged to the open G6.2 block."""
-        g6 = self.g6
-        motion = groups.get("motion")
-        need = len(g6["points"]) + g6["order"]
-        is_cont = (motion in (None, 62) and not mgroups and len(groups) == (1 if motion else 0)
-                   and set(params) <= set("XYZRK") and "K" in params
-                   and not (motion == 62 and "P" in params))
-        if is_cont and len(g6["knots"]) < need:
-            g6["lines"].append(src)
-            self._g6_point(params, self._scale())
-            if len(g6["knots"]) == len(g6["points"]) + g6["order"] and g6["knot_only"]:
-                self._g6_finish(src)
-            return True
-        self._g6_finish(src)
-        return False
-
-    def _g6_finish(self, src):
-        g6 = self.g6
-        self.g6 = None
-        k = g6["order"]
-        n = len(g6["points"])
-        where = g6["src"].line
-        if n < k:
-            raise GCodeError(self.name, where, f"G6.2: a NURBS of order P = {k} needs at least {k} "
-                             f"control points (got {n})")
-        if len(g6["knots"]) != n + k:
-            raise GCodeError(self.name, where, f"G6.2: {n} control points of order {k} need {n + k} "
-                             f"knots; the block has {len(g6['knots'])}")
-        knots = np.array(g6["knots"], dtype=float)
-        if np.any(np.diff(knots) < 0):
-            raise GCodeError(self.name, where, "G6.2: knots must not decrease")
-        if np.any(knots[:k] != knots[0]) or np.any(knots[-k:] != knots[-1]) or knots[-1] <= knots[0]:
-            raise GCodeError(self.name, where, "G6.2: only clamped knot vectors (first and last knot "
-                             f"repeated P = {k} times) are supported")
-        ctrl = np.array(g6["points"], dtype=float)
-        geom = Nurbs(ctrl, np.array(g6["weights"]), knots, k - 1)
-        self.pos = list(ctrl[-1])
-        self.blocks.append(Motion("nurbs", geom, self.feed / 60.0, g6["src"], self.modal,
-                                  extra_lines=tuple(g6["lines"])))
+                raise _Fail(f"more than one {letter} word on the line")
+            params[letter] = float(value)
+    groups = {}
+    for code in gs:
+        if code in C.G_REFUSED:
+            raise _Fail(C.G_REFUSED[code])
+        grp = C.G_GROUP.get(code)
+        if grp is None:
+            raise _Fail(f"unsupported G-code {_gname(code)}")
+        if grp in groups:
+            raise _Fail("two G-codes from the same modal group: "
+                        f"{_gname(groups[grp])} and {_gname(code)}")
+        groups[grp] = code
+    mgroups = {}
+    for code in ms:
+        if code in C.M_REFUSED:
+            raise _Fail(C.M_REFUSED[code])
+        if code not in C.M_GROUP:
+            raise _Fail(f"unsupported M-code M{code}")
+        grp = C.M_GROUP[code][0]
+        if grp in mgroups:
+            raise _Fail(f"two M-codes from the same modal group: M{mgroups[grp]} and M{code}")
+        mgroups[grp] = code
+    if len(ms) > 4:
+        raise _Fail("more than four M words on the line")
+    return groups, mgroups, params
 
 
-_PLANE_NAME = {17: "XY", 18: "ZX", 19: "YZ"}
+def read_program(text: str, name: str = "<stdin>", options: ReadOptions | None = None,
+                 path=None) -> Program:
+    """Read G-code text; raises GCodeError("NAME:LINE: cause") on bad input.  ``path``
+    (the program's file) is where ``o<name> call`` looks for ``name.ngc`` first."""
+    return _Reader(name, options, path).run(text)
 
 
-def _centre_from_r(code, s1, s2, e1, e2, radius):
-    """Centre of an R-format arc, as LinuxCNC's arc_data_r computes it (R < 0: the long way)."""
-    abs_r = abs(radius)
-    m1, m2 = 0.5 * (e1 + s1), 0.5 * (e2 + s2)
-    half = math.hypot(m1 - e1, m2 - e2)
-    if half - abs_r > RADIUS_TOL_MM:
-        raise _Fail(f"{'G2' if code == 20 else 'G3'}: arc radius R too small to reach the end point")
-    if half / abs_r > 1.0 - 1e-12:
-        half = abs_r
-    if (code == 20 and radius > 0) or (code == 30 and radius < 0):
-        theta = math.atan2(e2 - s2, e1 - s1) - 0.5 * math.pi
-    else:
-        theta = math.atan2(e2 - s2, e1 - s1) + 0.5 * math.pi
-    turn2 = math.asin(half / abs_r)
-    offset = abs_r * math.cos(turn2)
-    return m1 + offset * math.cos(theta), m2 + offset * math.sin(theta)
-
-
-def nurbs_knot_vector(count: int, order: int) -> list[int]:
-    """LinuxCNC's G5.2 knot vector (nurbs_G5_knot_vector_creator) for ``count``
-    control points of order ``order``: clamped and uniform, integer knots."""
-    n, k = count - 1, order
-    return [0 if i < k else (i - k + 1 if i <= n else n - k + 2) for i in range(n + k + 1)]
-
-
-def read_program(text: str, name: str = "<stdin>") -> Program:
-    """Read G-code text; raises GCodeError("NAME:LINE: cause") on bad input."""
-    return _Reader(name).run(text)
-
-
-def read_file(path) -> Program:
+def read_file(path, options: ReadOptions | None = None) -> Program:
     """Read a G-code file (bytes decoded as UTF-8, else Latin-1; CRLF handled)."""
     name = str(path)
     try:
@@ -1167,4 +1041,4 @@ def read_file(path) -> Program:
         text = data.decode("latin-1")
     if text.startswith("\ufeff"):
         text = text[1:]
-    return read_program(text, name)
+    return read_program(text, name, options, path)

@@ -1,0 +1,132 @@
+"""RS274/NGC parameters as LinuxCNC keeps them.
+
+Numbered parameters #1 .. #5601 (unset ones read 0); #1 .. #30 are the arguments of a
+subroutine call and are saved and restored around it.  Local named parameters
+(``#<name>``) live in the current call frame; global ones start with an underscore
+(``#<_name>``).  Reading a named parameter that was never set is an error, as in LinuxCNC.
+
+System parameters used here (LinuxCNC's numbering):
+
+    5161-5163  G28 stored position (machine coordinates, X Y Z)
+    5181-5183  G30 stored position
+    5210       1 when G92 offsets are applied
+    5211-5213  G92 offsets
+    5220       active coordinate system, 1 (G54) .. 9 (G59.3)
+    5221-5230  G54 offsets X Y Z A B C U V W and rotation R; G55 at 5241, ... (step 20)
+    5400       tool in the spindle; 5403 its Z length offset (5401-5409 X .. W)
+    5420-5428  current position in the active system, program units (read-only)
+
+``read_var_file`` reads a LinuxCNC parameter file (the ``.var`` file: one
+``NUMBER VALUE`` pair a line).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError
+from .expressions import Context, ExprError
+
+MAX_PARAMETER = 5601
+#: parameters rs274 computes when read (never stored): current position, tool, WCS
+COMPUTED = frozenset(range(5420, 5429)) | {5220, 5400} | frozenset(range(5401, 5410))
+#: call-frame arguments
+ARGS = range(1, 31)
+
+
+@dataclass
+class Frame:
+    """One subroutine call level: saved #1 .. #30 of the caller and local names."""
+
+    saved_args: dict = field(default_factory=dict)
+    local: dict = field(default_factory=dict)
+
+
+class Parameters(Context):
+    """The parameter store; ``computed`` answers the read-only system parameters and
+    the predefined named ones (``#<_x>``, ``#<_metric>`` ...)."""
+
+    def __init__(self, initial: dict[int, float] | None = None):
+        self.values: dict[int, float] = dict(initial or {})
+        self.globals: dict[str, float] = {}
+        self.frames: list[Frame] = [Frame()]
+        self.computed_num = None  # callable(index) -> float | None
+        self.computed_named = None  # callable(name) -> float | None
+
+    # ------------------------------------------------------------ reads
+    def num(self, index: int) -> float:
+        if index in COMPUTED and self.computed_num is not None:
+            v = self.computed_num(index)
+            if v is not None:
+                return v
+        return self.values.get(index, 0.0)
+
+    def named(self, name: str) -> float:
+        if name.startswith("_"):
+            v = self.globals.get(name)
+            if v is None and self.computed_named is not None:
+                v = self.computed_named(name)
+        else:
+            v = self.frames[-1].local.get(name)
+        if v is None:
+            raise ExprError(f"named parameter #<{name}> is not defined")
+        return v
+
+    def exists(self, name: str) -> bool:
+        try:
+            self.named(name)
+        except ExprError:
+            return False
+        return True
+
+    # ------------------------------------------------------------ writes
+    def set_num(self, index: int, value: float):
+        self.values[index] = value
+
+    def set_named(self, name: str, value: float):
+        if name.startswith("_"):
+            self.globals[name] = value
+        else:
+            self.frames[-1].local[name] = value
+
+    # ------------------------------------------------------------ calls
+    def push(self, args: list[float]):
+        """Enter a subroutine: save #1 .. #30, set them to ``args`` (rest 0)."""
+        saved = {i: self.values.get(i, 0.0) for i in ARGS}
+        self.frames.append(Frame(saved_args=saved))
+        for i in ARGS:
+            self.values[i] = args[i - 1] if i <= len(args) else 0.0
+
+    def pop(self):
+        frame = self.frames.pop()
+        self.values.update(frame.saved_args)
+
+    @property
+    def depth(self) -> int:
+        return len(self.frames) - 1
+
+
+def read_var_file(path) -> dict[int, float]:
+    """A LinuxCNC ``.var`` file -> {number: value}; blank lines and lines starting with
+    a non-digit are skipped, as LinuxCNC's reader does; a bad number line is an error
+    naming the line."""
+    name = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise InputError(name, None, f"cannot read the parameter file: {exc.strerror or exc}") from None
+    out: dict[int, float] = {}
+    for number, line in enumerate(text.splitlines(), start=1):
+        parts = line.split()
+        if not parts or not parts[0][0].isdigit():
+            continue
+        try:
+            index = int(parts[0])
+            value = float(parts[1])
+        except (ValueError, IndexError):
+            raise InputError(name, number, "a parameter line must be 'NUMBER VALUE'") from None
+        if not 1 <= index <= MAX_PARAMETER:
+            raise InputError(name, number, f"parameter number {index} out of range (1 .. {MAX_PARAMETER})")
+        out[index] = value
+    return out
