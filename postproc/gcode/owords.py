@@ -324,8 +324,8 @@ class Executor:
         path = find_sub_file(label, self.main_path, self.search)
         if path is None:
             dirs = ([str(self.main_path.parent)] if self.main_path is not None else []) + list(self.search)
-            where = (f"no {label[1:-1]}.ngc in {', '.join(dirs)}" if dirs and label.startswith("<")
-                     else "no file to look in")
+            where = (f"no {label[1:-1]}.ngc in {', '.join(dirs) or 'any folder'}"
+                     if label.startswith("<") else "numbered subroutines are not searched in files")
             code.fail(k, f"o{label} call: subroutine not defined in the program and {where} "
                          "(--subroutine-path DIR adds a folder)")
         try:

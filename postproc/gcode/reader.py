@@ -397,7 +397,11 @@ class _Reader(SplineBlocks, ArcBlocks):
         src = Source(code.name, k + 1, raw, visit)
         try:
             self._line(src, raw, code)
-        except (_Fail, LexError, ExprError, CycleError) as exc:
+        except LexError as exc:
+            msg = str(exc)
+            raise GCodeError(code.name, k + 1, msg if msg.startswith("cannot read")
+                             else f"cannot read the line: {msg}") from None
+        except (_Fail, ExprError, CycleError) as exc:
             raise GCodeError(code.name, k + 1, str(exc)) from None
         except (GCodeError, InputError):
             raise

@@ -128,53 +128,69 @@ def test_path_modes_and_wcs():
     assert p.motions[0].modal.wcs == "G55" and p.blocks[-1].modal.wcs == "G59.3"
 
 
-# ------------------------------------------------------------------ unknown positions
-def test_unknown_start_and_opaque_feed_moves():
+# ------------------------------------------------------------------ positions and offsets
+def test_start_is_rs274s_with_one_warning():
     p = read_program("G21\nG0 Z5\nG1 X1 F100\nG0 X0 Y0\nG1 X2\n", "u.ngc")
-    first = p.motions[0]
-    assert first.kind == "rapid" and first.unknown_axes == "XYZ"
-    assert isinstance(p.blocks[2], Verbatim) and p.blocks[2].kind == "opaque"
-    assert "unknown position" in p.blocks[2].reason
-    # X became known with the (opaque) G1 X1, Z with G0 Z5; Y only with G0 X0 Y0
-    assert p.motions[1].unknown_axes == "Y"
-    assert p.motions[2].kind == "line" and p.motions[2].unknown_axes == ""
+    assert all(m.unknown_axes == "" for m in p.motions)
+    assert [m.kind for m in p.motions] == ["rapid", "line", "rapid", "line"]
+    assert list(p.motions[1].start) == [0.0, 0.0, 5.0]
+    assert len(p.warnings) == 1 and p.warnings[0].startswith("u.ngc:3: ")
+    assert "--start X Y Z" in p.warnings[0] and "X0 Y0" in p.warnings[0]
+    p = read_program("G21\nG0 X0 Y0 Z5\nG1 X1 F100\n", "u.ngc")
+    assert p.warnings == ()
+    opts = gr.ReadOptions(start=(1.0, 2.0, 3.0))
+    p = read_program("G21\nG1 X5 F100\n", "u.ngc", opts)
+    assert list(p.motions[0].start) == [1.0, 2.0, 3.0] and p.warnings == ()
 
 
-def test_incremental_move_from_unknown_keeps_shape():
+def test_incremental_move_from_the_start():
     p = read_program("G21 G91\nG1 X1 F100\n", "u.ngc")
     m = p.motions[0]
-    assert m.kind == "line" and m.unknown_axes == "XYZ" and m.geometry.length == 1.0
+    assert m.kind == "line" and m.unknown_axes == "" and m.geometry.length == 1.0
+    assert list(m.end) == [1.0, 0.0, 0.0]
 
 
-@pytest.mark.parametrize("block,axes", [("G28", "XYZ"), ("G30 Z5", "Z"), ("G53 G0 Z0", "Z"),
-                                        ("G92.1", "XYZ"), ("G10 L2 P1 X1", "XYZ"),
-                                        ("G10 L2 P2 X1", ""), ("G55", "XYZ"), ("G54", ""),
-                                        ("G43 H1", "Z"), ("G38.2 Z-5 F10", "XYZ"),
-                                        ("G81 X1 Y1 Z-1 R1 F10", "XYZ")])
-def test_blocks_that_lose_the_position(block, axes):
+@pytest.mark.parametrize("block", ["G28", "G30 Z5", "G53 G0 Z0", "G92.1", "G10 L2 P1 X1",
+                                   "G10 L2 P2 X1", "G55", "G54", "G43 H1", "G81 X1 Y1 Z-1 R1 F10"])
+def test_blocks_that_keep_the_position_known(block):
     p = read_program(HEAD + block + "\nG0 X0\nG80\n", "o.ngc")
+    assert not p.opaque
     rapid = [m for m in p.motions if m.source.line == 4][0]
-    assert set(rapid.unknown_axes) == set(axes)
+    assert rapid.unknown_axes == ""
+
+
+def test_probing_loses_the_position():
+    p = read_program(HEAD + "G38.2 Z-5 F10\nG0 X0\nG1 Z1\nG91 G1 X1\n", "o.ngc")
+    assert [b.source.line for b in p.opaque] == [3, 5]
+    assert [m.unknown_axes for m in p.motions if m.source.line > 3] == ["XYZ", "Y"]
 
 
 def test_g92_sets_position_exactly():
     p = read_program("G21\nG92 X0 Y0 Z0\nG1 X10 F60\n", "g.ngc")
-    assert p.blocks[1].kind == "opaque" and p.motions[0].kind == "line"
+    assert p.blocks[1].kind == "mode" and p.motions[0].kind == "line"
     assert p.motions[0].unknown_axes == "" and p.motions[0].geometry.length == 10.0
 
 
-def test_opaque_blocks_pass_through():
+def test_offsets_move_the_machine_not_the_program():
+    text = HEAD + "G0 X1 Y1 Z1\nG92 X0 Y0\nG1 X1 F60\nG10 L2 P1 X10 R90\nG1 X1 Y0\nG53 G0 X0 Y0\n"
+    p = read_program(text, "g.ngc")
+    ends = [list(map(float, m.end)) for m in p.motions]
+    assert ends[1] == [2.0, 1.0, 1.0]  # G92 shifted the program, the machine went on
+    # machine = rotate(program + G92) + G54: (1, 0) + (1, 1) turned 90 deg, + (10, 0)
+    assert ends[2] == pytest.approx([9.0, 2.0, 1.0])
+    assert ends[3] == pytest.approx([0.0, 0.0, 1.0], abs=1e-12)  # G53: machine coordinates
+
+
+def test_opaque_blocks_are_only_probing():
     text = HEAD + ("G81 X1 Y1 Z-1 R1 F100\nX2\nG80\nG0 X0 Y0 Z0\nG28\nG30\nG28.1\nG53 G0 Z0\n"
                    "G92 X0\nG92.1\nG10 L2 P1 X0\nG38.2 Z-1 F10\nG73 X1 Y1 Z-1 R1 Q0.5\nG80\n")
     p = read_program(text, "o.ngc")
-    opaque = [b.source.line for b in p.blocks if isinstance(b, Verbatim) and b.kind == "opaque"]
-    assert opaque == [3, 4, 5, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16]
-    assert all(b.needs_rest for b in p.blocks if isinstance(b, Verbatim) and b.kind == "opaque")
+    assert [b.source.line for b in p.opaque] == [14]
 
 
 # ------------------------------------------------------------------ mixed M S T lines
 def test_mixed_words_follow_linuxcnc_execution_order():
-    # incremental: after M6 LinuxCNC re-reads the position, so the move's start is unknown
+    # after M6 the position is where the program left it (rs274)
     p = read_program(HEAD + "G91 G1 X1 F100 S1000 T2 M6 M3 M8 M2\n", "m.ngc")
     tail = p.blocks[-3:]
     assert [type(b).__name__ for b in tail] == ["Verbatim", "Motion", "Verbatim"]
@@ -182,9 +198,9 @@ def test_mixed_words_follow_linuxcnc_execution_order():
     assert before.kind == "stop" and before.shares_line and "M6" in before.reason and "M3" in before.reason
     assert after.kind == "stop" and after.reason == "M2" and after.shares_line
     assert before.source == mot.source == after.source
-    assert mot.unknown_axes == "XYZ"
-    p = read_program(HEAD + "G1 X1 F100 M6\n", "m.ngc")  # absolute after M6: opaque
-    assert p.blocks[-1].kind == "opaque" and p.blocks[-2].kind == "stop"
+    assert mot.unknown_axes == ""
+    p = read_program(HEAD + "G1 X1 F100 M6\n", "m.ngc")
+    assert p.blocks[-1].kind == "line" and p.blocks[-2].kind == "stop"
 
 
 def test_verbatim_kinds():
@@ -403,18 +419,32 @@ def test_nurbs_rejects_bad_data():
 
 # ------------------------------------------------------------------ refusals
 REFUSALS = [
-    ("#1 = 5", "#parameters"),
-    ("G1 X#1 F10", "#parameters"),
-    ("G1 X#<safe> F10", "#parameters"),
-    ("G1 X[1+2] F10", "[expressions]"),
-    ("o100 sub", "O-word"),
-    ("O100 call", "O-word"),
+    ("G1 X#<safe> F10", "named parameter #<safe> is not defined"),
+    ("G1 X[1+FOO[2]] F10", "unknown function"),
+    ("G1 X[1/0] F10", "divide by zero"),
+    ("#1 = 0\nG1 X[2/#1] F10", "divide by zero"),
+    ("G1 X[SQRT[-1]] F10", "negative argument to SQRT"),
+    ("G1 X[ACOS[2]] F10", "ACOS out of range"),
+    ("G1 X[LN[0]] F10", "LN"),
+    ("G1 X[[-2]**0.5] F10", "negative number to a non-integer power"),
+    ("#6000 = 1", "out of range"),
+    ("G1 X[1+2 F10", "missing ']'"),
+    ("o100 if [1]\nG0 X1", "o100 if is never closed"),
+    ("o<s> sub\nG0 X1", "o<s> sub is never closed"),
+    ("o100 endif", "without a matching"),
+    ("o<nowhere> call", "no nowhere.ngc"),
+    ("o100 call", "subroutine not defined"),
+    ("o<r> sub\no<r> call\no<r> endsub\no<r> call", "nested calls"),
+    ("O100 frobnicate", "cannot read the O-word"),
     ("M98 P100", "M98"),
     ("M99", "M99"),
     ("G41 G1 X1 F10", "cutter radius compensation (G41)"),
     ("G42 G1 X1 F10", "cutter radius compensation (G42)"),
-    ("G68 X0 Y0 R30", "coordinate rotation (G68)"),
-    ("G10 L2 P1 R30", "coordinate rotation"),
+    ("G68 X0 Y0 R30", "coordinate rotation G68"),
+    ("G10 L2 P1 R30\nG18 G2 X1 Z1 I1 F10", "under a coordinate rotation"),
+    ("G84 X1 Y1 Z-1 R1 F10", "tapping cycle G84"),
+    ("G76 P0.05 Z-1 I-0.07 J0.01 K0.1", "threading cycle G76"),
+    ("G1 @1 X1 F10", "polar coordinates"),
     ("G16", "polar coordinates"),
     ("G15", "polar coordinates"),
     ("G1 X1 A5 F10", "axis A"),
@@ -436,8 +466,8 @@ REFUSALS = [
     ("G1 X1 @ F10", "cannot read"),
     ("G1 X- F10", "cannot read"),
     ("5 G1 X1", "cannot read"),
-    ("G64.05 X1", "cannot read"),  # pygcode alone would read G64.0 and drop the 5
-    ("G1 X1 T1.5", "cannot read"),
+    ("G64.05 X1", "unknown G-code G64.05"),  # pygcode alone would read G64.0 and drop the 5
+    ("G1 X1 T1.5", "T word must be"),
     ("G1 X1 (open F10", "unclosed comment"),
     ("G1 X1 (a (b) c) F10", "nested comment"),
     ("G1 X1 G0 Y1", "same modal group"),
@@ -482,6 +512,18 @@ REFUSALS = [
     ("G1 X1 F-5", "negative F"),
     ("%", "'%'"),
 ]
+
+
+def test_runaway_loop_is_an_error_naming_its_line(monkeypatch):
+    import jerkpost.postproc.gcode.owords as ow
+
+    monkeypatch.setattr(ow, "LOOP_BUDGET", 1000)
+    for loop in ("o1 while [1]\nG0 X1\no1 endwhile", "o1 do\n#1 = 1\no1 while [#1]",
+                 "o1 repeat [5000]\no1 endrepeat"):
+        with pytest.raises(GCodeError, match=r"^l\.ngc:3: o1 loop did not end within 1,000 passes"):
+            read_program(HEAD + loop + "\nM2\n", "l.ngc")
+    p = read_program(HEAD + "o1 repeat [1000]\no1 endrepeat\nM2\n", "l.ngc")
+    assert p.blocks[-1].reason == "M2"
 
 
 @pytest.mark.parametrize("text,cause", REFUSALS, ids=[r[0] for r in REFUSALS])
@@ -582,26 +624,28 @@ def test_fast_path_is_taken(monkeypatch):
     assert calls.count(True) >= 3
 
 
-@pytest.mark.parametrize("cycle", ["G73 X1 Y1 Z-1 R1 Q0.5", "G76 P0.05 Z-1 I-0.07 J0.01 K0.1",
-                                   "G81 X1 Y1 Z-1 R1", "G82 X1 Y1 Z-1 R1 P1", "G83 X1 Y1 Z-1 R1 Q0.5",
-                                   "G84 X1 Y1 Z-1 R1", "G85 X1 Y1 Z-1 R1", "G86 X1 Y1 Z-1 R1 P1",
-                                   "G87 X1 Y1 Z-1 R1 I1 J1 K1", "G88 X1 Y1 Z-1 R1 P1",
-                                   "G89 X1 Y1 Z-1 R1 P1"])
-def test_every_canned_cycle_is_opaque_and_modal(cycle):
-    p = read_program(HEAD + "F100\n" + cycle + "\nX5\nG80\n", "c.ngc")
-    kinds = [(b.source.line, b.kind) for b in p.blocks if isinstance(b, Verbatim)]
-    assert (4, "opaque") in kinds and (5, "opaque") in kinds and (6, "opaque") in kinds
-    assert not [m for m in p.motions if m.source.line >= 4]
+@pytest.mark.parametrize("cycle", ["G73 X1 Y1 Z-1 R1 Q0.5", "G81 X1 Y1 Z-1 R1", "G82 X1 Y1 Z-1 R1 P1",
+                                   "G83 X1 Y1 Z-1 R1 Q0.5", "G85 X1 Y1 Z-1 R1", "G86 X1 Y1 Z-1 R1 P1",
+                                   "G87 X1 Y1 Z-1 R1 I1 J1 K1", "G89 X1 Y1 Z-1 R1 P1"])
+def test_every_canned_cycle_becomes_moves_and_is_modal(cycle):
+    p = read_program(HEAD + "G0 Z5\nF100\n" + cycle + "\nX5\nG80\n", "c.ngc")
+    assert not p.opaque
+    for line in (5, 6):
+        kinds = [m.kind for m in p.motions if m.source.line == line]
+        assert "rapid" in kinds and "line" in kinds
+    hole2 = [m for m in p.motions if m.source.line == 6]
+    assert hole2[0].end[0] == 5.0 and hole2[-1].end[2] == 5.0  # back to the initial level (G98)
+    assert min(m.end[2] for m in hole2) == -1.0
 
 
 def test_g80_without_a_cycle_is_a_mode_change():
     """G80 on a setup line (as CAM headers write it) clears the motion mode and is
-    not opaque: the program stays streamable.  After a cycle it stays opaque; with
-    axis words it is an error, as in LinuxCNC."""
+    not opaque: the program stays streamable.  With axis words it is an error, as in
+    LinuxCNC."""
     p = read_program(HEAD + "G17 G90 G21 G40 G80 G64 P0.1\nG0 X0 Y0\nG1 X1 F100\n", "g.ngc")
     assert not [b for b in p.blocks if isinstance(b, Verbatim) and b.kind == "opaque"]
     assert [m.kind for m in p.motions] == ["rapid", "rapid", "line"]
     p = read_program(HEAD + "G81 X1 Y1 Z-1 R1 F100\nG80\n", "g.ngc")
-    assert [b.source.line for b in p.blocks if isinstance(b, Verbatim) and b.kind == "opaque"] == [3, 4]
+    assert not p.opaque
     with pytest.raises(GCodeError, match=r"g\.ngc:3: axis words with G80"):
         read_program(HEAD + "G80 X1\n", "g.ngc")
