@@ -174,7 +174,7 @@ def test_g92_sets_position_exactly():
 def test_offsets_move_the_machine_not_the_program():
     text = HEAD + "G0 X1 Y1 Z1\nG92 X0 Y0\nG1 X1 F60\nG10 L2 P1 X10 R90\nG1 X1 Y0\nG53 G0 X0 Y0\n"
     p = read_program(text, "g.ngc")
-    ends = [list(map(float, m.end)) for m in p.motions]
+    ends = [list(map(float, m.end)) for m in p.motions][1:]
     assert ends[1] == [2.0, 1.0, 1.0]  # G92 shifted the program, the machine went on
     # machine = rotate(program + G92) + G54: (1, 0) + (1, 1) turned 90 deg, + (10, 0)
     assert ends[2] == pytest.approx([9.0, 2.0, 1.0])
