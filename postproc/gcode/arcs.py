@@ -79,7 +79,8 @@ class ArcBlocks:
             raise _Fail(f"{name}: P (turns) must be 1 or more")
         s1, s2, e1, e2 = start[i], start[j], end[i], end[j]
         if "R" in params:
-            if AXES[i] not in params and AXES[j] not in params:
+            polar = self.plane == 17 and ("@" in params or "^" in params)
+            if AXES[i] not in params and AXES[j] not in params and not polar:
                 raise _Fail(f"{name}: {AXES[i]} and {AXES[j]} words missing for an R arc "
                             f"in the {_PLANE_NAME[self.plane]} plane")
             radius = params["R"] * scale

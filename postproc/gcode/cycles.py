@@ -28,7 +28,7 @@ PECK_CLEARANCE = {"mm": 0.254, "inch": 0.254}
 
 #: in-plane axes and the drilling axis of each plane: (first, second, normal)
 CYCLE_AXES = {17: (0, 1, 2), 18: (2, 0, 1), 19: (1, 2, 0)}
-_DWELL = {82, 86, 88, 89}
+_DWELL = {820, 860, 880, 890}
 
 
 class CycleError(Exception):

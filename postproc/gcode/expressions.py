@@ -15,8 +15,9 @@ bracketed expression.  Inside brackets, binary operators with LinuxCNC's precede
 
 Semantics (interp_execute.cc ``execute_binary1/2``, ``execute_unary``):
 ``/`` by zero is an error; ``MOD`` is C's fmod made non-negative by adding |b|;
-``a ** b`` with a < 0 and b not an integer is an error; EQ/NE/LE/GE compare with the
-tolerance 1e-6 (TOLERANCE_EQUAL), LT/GT exactly; AND/OR/XOR give 1.0 or 0.0 with any
+``a ** b`` with a < 0 and b not an integer is an error; EQ/NE compare with the
+tolerance 1e-6 (TOLERANCE_EQUAL), LT/LE/GT/GE exactly (rs274 2.9, measured: the
+LinuxCNC source of today also lets LE/GE within the tolerance); AND/OR/XOR give 1.0 or 0.0 with any
 non-zero value true.  Trigonometry is in degrees, computed in C long double as LinuxCNC
 does (``x * M_PIl / 180``); numpy's ``longdouble`` is the same 80-bit type on x86-64, so
 edge values such as ``FIX[SIN[30] * 2]`` come out as rs274 prints them.  ROUND rounds
@@ -145,8 +146,8 @@ BINARY: dict[str, tuple[int, Callable[[float, float], float]]] = {
     "-": (4, lambda a, b: a - b),
     "eq": (3, lambda a, b: 1.0 if abs(a - b) < TOLERANCE_EQUAL else 0.0),
     "ne": (3, lambda a, b: 1.0 if abs(a - b) >= TOLERANCE_EQUAL else 0.0),
-    "le": (3, lambda a, b: 1.0 if abs(a - b) < TOLERANCE_EQUAL or a <= b else 0.0),
-    "ge": (3, lambda a, b: 1.0 if abs(a - b) < TOLERANCE_EQUAL or a >= b else 0.0),
+    "le": (3, lambda a, b: 1.0 if a <= b else 0.0),
+    "ge": (3, lambda a, b: 1.0 if a >= b else 0.0),
     "lt": (3, lambda a, b: 1.0 if a < b else 0.0),
     "gt": (3, lambda a, b: 1.0 if a > b else 0.0),
     "and": (2, lambda a, b: 0.0 if a == 0.0 or b == 0.0 else 1.0),

@@ -20,6 +20,7 @@ nested calls.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -185,6 +186,7 @@ class Executor:
         self.params, self.line, self.evaluate, self.ended = params, line, evaluate, ended
         self.files: dict = {}
         self.visits: dict = {}
+        self.doing_break = self.doing_continue = False
 
     def run(self):
         stack = self.stack
@@ -263,48 +265,75 @@ class Executor:
         call.repeats.pop(start, None)
         call.pc = code.loop_end[start] + 1
 
+    def _forward(self, call, code, start):
+        self._count(call, code, start)
+        call.pc = start + 1
+
     def _loop(self, call, code, k, kw):
         if kw == "while" and k in code.loop_of:  # closing while of a do loop
-            start = code.loop_of[k]
-            if self._cond(code, k):
-                self._count(call, code, start)
-                call.pc = start + 1
-            else:
-                self._exit_loop(call, code, start)
+            self._do_end(call, code, code.loop_of[k])
         elif kw == "while":
             if self._cond(code, k):
-                self._count(call, code, k)
-                call.pc = k + 1
+                self._forward(call, code, k)
             else:
-                self._exit_loop(call, code, k)
-        elif kw == "endwhile":
-            call.pc = code.loop_of[k]
+                self._end_skipped(call, code, k)
+        elif kw in ("endwhile", "endrepeat"):
+            call.pc = code.loop_of[k]  # back to the loop's first line
         elif kw == "do":
-            self._count(call, code, k)
-            call.pc = k + 1
+            self._forward(call, code, k)
         elif kw == "repeat":
+            self._repeat(call, code, k)
+        else:
+            self._break_continue(call, code, k, kw)
+
+    def _break_continue(self, call, code, k, kw):
+        """LinuxCNC skips to the loop's last line and marks the jump in two flags of the
+        interpreter (doing_break, doing_continue) that only some paths clear: a break
+        out of a while loop makes the NEXT do-while loop stop after one pass, and a
+        continue in a do loop makes the next skipped while/repeat end loop back once
+        more (interp_o_word.cc).  rs274 does so, and so does jerkpost."""
+        start = code.loop_of[k]
+        skw = code.owords[start][1]
+        if skw not in ("while", "do"):
+            code.fail(k, f"o{code.owords[k][0]} {kw}: no matching while/do loop (LinuxCNC "
+                         "allows break and continue only in while and do loops)")
+        if kw == "break":
+            self.doing_break = True
+        else:
+            self.doing_continue = True
+        if skw == "do":
+            self._do_end(call, code, start)
+        else:
+            self._end_skipped(call, code, start)
+
+    def _do_end(self, call, code, start):
+        if self._cond(code, code.loop_end[start]) and not self.doing_break:
+            self._forward(call, code, start)
+        else:
+            self.doing_break = False
+            self._exit_loop(call, code, start)
+
+    def _end_skipped(self, call, code, start):
+        """The loop's endwhile/endrepeat reached by skipping."""
+        if self.doing_continue:
+            self.doing_continue = False
+            call.pc = start
+        else:
+            self._exit_loop(call, code, start)
+
+    def _repeat(self, call, code, k):
+        left = call.repeats.get(k)
+        if left is None:
             ow, args = self.evaluate(code, k)
             if len(args) != 1:
                 code.fail(k, f"o{ow.label} repeat needs one [count]")
-            call.repeats[k] = int(round(args[0]))
-            self._next_repeat(call, code, k)
-        elif kw == "endrepeat":
-            self._next_repeat(call, code, code.loop_of[k])
-        elif kw == "break":
-            self._exit_loop(call, code, code.loop_of[k])
-        elif kw == "continue":
-            start = code.loop_of[k]
-            skw = code.owords[start][1]
-            call.pc = start if skw == "while" else code.loop_end[start]
-
-    def _next_repeat(self, call, code, start):
-        left = call.repeats.get(start, 0)
-        if left <= 0:
-            self._exit_loop(call, code, start)
-            return
-        call.repeats[start] = left - 1
-        self._count(call, code, start)
-        call.pc = start + 1
+            left = int(math.floor(args[0] + 0.5))
+        if left > 0:
+            call.repeats[k] = left - 1
+            self._forward(call, code, k)
+        else:
+            call.repeats.pop(k, None)
+            self._end_skipped(call, code, k)
 
     # ------------------------------------------------------------ calls
     def _call(self, call, code, k):

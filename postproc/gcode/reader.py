@@ -217,6 +217,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.cycle = CycleState()
         self.tools: dict = {}  # tool number -> Z length offset (mm), from G10 L1/L10
         self.tool = 0  # in the spindle
+        self.spindle = None  # "cw", "ccw" or None (stopped)
         self.next_tool = 0
         # open multi-line splines
         self.nurbs = None
@@ -685,6 +686,8 @@ class _Reader(SplineBlocks, ArcBlocks):
             kind = C.M_GROUP[code][1]
             if kind == "stop":
                 rest_reasons.append(f"M{code}")
+                if code in (3, 4, 5):
+                    self.spindle = {3: "cw", 4: "ccw", 5: None}[code]
                 if code in (6, 61):
                     self.tool = self.next_tool if code == 6 else int(params.get("Q", self.tool))
             elif kind == "after":
@@ -737,7 +740,9 @@ class _Reader(SplineBlocks, ArcBlocks):
         elif code == 431:
             if "Z" not in params:
                 raise _Fail("G43.1 needs a Z word (the tool length offset)")
-            new = params["Z"] * scale
+            new = params.pop("Z") * scale  # the Z word is the offset, not a move
+            params.pop("X", None)
+            params.pop("Y", None)
         else:
             h = params.get("H", float(self.tool))
             if h != int(h) or h < 0:
@@ -911,8 +916,19 @@ class _Reader(SplineBlocks, ArcBlocks):
             raise _Fail(f"{_gname(code)}: cannot feed with zero feed rate (no F given)")
         if self.feed_mode == "inverse_time":
             raise _Fail(f"{_gname(code)}: canned cycles cannot run under inverse time (G93)")
+        if code in (860, 870, 880) and self.spindle is None:
+            raise _Fail(f"{_gname(code)}: the spindle is not turning (M3 or M4 first)")
         moves, final = expand_cycle(code, params, self.cycle, self.pos, self.plane,
                                     self.distance == "incremental", self.retract_r, scale, self.units)
+        path_mode = self.path_mode  # LinuxCNC runs a cycle in exact path mode (G61)
+        self._set("path_mode", "exact_path")
+        self._cycle_moves(src, moves)
+        self._set("path_mode", path_mode)
+        if code == 880:  # the operator retracts by hand: where to, the program cannot know
+            self._verbatim("opaque", src, reason="G88 manual retract", shares_line=True)
+        self.pos = final
+
+    def _cycle_moves(self, src, moves):
         for kind, arg in moves:
             if kind in ("rapid", "feed"):
                 self._straight_to(src, 0 if kind == "rapid" else 10, arg, (0, 1, 2))
@@ -920,9 +936,6 @@ class _Reader(SplineBlocks, ArcBlocks):
                 self._verbatim("dwell", src, dwell=arg, shares_line=True)
             else:
                 self._verbatim("stop", src, reason=arg, shares_line=True)
-        if code == 880:  # the operator retracts by hand: where to, the program cannot know
-            self._verbatim("opaque", src, reason="G88 manual retract", shares_line=True)
-        self.pos = final
 
     # -------------------------------------------------------------- straight moves
     def _straight_to(self, src, code, end, absolute):

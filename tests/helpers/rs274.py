@@ -5,7 +5,15 @@ a polyline (:func:`canonical_path`) to compare two programs' paths.
 To tie every canonical command to a source line, each line is given an ``N`` word equal
 to its line number (after a block-delete ``/``; blank and ``%`` lines are left alone);
 rs274 prints the N word of the block beside each command.  Its numbers have 4 decimals
-in the program's units (USE_LENGTH_UNITS says which).
+in the program's units (USE_LENGTH_UNITS says which).  Subroutine files (``files``) are
+written beside the program with their lines numbered from ``SUB_LINE_BASE * k``.
+
+rs274 prints PROGRAM coordinates and the offsets as separate commands (SET_G5X_OFFSET,
+SET_G92_OFFSET, SET_XY_ROTATION, USE_TOOL_LENGTH_OFFSET); each command here carries the
+frame in force, and :func:`compare` maps rs274's points to machine coordinates
+(machine = rotate(program + g92) + g5x + tool), which is where jerkpost's geometry is.
+A ``var_file`` is copied beside the program (rs274 rewrites it at the end) and read by
+``rs274 -v``; standalone rs274 reads its lengths as inches.
 """
 
 from __future__ import annotations
@@ -33,13 +41,16 @@ TOL = 0.5e-4 + 1e-9
 #: executing everything; jerkpost reads such programs (documented in gcode_reader)
 END_WARNING = "File ended with no percent sign or program end"
 
-_CMD = re.compile(r"^\s*\d+\s+N(\S+)\s+([A-Z0-9_]+)\((.*)\)\s*$")
+_CMD = re.compile(r"^\s*\d+\s+N(\d+|\.+)\s*([A-Z][A-Z0-9_]*)\((.*)\)\s*$")
+#: N numbers of the k-th subroutine file start at SUB_LINE_BASE * k
+SUB_LINE_BASE = 100000
 _NWORD = re.compile(r"^(\s*/?\s*)[Nn]\s*\d+")
 
 
-def number_lines(text: str) -> str:
+def number_lines(text: str, base: int = 0) -> str:
     out = []
     for k, line in enumerate(text.replace("\r\n", "\n").replace("\r", "\n").split("\n"), start=1):
+        k += base
         s = line.strip()
         if not s or s == "%":
             out.append(line)
@@ -64,6 +75,16 @@ class Canon:
     args: list
     units: str  # "mm" or "inch" at the time of the command
     feed: float | None  # last SET_FEED_RATE, mm/min (or inverse time number)
+    frame: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, (0.0, 0.0, 0.0))  # g92, g5x, R, tool (mm)
+
+    def machine(self, p):
+        """A point rs274 printed (program units) -> machine coordinates in mm."""
+        g92, g5x, rot, tool = self.frame
+        sc = MM_PER_INCH if self.units == "inch" else 1.0
+        x, y, z = (float(p[a]) * sc + g92[a] for a in range(3))
+        c, s = np.cos(np.radians(rot)), np.sin(np.radians(rot))
+        x, y = c * x - s * y, s * x + c * y
+        return [x + g5x[0] + tool[0], y + g5x[1] + tool[1], z + g5x[2] + tool[2]]
 
 
 @dataclass
@@ -79,10 +100,33 @@ class Rs274Result:
         return [c for c in self.commands
                 if c.name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "ARC_FEED", "NURBS_FEED")]
 
+    def dwells(self):
+        return [c for c in self.commands if c.name == "DWELL"]
 
-def run_rs274(text, timeout: float = 60.0) -> Rs274Result:
+
+def _frame_update(name, args, units, frame):
+    """The new (g92, g5x, rotation, tool) after an offset command, in mm."""
+    g92, g5x, rot, tool = frame
+    sc = MM_PER_INCH if units == "inch" else 1.0
+    nums = [float(a) for a in re.findall(r"[-+]?\d+\.?\d*(?:[eE][-+]?\d+)?", args)]
+    if name == "SET_G5X_OFFSET":
+        g5x = tuple(v * sc for v in nums[1:4])
+    elif name == "SET_G92_OFFSET":
+        g92 = tuple(v * sc for v in nums[0:3])
+    elif name == "SET_XY_ROTATION":
+        rot = nums[0]
+    elif name == "USE_TOOL_LENGTH_OFFSET":
+        tool = tuple(v * sc for v in nums[0:3])
+    return g92, g5x, rot, tool
+
+
+_FRAME_COMMANDS = ("SET_G5X_OFFSET", "SET_G92_OFFSET", "SET_XY_ROTATION", "USE_TOOL_LENGTH_OFFSET")
+
+
+def run_rs274(text, timeout: float = 60.0, files: dict | None = None, var_file=None) -> Rs274Result:
     """rs274 -g on the numbered text (or the text of the file at a ``Path``); parse its
-    commands and its error, if any."""
+    commands and its error, if any.  ``files``: {file name: text} written beside the
+    program (subroutine files); ``var_file``: a parameter file given to ``rs274 -v``."""
     if isinstance(text, os.PathLike):
         with open(text, encoding="utf-8", errors="replace") as f:
             text = f.read()
@@ -91,9 +135,17 @@ def run_rs274(text, timeout: float = 60.0) -> Rs274Result:
         path = os.path.join(tmp, "prog.ngc")
         with open(path, "w") as fh:
             fh.write(numbered + ("\n" if not numbered.endswith("\n") else ""))
-        proc = subprocess.run([RS274, "-g", path], stdin=subprocess.DEVNULL,
+        for k, (fname, ftext) in enumerate(sorted((files or {}).items()), start=1):
+            with open(os.path.join(tmp, fname), "w") as fh:
+                fh.write(number_lines(ftext, SUB_LINE_BASE * k) + "\n")
+        cmd = [RS274, "-g"]
+        if var_file is not None:
+            shutil.copy(var_file, os.path.join(tmp, "given.var"))
+            cmd += ["-v", os.path.join(tmp, "given.var")]
+        proc = subprocess.run(cmd + [path], stdin=subprocess.DEVNULL,
                               capture_output=True, text=True, timeout=timeout, cwd=tmp)
     commands, units, feed = [], "mm", None
+    frame = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, (0.0, 0.0, 0.0))
     for raw in proc.stdout.splitlines():
         m = _CMD.match(raw)
         if not m:
@@ -105,8 +157,11 @@ def run_rs274(text, timeout: float = 60.0) -> Rs274Result:
         if name == "SET_FEED_RATE":
             feed = float(args) * (MM_PER_INCH if units == "inch" else 1.0)
             continue
+        if name in _FRAME_COMMANDS:
+            frame = _frame_update(name, args, units, frame)
+            continue
         parts = [a.strip() for a in args.split(",")] if args else []
-        commands.append(Canon(None if n.startswith(".") else int(n), name, parts, units, feed))
+        commands.append(Canon(None if n.startswith(".") else int(n), name, parts, units, feed, frame))
     err_lines = [ln for ln in (proc.stderr + "\n" + proc.stdout).splitlines()
                  if ln.strip() and ln.strip() != "executing" and not _CMD.match(ln)]
     error = None
@@ -127,95 +182,138 @@ def _num(s: str) -> float:
     return float(s)
 
 
-def compare(program, ref: Rs274Result) -> list[str]:
+def _line_of(block, files) -> int:
+    """The N number rs274 prints for a jerkpost block (subroutine files: offset)."""
+    src = block.extra_lines[-1] if isinstance(block, Motion_t()) and block.kind == "nurbs" \
+        and block.extra_lines else block.source
+    names = sorted(files or {})
+    base = os.path.basename(src.file)
+    if base in names:
+        return SUB_LINE_BASE * (names.index(base) + 1) + src.line
+    return src.line
+
+
+def Motion_t():
+    from jerkpost.postproc.gcode.program import Motion
+
+    return Motion
+
+
+def compare(program, ref: Rs274Result, files: dict | None = None) -> list[str]:
     """Differences between jerkpost's Program and rs274's commands (empty: agree).
 
-    Checks every Motion against the one motion command rs274 printed for its line
-    (kind, end point, arc centre and turns, NURBS control-point count, feed), and
-    that every rs274 motion command belongs to a jerkpost Motion or to a block
-    jerkpost passes through as opaque."""
-    from jerkpost.postproc.gcode.program import PLANES, Motion, Verbatim
+    Walks jerkpost's Motions and rs274's motion commands in order, one for one (loops,
+    subroutines and canned cycles make several per line): each pair must come from the
+    same line and agree in kind, end point and arc centre (in machine coordinates, to
+    rs274's 4 printed decimals), turns, NURBS control-point count and feed.  rs274's
+    commands on lines jerkpost passes through as opaque are skipped.  Dwells (G4 and
+    canned cycles) are compared in order too."""
+    from jerkpost.postproc.gcode.program import Verbatim
 
     problems = []
-    by_line: dict[int, list] = {}
-    for c in ref.motions():
-        by_line.setdefault(c.line, []).append(c)
-    opaque_lines = {b.source.line for b in program.blocks
+    opaque_lines = {_line_of(b, files) for b in program.blocks
                     if isinstance(b, Verbatim) and b.kind == "opaque"}
-    motion_lines = set()
-    expect_name = {"rapid": "STRAIGHT_TRAVERSE", "line": "STRAIGHT_FEED",
-                   "arc": "ARC_FEED", "bezier": "NURBS_FEED", "nurbs": "NURBS_FEED"}
-    for m in program.motions:
-        line = m.extra_lines[-1].line if m.kind == "nurbs" and m.extra_lines else m.source.line
-        motion_lines.add(line)
-        cmds = by_line.get(line, [])
-        where = f"line {line} ({m.source.text.strip()!r})"
-        if len(cmds) != 1:
-            problems.append(f"{where}: rs274 printed {len(cmds)} motion commands, jerkpost 1 {m.kind}")
-            continue
-        c = cmds[0]
-        if c.name != expect_name[m.kind]:
-            problems.append(f"{where}: rs274 {c.name}, jerkpost {m.kind}")
-            continue
+    theirs = [c for c in ref.motions() if c.line not in opaque_lines]
+    mine = list(program.motions)
+    if len(theirs) != len(mine):
+        problems.append(f"rs274 printed {len(theirs)} motion commands, jerkpost has {len(mine)} motions")
+    for m, c in zip(mine, theirs):
+        problems.extend(_compare_one(m, c, _line_of(m, files)))
+        if len(problems) > 20:
+            break
+    my_dwells = [b.dwell for b in program.blocks if isinstance(b, Verbatim) and b.dwell is not None
+                 and _line_of(b, files) not in opaque_lines]
+    their_dwells = [float(c.args[0]) for c in ref.dwells() if c.line not in opaque_lines]
+    if len(my_dwells) != len(their_dwells) or any(abs(x - y) > TOL for x, y in zip(my_dwells, their_dwells)):
+        problems.append(f"dwells {my_dwells[:10]} != rs274 {their_dwells[:10]}")
+    return problems
+
+
+_EXPECT_NAME = {"rapid": "STRAIGHT_TRAVERSE", "line": "STRAIGHT_FEED", "arc": "ARC_FEED",
+                "bezier": "NURBS_FEED", "nurbs": "NURBS_FEED"}
+
+
+def _compare_one(m, c, line) -> list[str]:
+    from jerkpost.postproc.gcode.program import PLANES
+
+    where = f"line {line} ({m.source.text.strip()!r})"
+    if c.line != line:
+        return [f"{where}: rs274's command in its place is from line {c.line} ({c.name})"]
+    if c.name != _EXPECT_NAME[m.kind]:
+        return [f"{where}: rs274 {c.name}, jerkpost {m.kind}"]
+    scale = MM_PER_INCH if c.units == "inch" else 1.0
+    tol = TOL * scale * 1.000001 + 1e-9
+    known = [ax not in m.unknown_axes for ax in "XYZ"]
+    problems = []
+    if c.name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED"):
+        ref_end = c.machine(c.args[:3])
+        for a in range(3):
+            if known[a] and abs(m.end[a] - ref_end[a]) > tol:
+                problems.append(f"{where}: end {'XYZ'[a]} {m.end[a]:.6f} mm != rs274 {ref_end[a]:.6f} mm")
+    elif c.name == "ARC_FEED":
+        problems.extend(_compare_arc(m, c, where, tol, PLANES))
+    elif c.name == "NURBS_FEED":
+        count = int(c.args[0])
+        if count != len(m.geometry.control):
+            problems.append(f"{where}: {len(m.geometry.control)} control points != rs274 {count}")
+    if m.kind != "rapid":
+        problems.extend(_compare_feed(m, c, where, PLANES))
+    return problems
+
+
+def _compare_arc(m, c, where, tol, PLANES):
+    g = m.geometry
+    i, j, n = PLANES[g.plane]
+    e1, e2, c1, c2 = (_num(v) for v in c.args[:4])
+    rot = int(c.args[4])
+    en = _num(c.args[5])
+    prog_end, prog_centre = [0.0] * 3, [0.0] * 3
+    prog_end[i], prog_end[j], prog_end[n] = e1, e2, en
+    prog_centre[i], prog_centre[j], prog_centre[n] = c1, c2, en
+    ref_end, ref_centre = c.machine(prog_end), c.machine(prog_centre)
+    problems = []
+    checks = [("end " + "XYZ"[a], m.end[a], ref_end[a]) for a in range(3)]
+    checks += [("centre " + "XYZ"[a], g.center[a], ref_centre[a]) for a in (i, j)]
+    for label, mine, theirs in checks:
+        if abs(mine - theirs) > tol:
+            problems.append(f"{where}: {label} {mine:.6f} mm != rs274 {theirs:.6f} mm")
+    if rot != g.turns:
+        problems.append(f"{where}: turns {g.turns} != rs274 {rot}")
+    return problems
+
+
+def _compare_feed(m, c, where, PLANES):
+    problems = []
+    if m.inverse_time is not None and m.geometry.length < 1e-9:
+        return problems  # zero-length move: rs274 prints a nominal feed, nothing to compare
+    if m.inverse_time is not None:
+        # under G93 rs274 prints the equivalent feed: path length / duration
+        g = m.geometry
+        if m.kind == "arc":  # LinuxCNC's find_arc_length (start radius)
+            n = PLANES[g.plane][2]
+            length = float(np.hypot(g.r0 * g.sweep, g.end[n] - g.start[n]))
+        else:
+            length = g.length
+        equiv = length * 60.0 / m.inverse_time
         scale = MM_PER_INCH if c.units == "inch" else 1.0
-        known = [ax not in m.unknown_axes for ax in "XYZ"]
-        if c.name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED"):
-            ref_end = [_num(a) for a in c.args[:3]]
-            for a in range(3):
-                if known[a] and abs(m.end[a] / scale - ref_end[a]) > TOL:
-                    problems.append(f"{where}: end {'XYZ'[a]} {m.end[a] / scale:.6f} != rs274 {ref_end[a]}")
-        elif c.name == "ARC_FEED":
-            g = m.geometry
-            i, j, n = PLANES[g.plane]
-            e1, e2, c1, c2 = (_num(v) for v in c.args[:4])
-            rot = int(c.args[4])
-            en = _num(c.args[5])
-            checks = [("end " + "XYZ"[i], m.end[i], e1), ("end " + "XYZ"[j], m.end[j], e2),
-                      ("centre " + "XYZ"[i], g.center[i], c1), ("centre " + "XYZ"[j], g.center[j], c2),
-                      ("end " + "XYZ"[n], m.end[n], en)]
-            for label, mine, theirs in checks:
-                if abs(mine / scale - theirs) > TOL:
-                    problems.append(f"{where}: {label} {mine / scale:.6f} != rs274 {theirs}")
-            if rot != g.turns:
-                problems.append(f"{where}: turns {g.turns} != rs274 {rot}")
-        elif c.name == "NURBS_FEED":
-            count = int(c.args[0])
-            if count != len(m.geometry.control):
-                problems.append(f"{where}: {len(m.geometry.control)} control points != rs274 {count}")
-        if m.kind != "rapid":
-            if m.inverse_time is not None and m.geometry.length < 1e-9:
-                pass  # zero-length move: rs274 prints a nominal feed, nothing to compare
-            elif m.inverse_time is not None:
-                # under G93 rs274 prints the equivalent feed: path length / duration
-                g = m.geometry
-                if m.kind == "arc":  # LinuxCNC's find_arc_length (start radius)
-                    n = PLANES[g.plane][2]
-                    length = float(np.hypot(g.r0 * g.sweep, g.end[n] - g.start[n]))
-                else:
-                    length = g.length
-                equiv = length * 60.0 / m.inverse_time
-                scale = MM_PER_INCH if c.units == "inch" else 1.0
-                full_circle = m.kind == "arc" and abs(abs(g.sweep) / (2 * np.pi) % 1.0) < 1e-12
-                # LinuxCNC keeps positions in program units: a full circle's start reached
-                # by sums or unit switches (0.1 + 0.3875 = 0.48750000000000004 in; 0.075 in
-                # = 1.9049999999999998 mm) differs from its absolute end by ~1e-16, so
-                # find_arc_length sees a near-zero sweep (only the helix rise remains) and
-                # G93 clamps the rate at 0.1 units/min.  jerkpost reads the full circle the
-                # program means; rs274's feed may then be that degenerate reading.
-                rise = abs(g.end[PLANES[g.plane][2]] - g.start[PLANES[g.plane][2]]) if m.kind == "arc" else 0.0
-                degenerate = max(0.1 * scale, rise * 60.0 / m.inverse_time)
+        full_circle = m.kind == "arc" and abs(abs(g.sweep) / (2 * np.pi) % 1.0) < 1e-12
+        # LinuxCNC keeps positions in program units: a full circle's start reached
+        # by sums or unit switches (0.1 + 0.3875 = 0.48750000000000004 in; 0.075 in
+        # = 1.9049999999999998 mm) differs from its absolute end by ~1e-16, so
+        # find_arc_length sees a near-zero sweep (only the helix rise remains) and
+        # G93 clamps the rate at 0.1 units/min.  jerkpost reads the full circle the
+        # program means; rs274's feed may then be that degenerate reading.
+        rise = abs(g.end[PLANES[g.plane][2]] - g.start[PLANES[g.plane][2]]) if m.kind == "arc" else 0.0
+        degenerate = max(0.1 * scale, rise * 60.0 / m.inverse_time)
 
-                def agrees(x):
-                    return abs(x - c.feed) <= TOL * MM_PER_INCH + 1e-6 * c.feed
+        def agrees(x):
+            return abs(x - c.feed) <= TOL * MM_PER_INCH + 1e-6 * c.feed
 
-                if c.feed is None or not (agrees(equiv) or full_circle and agrees(degenerate)):
-                    problems.append(f"{where}: inverse time {m.inverse_time} s (feed {equiv:.4f}) "
-                                    f"!= rs274 feed {c.feed}")
-            elif c.feed is None or abs(m.feed * 60.0 - c.feed) > TOL * MM_PER_INCH + 1e-9 * c.feed:
-                problems.append(f"{where}: feed {m.feed * 60.0:.6f} mm/min != rs274 {c.feed}")
-    for line, cmds in by_line.items():
-        if line not in motion_lines and line not in opaque_lines:
-            problems.append(f"line {line}: rs274 printed {cmds[0].name}, jerkpost has no motion there")
+        if c.feed is None or not (agrees(equiv) or full_circle and agrees(degenerate)):
+            problems.append(f"{where}: inverse time {m.inverse_time} s (feed {equiv:.4f}) "
+                            f"!= rs274 feed {c.feed}")
+    elif c.feed is None or abs(m.feed * 60.0 - c.feed) > TOL * MM_PER_INCH + 1e-9 * c.feed:
+        problems.append(f"{where}: feed {m.feed * 60.0:.6f} mm/min != rs274 {c.feed}")
     return problems
 
 

@@ -11,12 +11,15 @@ from pathlib import Path
 import pytest
 
 from jerkpost.postproc.errors import GCodeError
-from jerkpost.postproc.gcode.reader import read_program
+from jerkpost.postproc.gcode.reader import ReadOptions, read_program
 
 from tests.helpers.repo import FIXTURES as FIXTURE_DIR
 from tests.helpers.rs274 import RS274, compare, run_rs274
 
 READER_FIXTURES = sorted((FIXTURE_DIR / "reader").glob("*.ngc"))
+#: subroutine files called by the fixtures (o<name> call finds name.ngc here)
+SUBS = FIXTURE_DIR / "reader" / "subs"
+SUB_FILES = {p.name: p.read_text() for p in sorted(SUBS.glob("*.ngc"))}
 
 pytestmark = pytest.mark.skipif(RS274 is None, reason="rs274 (Debian package linuxcnc-uspace) "
                                 "is not installed; it is LinuxCNC's reference interpreter")
@@ -25,15 +28,15 @@ pytestmark = pytest.mark.skipif(RS274 is None, reason="rs274 (Debian package lin
 DELIBERATE = {
     "bad_axis_a.ngc": "axes other than X Y Z are refused",
     "bad_cutter_comp.ngc": "cutter compensation G41/G42 is refused",
-    "bad_expression.ngc": "[expressions] are refused",
-    "bad_parameter.ngc": "#parameters are refused",
-    "bad_oword.ngc": "O-words are refused",
-    "bad_rotation_g10.ngc": "coordinate rotation (G10 L2 R) is refused",
     "bad_nurbs_unclosed.ngc": "rs274 silently drops a G5.2 block ended by M2; jerkpost refuses",
+    "bad_unclosed_if.ngc": "rs274 runs into an unclosed o-if to the end of the file; jerkpost "
+                           "checks every O-word structure of the file and refuses",
+    "bad_unclosed_sub.ngc": "rs274 runs into an unclosed o-sub to the end of the file; jerkpost refuses",
     "g62_fanuc.ngc": "G6.2 is LinuxCNC 2.10 syntax; rs274 2.9 does not know it",
 }
 #: rejected by both, but rs274 names another line
-OTHER_LINE = {"bad_m98.ngc": "rs274 looks for the subroutine and fails at end of file"}
+OTHER_LINE = {"bad_m98.ngc": "rs274 looks for the subroutine and fails at end of file",
+              "bad_missing_sub_file.ngc": "rs274 looks for the subroutine and fails at end of file"}
 
 
 def test_fixtures_exist():
@@ -46,9 +49,13 @@ def test_fixtures_exist():
 @pytest.mark.parametrize("path", READER_FIXTURES, ids=lambda p: p.name)
 def test_fixture_against_rs274(path):
     text = path.read_bytes().decode("utf-8")  # keeps CRLF: the reader handles it
-    ref = run_rs274(text)
+    var = path.with_suffix(".var")
+    var = var if var.exists() else None
+    ref = run_rs274(text, files=SUB_FILES, var_file=var)
+    # standalone rs274 reads a parameter file's lengths as inches
+    options = ReadOptions(subroutine_path=(str(SUBS),), var_file=var and str(var), var_units="inch")
     try:
-        program = read_program(text, path.name)
+        program = read_program(text, path.name, options, path=path)
         mine = None
     except GCodeError as exc:
         program, mine = None, exc
@@ -67,7 +74,7 @@ def test_fixture_against_rs274(path):
             assert mine.line == ref.error_line, (mine, ref.error)
         return
     assert ref.ok, f"rs274 rejects {path.name} ({ref.error}) but jerkpost reads it"
-    problems = compare(program, ref)
+    problems = compare(program, ref, SUB_FILES)
     assert not problems, "\n".join(problems)
 
 
@@ -91,7 +98,7 @@ def test_compare_reports_differences():
     assert any("centre X" in p for p in compare(Program(program.name, tuple(blocks)), ref))
     blocks = list(program.blocks)
     del blocks[k]
-    assert any("no motion there" in p for p in compare(Program(program.name, tuple(blocks)), ref))
+    assert any("motion commands" in p for p in compare(Program(program.name, tuple(blocks)), ref))
     blocks = list(program.blocks)
     blocks[k] = replace(blocks[k], feed=blocks[k].feed * 1.01)
     assert any("feed" in p for p in compare(Program(program.name, tuple(blocks)), ref))
