@@ -109,21 +109,24 @@ class JobResult:
         return self.block_index.get(id(block))
 
 
-def read_program_input(program, name: str | None = None) -> Program:
+def read_program_input(program, name: str | None = None, reader_options=None) -> Program:
     """The :class:`Program` of ``program`` as :func:`retime` accepts it (text, a path,
-    or a Program, returned as is)."""
+    or a Program, returned as is).  ``reader_options``: a
+    :class:`jerkpost.postproc.gcode.reader.ReadOptions` (subroutine path, parameter file,
+    start position)."""
     from .gcode import reader as gcode_reader
 
     if isinstance(program, Program):
         return program
     if isinstance(program, os.PathLike):
-        return gcode_reader.read_file(os.fspath(program)) if name is None else gcode_reader.read_program(
-            _read_text(os.fspath(program)), name
-        )
+        path = os.fspath(program)
+        if name is None:
+            return gcode_reader.read_file(path, reader_options)
+        return gcode_reader.read_program(_read_text(path), name, reader_options, path=path)
     if isinstance(program, bytes):
         program = program.decode("utf-8", errors="replace")
     if isinstance(program, str):
-        return gcode_reader.read_program(program, name or "<string>")
+        return gcode_reader.read_program(program, name or "<string>", reader_options)
     raise TypeError(f"program must be G-code text, a path or a Program, not {type(program).__name__}")
 
 
@@ -340,6 +343,7 @@ def retime(
     progress: Callable[[int, int], None] | None = None,
     jobs: int | None = None,
     path_speed: float | None = None,
+    reader_options=None,
 ) -> JobResult:
     """Re-time a G-code program so that every axis stays within its limits.
 
@@ -365,6 +369,9 @@ def retime(
     path_speed : cap (mm/s) on the path speed of every move, rapids included, on top
         of the programmed feed (a LinuxCNC machine's [TRAJ] MAX_LINEAR_VELOCITY);
         None: no cap.
+    reader_options : :class:`jerkpost.postproc.gcode.reader.ReadOptions` for reading
+        text or a path (subroutine folders, LinuxCNC parameter file, start position);
+        the reader's warnings (defaults it assumed) come first in ``warnings``.
 
     Returns
     -------
@@ -376,7 +383,7 @@ def retime(
     jobs = DEFAULT_JOBS if jobs is None else jobs
     _check_arguments(planner, period, tolerance, jobs)
     _capped(PathConstraints(), path_speed)  # checks path_speed
-    prog = read_program_input(program, name)
+    prog = read_program_input(program, name, reader_options)
     segments = tuple(toolpath.build_segments(prog, tolerance))
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       path_speed=path_speed)
@@ -390,9 +397,9 @@ def retime(
         else:
             plans.append(None)
             clock.rest(seg)
-    warnings = tuple(
+    warnings = tuple(prog.warnings) + tuple(
         f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
-        "the motion after it depends on the machine's own state (G-code output only, no stream)"
+        "its motion cannot be known from the program (G-code output only, no stream)"
         for b in prog.opaque)
     return JobResult(program=prog, segments=segments, plans=tuple(plans), timeline=clock.timeline(), limits=limits,
                      options=options, warnings=warnings, block_index=clock.block_index, starts=tuple(clock.starts))

@@ -69,6 +69,8 @@ class RunSettings:
     progress: bool
     #: worker processes for one input's segments (batch mode: 1, the files run in parallel)
     jobs: int = 1
+    # --- reader options (--subroutine-path, --var-file, --start): a gcode.reader.ReadOptions
+    reader: object = None
 
 
 def format_for(out: str, fmt: str | None) -> str:
@@ -236,7 +238,7 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
         if not os.path.isfile(in_path):
             raise InputError(in_path, None, "no such file")
         program, name = Path(in_path), None
-    program = read_program_input(program, name)
+    program = read_program_input(program, name, settings.reader)
     if stream:
         from .output.stream_writer import check_streamable
 
@@ -255,6 +257,7 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
             progress=cb,
             jobs=settings.jobs,
             path_speed=machine.path_speed,
+            reader_options=settings.reader,
         )
     finally:
         close()
@@ -395,9 +398,19 @@ def _limit_opts(f):
 @click.option("--plot", "plot_path", metavar="FILE.png", help="write the plot (needs matplotlib)")
 @click.option("--quiet", "-q", is_flag=True, help="no summary, no progress bar")
 @click.option("--debug", is_flag=True, help="show tracebacks of internal errors")
+# --- reader options
+@click.option("--subroutine-path", "subroutine_path", multiple=True, metavar="DIR",
+              type=click.Path(file_okay=False), help="folder searched for o<name> call subroutine files "
+              "(name.ngc) after the program's own folder; repeatable (LinuxCNC's SUBROUTINE_PATH)")
+@click.option("--var-file", "var_file", metavar="FILE", type=click.Path(dir_okay=False),
+              help="LinuxCNC parameter file (.var): work offsets, G28/G30 positions (mm)")
+@click.option("--start", "start", nargs=3, type=float, metavar="X Y Z", default=None,
+              help="machine position (mm) where the program starts (default: rs274's, X0 Y0 Z0)")
+# --- end of reader options
 @click.pass_context
 def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, fmt, mode, columns, planner,
-                chord_error, report_path, plot_path, quiet, debug, **limit_values):
+                chord_error, report_path, plot_path, quiet, debug, subroutine_path, var_file, start,
+                **limit_values):
     """Re-time IN into OUT (or each IN into DIR with --out-dir)."""
     from .output.stream_writer import parse_columns
 
@@ -413,6 +426,7 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
         overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
         chord_error=chord_error, fmt=fmt, mode=mode, columns=cols, quiet=quiet,
         progress=(not quiet) and sys.stderr.isatty(), jobs=jobs,
+        reader=_reader_options(subroutine_path, var_file, start),
     )
     batch = out_dir is not None or len(inputs) > 1
     if batch:
@@ -428,6 +442,16 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
     if output is None:
         raise click.UsageError("missing -o OUT (or --out-dir DIR)")
     ctx.exit(_run_single(inputs[0], output, settings, report_path, plot_path, debug))
+
+
+def _reader_options(subroutine_path, var_file, start):
+    """--subroutine-path, --var-file, --start -> gcode.reader.ReadOptions (None: defaults)."""
+    from .gcode.reader import ReadOptions
+
+    if not subroutine_path and var_file is None and not start:
+        return None
+    return ReadOptions(subroutine_path=tuple(subroutine_path), var_file=var_file,
+                       start=tuple(start) if start else None)
 
 
 def _run_single(in_path, output, settings, report_path, plot_path, debug) -> int:

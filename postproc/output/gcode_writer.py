@@ -181,7 +181,8 @@ def _line_groups(blocks):
     while i < len(blocks):
         j = i + 1
         src = blocks[i].source
-        while j < len(blocks) and blocks[j].source.line == src.line and blocks[j].source.file == src.file:
+        # the same Source: one execution of one line (loops give each pass its own visit)
+        while j < len(blocks) and blocks[j].source == src:
             j += 1
         groups.append((i, j))
         i = j

@@ -22,9 +22,11 @@ Optional columns (``columns``): "velocity" -> vx,vy,vz (mm/s), "acceleration" ->
 ax,ay,az (mm/s^2), "jerk" -> jx,jy,jz (mm/s^3), "line" -> the source line being executed
 (for a pause, the line of the block that holds the machine; 0 before the first).
 
-A program with "opaque" blocks (canned cycles, G28/G30, G53, G10/G92 offsets, probing)
-cannot be streamed: the motion they cause depends on the machine's own state; :func:`write_stream` refuses
-naming the first such line.
+A program with "opaque" blocks cannot be streamed: their motion cannot be known from the
+program (probing, G38.x, stops where the probe touches the workpiece; so do the feed
+moves that start there, and G88's manual retract).  The reader turns canned cycles,
+G28/G30, G53, G92 and G10 into plain moves from a known state, so they stream.
+:func:`write_stream` refuses naming the first opaque line.
 """
 
 from __future__ import annotations
@@ -73,13 +75,12 @@ def check_streamable(program) -> None:
     """Raise InputError at the first opaque block of ``program`` (a
     :class:`jerkpost.postproc.gcode.program.Program`): its motion cannot be sampled."""
     for b in program.opaque:
-        cause = b.reason or ("canned cycles, G28/G30, G53, G10/G92 offsets and probing move "
-                             "the machine by its own state")
+        cause = b.reason or "probing stops where the probe touches the workpiece"
         raise InputError(
             b.source.file,
             b.source.line,
-            f"cannot write a stream: the motion of '{b.source.text.strip()}' depends on the "
-            f"machine's own state ({cause}); write G-code instead",
+            f"cannot write a stream: the motion of '{b.source.text.strip()}' cannot be known "
+            f"from the program ({cause}); write G-code instead",
         )
 
 

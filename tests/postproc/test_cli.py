@@ -18,7 +18,7 @@ from jerkpost.planner.tolerances import LIMIT_RTOL
 from jerkpost.postproc.cli import main
 
 LINE = "G21 G90\nG0 X0 Y0\nG1 X10 Y5 F600\nG1 X20 Y10 F300\nM2\n"
-BAD = "G21 G90\nG0 X0 Y0\nG1 X10 Q#1 F600\nM2\n"
+BAD = "G21 G90\nG0 X0 Y0\nG1 X10 A1 F600\nM2\n"
 LIMITS = ["--jx", "500", "--jy", "500", "--jz", "500"]
 REPO = str(REPO_PATH)
 
@@ -226,9 +226,9 @@ def test_stream_refusal_comes_before_planning(tmp_path, monkeypatch):
         raise AssertionError("the planner ran before the stream refusal")
 
     monkeypatch.setattr(jerkpost.planner.engines, "plan_segment", boom)
-    src = tmp_path / "g28.ngc"
-    src.write_text("G21 G90\nG0 X0 Y0\nG1 X10 Y5 F600\nG28\nM2\n")
+    src = tmp_path / "probe.ngc"
+    src.write_text("G21 G90\nG0 X0 Y0\nG1 X10 Y5 F600\nG38.2 Z-5 F100\nM2\n")
     r = _run([src, "-o", tmp_path / "out.csv", *LIMITS, "-q"])
     assert r.exit_code == 2
-    assert "g28.ngc:4: cannot write a stream" in r.output
+    assert "probe.ngc:4: cannot write a stream" in r.output
     assert not (tmp_path / "out.csv").exists()
