@@ -105,6 +105,7 @@ class Offsets:
         self.g92 = [v.get(5211 + a, 0.0) for a in range(3)] if v.get(5210, 0.0) else [0.0, 0.0, 0.0]
         self.tool = [0.0, 0.0, 0.0]
         self.frame = Frame()
+        self.identity = True  # frame.identity, kept for the reader's fast path
         self._load_wcs()
 
     def _load_wcs(self):
@@ -116,6 +117,7 @@ class Offsets:
 
     def _refresh(self):
         self.frame = Frame(tuple(self.g92), tuple(self.g5x), self.rotation, tuple(self.tool))
+        self.identity = self.frame.identity
 
     def change(self, pos, update):
         """Apply ``update()`` (which changes offsets) keeping the machine still: returns

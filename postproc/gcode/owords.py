@@ -177,45 +177,44 @@ class Executor:
     ``line(code, index, visit)`` is called for every non-O-word line that runs;
     ``evaluate(code, index)`` returns the O-word line's compiled :class:`~.lexer.OWord`
     with its arguments evaluated (a list of floats); ``params`` is the
-    :class:`~.parameters.Parameters` store; ``ended()`` says the program has ended.
+    :class:`~.parameters.Parameters` store; ``host.ended`` says the program has ended.
     """
 
-    def __init__(self, main: CodeFile, main_path, search, params, line, evaluate, ended):
+    def __init__(self, main: CodeFile, main_path, search, params, line, evaluate, host):
         self.stack = [_Call(main, 0)]
         self.main, self.main_path, self.search = main, main_path, tuple(search)
-        self.params, self.line, self.evaluate, self.ended = params, line, evaluate, ended
+        self.params, self.line, self.evaluate, self.host = params, line, evaluate, host
         self.files: dict = {}
         self.visits: dict = {}
         self.doing_break = self.doing_continue = False
 
     def run(self):
-        stack = self.stack
+        stack, host, line = self.stack, self.host, self.line
         while stack:
             call = stack[-1]
             code, k = call.code, call.pc
-            if k >= len(code.lines):
-                if len(stack) > 1:  # pragma: no cover - endsub is always found by the index
-                    code.fail(k - 1, "subroutine file ended inside the subroutine")
-                return
-            hit = code.owords.get(k)
-            if hit is None:
+            lines, owords, n = code.lines, code.owords, len(code.lines)
+            repeating = len(stack) > 1 or bool(call.passes)
+            while k < n and k not in owords:  # the plain lines up to the next O-word
                 call.pc = k + 1
                 visit = 0
-                if len(stack) > 1 or call.passes:
+                if repeating:
                     key = (id(code), k)
                     visit = self.visits.get(key, -1) + 1
                     self.visits[key] = visit
-                self.line(code, k, visit)
-                if self.ended():
-                    if len(stack) > 1:
-                        return
-                    continue
-            else:
-                self._oword(call, code, k, hit[1])
+                line(code, k, visit)
+                if host.ended and len(stack) > 1:
+                    return
+                k += 1
+            if k >= n:
+                if len(stack) > 1:  # pragma: no cover - endsub is always found by the index
+                    code.fail(k - 1, "subroutine file ended inside the subroutine")
+                return
+            self._oword(call, code, k, owords[k][1])
 
     # ------------------------------------------------------------ O-words
     def _oword(self, call, code, k, kw):
-        if self.ended():
+        if self.host.ended:
             call.pc = k + 1
             self.line(code, k, 0)  # after the end: kept as a comment
             return

@@ -226,6 +226,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.percent = False
         self.seen_code = False
         self._parsed: dict = {}
+        self._settled = False
 
     def _var_values(self) -> dict:
         if self.options.var_file is None:
@@ -271,9 +272,9 @@ class _Reader(SplineBlocks, ArcBlocks):
 
     def _geom(self, g):
         """Program -> machine coordinates (identity without offsets)."""
-        frame = self.offsets.frame
-        if frame.identity:
+        if self.offsets.identity:
             return g
+        frame = self.offsets.frame
         try:
             return frame.geometry(g)
         except ValueError:
@@ -382,7 +383,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         try:
             main = index_file(self.name, lines)
             Executor(main, self.path, self.options.subroutine_path, self.params,
-                     self._run_line, self._oword_values, lambda: self.ended).run()
+                     self._run_line, self._oword_values, self).run()
         except FlowError as exc:
             raise GCodeError(exc.file, exc.line, exc.message) from None
         if self.nurbs is not None:
@@ -397,7 +398,17 @@ class _Reader(SplineBlocks, ArcBlocks):
         raw = code.lines[k]
         src = Source(code.name, k + 1, raw, visit)
         try:
-            self._line(src, raw, code)
+            if self.ended:
+                self._verbatim("comment", src, reason="after the end of the program")
+                return
+            stripped = raw.strip()
+            if self._settled and stripped and self.nurbs is None and self.g6 is None \
+                    and stripped[0] != "/" and stripped != "%":
+                self.seen_code = True
+                m = _FAST_RE.fullmatch(stripped.replace(" ", ""))
+                if m is not None and m.group(0) and self._fast(src, m):
+                    return
+            self._line(src, stripped, code)
         except LexError as exc:
             msg = str(exc)
             raise GCodeError(code.name, k + 1, msg if msg.startswith("cannot read")
@@ -427,11 +438,7 @@ class _Reader(SplineBlocks, ArcBlocks):
     def _verbatim(self, kind, src, **kw):
         self.blocks.append(Verbatim(kind, src, self.modal, **kw))
 
-    def _line(self, src: Source, raw: str, code=None):
-        if self.ended:
-            self._verbatim("comment", src, reason="after the end of the program")
-            return
-        stripped = raw.strip()
+    def _line(self, src: Source, stripped: str, code=None):
         if not stripped:
             self._collect_or_comment(src)
             return
@@ -452,6 +459,15 @@ class _Reader(SplineBlocks, ArcBlocks):
             self._collect_or_comment(src)
             return
         self._block(src, words)
+        self._settle()
+
+    def _settle(self):
+        """May the next plain G0/G1 line take the fast path (absolute moves, every axis
+        known and set, no offsets)?  Recomputed after every general-path line."""
+        k, sa = self.known, self.set_axes
+        self._settled = (k[0] and k[1] and k[2] and sa[0] and sa[1] and sa[2]
+                         and self.offsets.identity and self.distance == "absolute"
+                         and self.feed_mode == "per_minute")
 
     def _percent(self, src):
         if not self.seen_code and not self.percent:
@@ -549,9 +565,7 @@ class _Reader(SplineBlocks, ArcBlocks):
             if self.motion != code:
                 self.cycle.initial = None
             self.motion = code
-        k = self.known
-        if not (k[0] and k[1] and k[2] and self.set_axes[0] and self.set_axes[1] and self.set_axes[2]) \
-                or self.distance != "absolute" or not self.offsets.frame.identity:
+        if not self._settled:
             params = {}
             if xs is not None:
                 params["X"] = float(xs)
@@ -560,6 +574,7 @@ class _Reader(SplineBlocks, ArcBlocks):
             if zs is not None:
                 params["Z"] = float(zs)
             self._straight(src, code, params, scale, None)
+            self._settle()
             return True
         start = self.pos
         end = [start[0] if xs is None else float(xs) * scale,

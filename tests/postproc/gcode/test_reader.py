@@ -628,7 +628,7 @@ def test_fast_path_is_taken(monkeypatch):
                                    "G83 X1 Y1 Z-1 R1 Q0.5", "G85 X1 Y1 Z-1 R1", "G86 X1 Y1 Z-1 R1 P1",
                                    "G87 X1 Y1 Z-1 R1 I1 J1 K1", "G89 X1 Y1 Z-1 R1 P1"])
 def test_every_canned_cycle_becomes_moves_and_is_modal(cycle):
-    p = read_program(HEAD + "G0 Z5\nF100\n" + cycle + "\nX5\nG80\n", "c.ngc")
+    p = read_program(HEAD + "G0 Z5\nF100 M3 S1000\n" + cycle + "\nX5\nG80\n", "c.ngc")
     assert not p.opaque
     for line in (5, 6):
         kinds = [m.kind for m in p.motions if m.source.line == line]
