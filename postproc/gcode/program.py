@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,6 +43,17 @@ class Line:
     def __post_init__(self):
         object.__setattr__(self, "start", _ro(self.start))
         object.__setattr__(self, "end", _ro(self.end))
+
+    @classmethod
+    def between(cls, start, end) -> "Line":
+        """The same Line as ``Line(start, end)``, built with one array (the reader's
+        hot path: one per G0/G1 block)."""
+        pts = np.array((start, end), dtype=float)
+        pts.setflags(write=False)
+        line = object.__new__(cls)
+        object.__setattr__(line, "start", pts[0])
+        object.__setattr__(line, "end", pts[1])
+        return line
 
     def evaluate(self, s) -> np.ndarray:
         s = np.asarray(s, dtype=float)[..., None]
@@ -241,14 +253,14 @@ Geometry = Line | Arc | Bezier | Nurbs
 # ----------------------------------------------------------------------------------
 # Blocks
 # ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Source:
+class Source(NamedTuple):
     """Where a block came from: file name for messages, 1-based line, and the text the
     G-code writers give back (without the line ending): the raw line, or for a line the
     reader evaluated (parameters, expressions, polar words) the same words with their
     values, so that the text means the same thing wherever it is written.  ``visit``
     counts the executions of a line run more than once (loops, subroutines), so that two
-    passes through one line are two distinct sources."""
+    passes through one line are two distinct sources.  (A NamedTuple: immutable, and
+    the cheapest object to make once per block.)"""
 
     file: str
     line: int

@@ -166,8 +166,12 @@ class ReadOptions:
 
 
 def _num_text(v: float) -> str:
-    if v == int(v) and abs(v) < 1e15:
-        return str(int(v))
+    """A value as G-code text: up to 10 decimals, never an exponent, no "-0"."""
+    r = repr(v)
+    if "e" not in r:
+        if r.endswith(".0"):
+            r = r[:-2]
+        return "0" if r == "-0" else r
     t = f"{v:.10f}".rstrip("0").rstrip(".")
     return "0" if t in ("-0", "") else t
 
@@ -402,13 +406,14 @@ class _Reader(SplineBlocks, ArcBlocks):
                 self._verbatim("comment", src, reason="after the end of the program")
                 return
             stripped = raw.strip()
-            if self._settled and stripped and self.nurbs is None and self.g6 is None \
-                    and stripped[0] != "/" and stripped != "%":
+            fast = self.nurbs is None and self.g6 is None
+            if fast and self._settled and stripped and stripped[0] != "/" and stripped != "%":
                 self.seen_code = True
                 m = _FAST_RE.fullmatch(stripped.replace(" ", ""))
                 if m is not None and m.group(0) and self._fast(src, m):
                     return
-            self._line(src, stripped, code)
+                fast = False  # tried
+            self._line(src, stripped, code, fast)
         except LexError as exc:
             msg = str(exc)
             raise GCodeError(code.name, k + 1, msg if msg.startswith("cannot read")
@@ -438,7 +443,7 @@ class _Reader(SplineBlocks, ArcBlocks):
     def _verbatim(self, kind, src, **kw):
         self.blocks.append(Verbatim(kind, src, self.modal, **kw))
 
-    def _line(self, src: Source, stripped: str, code=None):
+    def _line(self, src: Source, stripped: str, code=None, fast=True):
         if not stripped:
             self._collect_or_comment(src)
             return
@@ -448,7 +453,8 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.seen_code = True
         if stripped[0] == "/":  # block delete: LinuxCNC's switch is off by default
             stripped = stripped[1:]
-        if self.nurbs is None and self.g6 is None:
+            fast = self.nurbs is None and self.g6 is None
+        if fast and (id(code), src.line) not in self._parsed:
             m = _FAST_RE.fullmatch(stripped.replace(" ", ""))
             if m is not None and m.group(0) and self._fast(src, m):
                 return
@@ -483,32 +489,39 @@ class _Reader(SplineBlocks, ArcBlocks):
         raise _Fail("'%' is only allowed as the first line and to close such a program")
 
     def _words(self, src, stripped, code):
-        """(words, source) of a line; words None for a line that only sets parameters."""
-        parts, _ = split_comments(stripped)
-        text = "".join("".join(parts).split()).upper()
-        if not text:
-            return [], src
-        if "#" not in text and "[" not in text and "@" not in text and "^" not in text \
-                and text[0] != "O" and _WORDS_RE.fullmatch(text):
-            words = [(a, float(t)) for a, t in _WORD_RE.findall(text)]
-            return words, src
-        if text[0] == "O":
-            raise _Fail("cannot read the O-word (o<name> or oNUMBER followed by sub, call, "
-                        "if, while, do, repeat, ...)")
+        """(words, source) of a line; words None for a line that only sets parameters.
+        The parse of a line is kept: loops and subroutines run it again."""
         key = (id(code), src.line)
         st = self._parsed.get(key)
         if st is None:
-            st = self._parsed[key] = parse_statement(text.lower())
+            st = self._parsed[key] = self._parse(stripped)
+        if st.__class__ is list:  # plain words
+            return st, src
         ctx = self.params
-        words = [(a, evaluate(v, ctx)) for a, v in st.words]
+        words = [(a, v if v.__class__ is float else v(ctx)) for a, v in st.words]
         if st.settings:
             self._settings(st.settings)
             if not words:
                 return None, src
         if not st.plain:
-            text = " ".join(f"{a}{_num_text(v)}" for a, v in words)
+            text = " ".join([a + _num_text(v) for a, v in words])
             src = Source(src.file, src.line, text, src.visit)
         return words, src
+
+    @staticmethod
+    def _parse(stripped):
+        """A line -> its plain words (a list) or a lexer Statement."""
+        parts, _ = split_comments(stripped)
+        text = "".join("".join(parts).split()).upper()
+        if not text:
+            return []
+        if "#" not in text and "[" not in text and "@" not in text and "^" not in text \
+                and text[0] != "O" and _WORDS_RE.fullmatch(text):
+            return [(a, float(t)) for a, t in _WORD_RE.findall(text)]
+        if text[0] == "O":
+            raise _Fail("cannot read the O-word (o<name> or oNUMBER followed by sub, call, "
+                        "if, while, do, repeat, ...)")
+        return parse_statement(text.lower())
 
     def _settings(self, settings):
         """Read every value first, then set (LinuxCNC: reads before writes on a line)."""
@@ -582,13 +595,13 @@ class _Reader(SplineBlocks, ArcBlocks):
                start[2] if zs is None else float(zs) * scale]
         self.pos = end
         if code == 0:
-            self.blocks.append(Motion("rapid", Line(start, end), None, src, self.modal))
+            self.blocks.append(Motion("rapid", Line.between(start, end), None, src, self.modal))
             return True
         if self.feed_mode != "per_minute":
             raise _Fail("F word missing with inverse time (G93) G1 move")
         if self.feed <= 0.0:
             raise _Fail("cannot do G1 with zero feed rate (no F given)")
-        self.blocks.append(Motion("line", Line(start, end), self.feed / 60.0, src, self.modal))
+        self.blocks.append(Motion("line", Line.between(start, end), self.feed / 60.0, src, self.modal))
         return True
 
     # -------------------------------------------------------------- general path
@@ -968,11 +981,11 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.pos = end
         self._note_move(src, "rapid" if code == 0 else "line", absolute)
         if code == 0:
-            geom = self._geom(Line(start, end))
+            geom = self._geom(Line.between(start, end))
             self.blocks.append(Motion("rapid", geom, None, src, self.modal, unknown_axes=unknown))
             return
         feed, f_inv = self._feed(f_inverse, "G1")
-        geom = self._geom(Line(start, end))
+        geom = self._geom(Line.between(start, end))
         inv = None if f_inv is None else self._duration(f_inv, geom.length)
         if any(AXES[a] in unknown for a in absolute):
             self._verbatim("opaque", src, shares_line=shared,
