@@ -45,6 +45,10 @@ class ExprError(Exception):
     """A message for the current line (bad syntax or a value that cannot be computed)."""
 
 
+class ExprSyntaxError(ExprError):
+    """The text is not an expression."""
+
+
 def _deg_in(x: float):
     return _LD(x) * _PI_L / _180_L
 
@@ -201,7 +205,7 @@ class Parser:
 
     def fail(self, what: str):
         rest = self.text[self.pos:self.pos + 20]
-        raise ExprError(f"{what} at {rest!r}" if rest else f"{what} at the end of the line")
+        raise ExprSyntaxError(f"{what} at {rest!r}" if rest else f"{what} at the end of the line")
 
     def peek(self) -> str:
         return self.text[self.pos:self.pos + 1]

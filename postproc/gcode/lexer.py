@@ -15,7 +15,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from .expressions import ExprError, Parser, Value
+from .expressions import ExprSyntaxError, Parser, Value
 
 #: O-word keywords (interp_read.cc read_o)
 OWORD_KEYWORDS = ("sub", "endsub", "call", "return", "if", "elseif", "else", "endif",
@@ -105,7 +105,7 @@ def parse_oword(code: str) -> OWord:
             if p.peek() != "[":
                 p.fail("O-word arguments must be [expressions]")
             args.append(p.bracketed())
-    except ExprError as exc:
+    except ExprSyntaxError as exc:
         raise LexError(str(exc)) from None
     return OWord(label, keyword, tuple(args))
 
@@ -133,7 +133,7 @@ def parse_statement(code: str) -> Statement:
                 words.append((c.upper(), v))
             else:
                 p.fail("bad character (not a word letter)")
-    except ExprError as exc:
+    except ExprSyntaxError as exc:
         raise LexError(str(exc)) from None
     return Statement(tuple(words), tuple(settings), plain)
 

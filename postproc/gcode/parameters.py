@@ -33,6 +33,16 @@ MAX_PARAMETER = 5601
 COMPUTED = frozenset(range(5420, 5429)) | {5220, 5400} | frozenset(range(5401, 5410))
 #: call-frame arguments
 ARGS = range(1, 31)
+#: LinuxCNC's predefined named parameters (read-only; interp_namedparams.cc)
+READ_ONLY_NAMED = frozenset(
+    [f"_{a}" for a in "xyzabcuvw"] + [f"_abs_{a}" for a in "xyzabcuvw"]
+    + ["_vmajor", "_vminor", "_line", "_motion_mode", "_plane", "_ccomp", "_metric", "_imperial",
+       "_absolute", "_incremental", "_inverse_time", "_units_per_minute", "_units_per_rev",
+       "_coord_system", "_tool_offset", "_retract_r_plane", "_retract_old_z", "_spindle_rpm_mode",
+       "_spindle_css_mode", "_ijk_absolute_mode", "_lathe_diameter_mode", "_lathe_radius_mode",
+       "_spindle_on", "_spindle_cw", "_mist", "_flood", "_speed_override", "_feed_override",
+       "_adaptive_feed", "_feed_hold", "_feed", "_rpm", "_current_tool", "_current_pocket",
+       "_selected_tool", "_selected_pocket", "_call_level", "_remap_level", "_task"])
 
 
 @dataclass
@@ -85,6 +95,8 @@ class Parameters(Context):
         self.values[index] = value
 
     def set_named(self, name: str, value: float):
+        if name in READ_ONLY_NAMED:
+            raise ExprError(f"cannot assign to the read-only parameter #<{name}>")
         if name.startswith("_"):
             self.globals[name] = value
         else:

@@ -4,7 +4,9 @@
    splines, unit and distance-mode switches, G93, comments and lexical variants, and now
    and then an arc whose end is off its circle) are read as rs274 reads them: both
    accept and agree on every move, or both reject at the same line.
-2. Random junk lines give a GCodeError naming file:line, never another exception.
+2. Random junk lines (characters, and glued pieces of parameters, expressions and
+   O-words) give a GCodeError naming file:line, never another exception.
+3. Random expressions over random parameter values evaluate as rs274 evaluates them.
 """
 
 import math
@@ -155,11 +157,17 @@ def test_random_programs_read_as_rs274_reads_them(rng):
     assert not problems, "\n".join(problems) + "\n" + text
 
 
-JUNK_ALPHABET = "GXYZIJKFMNPQRSTLABCEOgxyz0123456789.-+ ()#[];/%@\t=<>*_"
+JUNK_ALPHABET = "GXYZIJKFMNPQRSTLABCEOgxyz0123456789.-+ ()#[];/%@\t=<>*_^"
+#: pieces of parameters, expressions and O-words, glued at random
+FRAGMENTS = ["#1", "#<a>", "#<_b>", "=", "[", "]", "SIN", "ATAN", "/", "**", "MOD", "EQ", "1", "-2.5",
+             "o100", "o<s>", " sub", " endsub", " call", " if", " else", " endif", " while",
+             " endwhile", " do", " repeat", " endrepeat", " break", " continue", " return",
+             "G1 X", "G81 R1 Z", "@", "^", "G10 L2 P", "G92 X", "EXISTS[", "#[", "##"]
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.text(alphabet=JUNK_ALPHABET, max_size=30) | st.text(max_size=12),
+@given(st.lists(st.text(alphabet=JUNK_ALPHABET, max_size=30) | st.text(max_size=12)
+                | st.lists(st.sampled_from(FRAGMENTS), min_size=1, max_size=7).map("".join),
                 min_size=1, max_size=6),
        st.integers(0, 3))
 def test_junk_lines_give_a_clear_error_never_a_traceback(junk, where):
@@ -174,3 +182,72 @@ def test_junk_lines_give_a_clear_error_never_a_traceback(junk, where):
         line = int(msg.split(":")[1])
         assert 1 <= line <= len(text.split("\n"))
         assert msg.split(":", 2)[2].strip(), msg
+        assert "internal error" not in msg, msg
+
+
+# ------------------------------------------------------------------ expressions vs rs274
+_LITERALS = ["0", "1", "2", "3", "0.5", "1.5", "10", "0.0000001", "7.25", "90", "45", "30", "180", "360"]
+_FUNCS = ["ABS", "ACOS", "ASIN", "COS", "EXP", "FIX", "FUP", "LN", "ROUND", "SIN", "SQRT", "TAN"]
+_OPS = ["**", "*", "/", "MOD", "+", "-", "EQ", "NE", "GT", "GE", "LT", "LE", "AND", "OR", "XOR"]
+
+
+def _leaf():
+    return st.sampled_from(_LITERALS) | st.sampled_from(["#1", "#2", "#3", "#<a>", "#<_bb>"]) \
+        | st.sampled_from(_LITERALS).map(lambda s: "-" + s)
+
+
+def _extend(inner):
+    chain = st.tuples(inner, st.lists(st.tuples(st.sampled_from(_OPS), inner), min_size=1, max_size=3)).map(
+        lambda t: "[" + t[0] + "".join(f" {op} {v}" for op, v in t[1]) + "]")
+    func = st.tuples(st.sampled_from(_FUNCS), inner).map(lambda t: f"{t[0]}[{t[1]}]")
+    atan = st.tuples(inner, inner).map(lambda t: f"ATAN[{t[0]}]/[{t[1]}]")
+    neg = inner.map(lambda s: "-" + s if not s.startswith("-") else s[1:])
+    return chain | func | atan | neg
+
+
+EXPRESSIONS = st.recursive(_leaf(), _extend, max_leaves=8)
+_PARAM_VALUES = st.sampled_from([0.0, 1.0, -1.0, 0.5, -2.5, 3.0, 100.0, 1e-7, 0.25])
+
+
+def _expression_program(values, exprs) -> str:
+    head = ["G21"] + [f"{p} = {v!r}" for p, v in zip(["#1", "#2", "#3", "#<a>", "#<_bb>"], values)]
+    body = []
+    for e in exprs:
+        body += [f"#100 = [{e}]", "(debug, #100)"]
+    return "\n".join(head + body + ["M2"]) + "\n"
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(_PARAM_VALUES, min_size=5, max_size=5), st.lists(EXPRESSIONS, min_size=1, max_size=12))
+def test_random_expressions_evaluate_as_rs274_evaluates_them(values, exprs):
+    """Random expressions over random parameter values: the same values (rs274 prints
+    them with 6 decimals in DEBUG messages), or an error at the same line."""
+    import jerkpost.postproc.gcode.reader as gr
+
+    text = _expression_program(values, exprs)
+    ref = run_rs274(text)
+    theirs = [float(m.group(1)) for ln in (c.args[0] for c in ref.commands if c.name == "MESSAGE")
+              if (m := __import__("re").match(r'"\s*([-+]?\d+\.\d+)', ln))]
+    printed = []
+    reader = gr._Reader("expr.ngc")
+    orig = reader._line
+
+    def spy(src, stripped, code=None, fast=True):
+        if stripped.lower().startswith("(debug"):
+            printed.append(reader.params.num(100))
+        return orig(src, stripped, code, fast)
+
+    reader._line = spy
+    try:
+        reader.run(text)
+        mine = None
+    except GCodeError as exc:
+        mine = exc
+    if not ref.ok:
+        assert mine is not None, f"rs274 rejects ({ref.error}) but jerkpost reads:\n{text}"
+        assert mine.line == ref.error_line, (str(mine), ref.error, text)
+    else:
+        assert mine is None, f"rs274 accepts but jerkpost refuses: {mine}\n{text}"
+    assert len(printed) == len(theirs), (printed, theirs, text)
+    for k, (a, b) in enumerate(zip(printed, theirs)):
+        assert abs(a - b) <= 0.5e-6 + 1e-12 * abs(b), (k, a, b, text)
