@@ -404,13 +404,15 @@ def _limit_opts(f):
               "(name.ngc) after the program's own folder; repeatable (LinuxCNC's SUBROUTINE_PATH)")
 @click.option("--var-file", "var_file", metavar="FILE", type=click.Path(dir_okay=False),
               help="LinuxCNC parameter file (.var): work offsets, G28/G30 positions (mm)")
+@click.option("--tool-table", "tool_table", metavar="FILE", type=click.Path(dir_okay=False),
+              help="LinuxCNC tool table (.tbl): tool length offsets for G43 (mm)")
 @click.option("--start", "start", nargs=3, type=float, metavar="X Y Z", default=None,
               help="machine position (mm) where the program starts (default: rs274's, X0 Y0 Z0)")
 # --- end of reader options
 @click.pass_context
 def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, fmt, mode, columns, planner,
-                chord_error, report_path, plot_path, quiet, debug, subroutine_path, var_file, start,
-                **limit_values):
+                chord_error, report_path, plot_path, quiet, debug, subroutine_path, var_file, tool_table,
+                start, **limit_values):
     """Re-time IN into OUT (or each IN into DIR with --out-dir)."""
     from .output.stream_writer import parse_columns
 
@@ -426,7 +428,7 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
         overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
         chord_error=chord_error, fmt=fmt, mode=mode, columns=cols, quiet=quiet,
         progress=(not quiet) and sys.stderr.isatty(), jobs=jobs,
-        reader=_reader_options(subroutine_path, var_file, start),
+        reader=_reader_options(subroutine_path, var_file, tool_table, start),
     )
     batch = out_dir is not None or len(inputs) > 1
     if batch:
@@ -444,13 +446,14 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
     ctx.exit(_run_single(inputs[0], output, settings, report_path, plot_path, debug))
 
 
-def _reader_options(subroutine_path, var_file, start):
-    """--subroutine-path, --var-file, --start -> gcode.reader.ReadOptions (None: defaults)."""
+def _reader_options(subroutine_path, var_file, tool_table, start):
+    """--subroutine-path, --var-file, --tool-table, --start -> gcode.reader.ReadOptions
+    (None: the defaults)."""
     from .gcode.reader import ReadOptions
 
-    if not subroutine_path and var_file is None and not start:
+    if not subroutine_path and var_file is None and tool_table is None and not start:
         return None
-    return ReadOptions(subroutine_path=tuple(subroutine_path), var_file=var_file,
+    return ReadOptions(subroutine_path=tuple(subroutine_path), var_file=var_file, tool_table=tool_table,
                        start=tuple(start) if start else None)
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .program import Arc, Bezier, Line, Nurbs
+from .program import Arc, Bezier, Line, Nurbs, RotatedArc
 
 #: first parameter of each coordinate system's block of 20 (G54 = 1 .. G59.3 = 9)
 def wcs_base(index: int) -> int:
@@ -82,8 +82,10 @@ class Frame:
         if isinstance(g, Line):
             return Line(self.to_machine(g.start), self.to_machine(g.end))
         if isinstance(g, Arc):
-            if self.rotation and g.plane != 17:
-                raise ValueError("rotated arc outside G17")
+            if self.rotation and g.plane != 17:  # turned rigidly out of its axis plane
+                moved = Arc(np.add(g.start, self.g92), np.add(g.end, self.g92), np.add(g.center, self.g92),
+                            g.plane, g.sweep, g.r0, g.r1, g.theta0, g.turns)
+                return RotatedArc(moved, math.radians(self.rotation), np.add(self.g5x, self.tool))
             return Arc(self.to_machine(g.start), self.to_machine(g.end), self.to_machine(g.center),
                        g.plane, g.sweep, g.r0, g.r1, g.theta0 + (math.radians(self.rotation)
                                                                 if g.plane == 17 else 0.0), g.turns)

@@ -142,3 +142,26 @@ def read_var_file(path) -> dict[int, float]:
             raise InputError(name, number, f"parameter number {index} out of range (1 .. {MAX_PARAMETER})")
         out[index] = value
     return out
+
+
+def read_tool_table(path) -> dict[int, float]:
+    """A LinuxCNC tool table (``.tbl``: ``T<n> P<pocket> [D..] [Z<length>] ... ;comment``
+    a line) -> {tool number: Z length offset}, in the file's units; a bad line is an
+    error naming it."""
+    name = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise InputError(name, None, f"cannot read the tool table: {exc.strerror or exc}") from None
+    out: dict[int, float] = {}
+    for number, line in enumerate(text.splitlines(), start=1):
+        words = line.split(";", 1)[0].split()
+        if not words:
+            continue
+        try:
+            fields = {w[0].upper(): float(w[1:]) for w in words}
+            tool = int(fields["T"])
+        except (ValueError, KeyError, IndexError):
+            raise InputError(name, number, "a tool line must be 'T<n> P<pocket> ... Z<length>'") from None
+        out[tool] = fields.get("Z", 0.0)
+    return out

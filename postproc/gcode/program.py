@@ -124,6 +124,57 @@ class Arc:
 
 
 @dataclass(frozen=True, eq=False)
+class RotatedArc:
+    """An :class:`Arc` in the ZX or YZ plane of a rotated coordinate system (G10 L2 R):
+    the arc, turned by ``rotation`` radians about Z, then moved by ``shift`` (mm):
+    p = Rz(rotation) arc(s) + shift.  LinuxCNC's canon turns such an arc rigidly
+    (its plane is then no axis plane).  Start, end and centre are in the turned frame;
+    radii, sweep and turns are the arc's."""
+
+    arc: Arc
+    rotation: float
+    shift: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "shift", _ro(self.shift))
+
+    def _turn(self, p):
+        c, s = np.cos(self.rotation), np.sin(self.rotation)
+        p = np.array(p, dtype=float)
+        x, y = p[..., 0].copy(), p[..., 1].copy()
+        p[..., 0], p[..., 1] = c * x - s * y, s * x + c * y
+        return p
+
+    def evaluate(self, s) -> np.ndarray:
+        return self._turn(self.arc.evaluate(s)) + self.shift
+
+    def derivative(self, s) -> np.ndarray:
+        return self._turn(self.arc.derivative(s))
+
+    @cached_property
+    def start(self) -> np.ndarray:
+        return _ro(self._turn(self.arc.start) + self.shift)
+
+    @cached_property
+    def end(self) -> np.ndarray:
+        return _ro(self._turn(self.arc.end) + self.shift)
+
+    @cached_property
+    def center(self) -> np.ndarray:
+        return _ro(self._turn(self.arc.center) + self.shift)
+
+    plane = property(lambda self: self.arc.plane)
+    sweep = property(lambda self: self.arc.sweep)
+    r0 = property(lambda self: self.arc.r0)
+    r1 = property(lambda self: self.arc.r1)
+    turns = property(lambda self: self.arc.turns)
+
+    @property
+    def length(self) -> float:
+        return self.arc.length
+
+
+@dataclass(frozen=True, eq=False)
 class Bezier:
     """Polynomial Bezier curve with control points ``control`` (degree + 1, 3).
 
@@ -247,7 +298,7 @@ class Nurbs:
         return arc_length(self.derivative, b, 16)
 
 
-Geometry = Line | Arc | Bezier | Nurbs
+Geometry = Line | Arc | RotatedArc | Bezier | Nurbs
 
 
 # ----------------------------------------------------------------------------------

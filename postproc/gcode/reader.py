@@ -40,7 +40,7 @@ Polar coordinates and rotation
     ``@`` (radius) and ``^`` (angle, degrees) replace X Y: absolute under G90, added to
     the current polar position under G91 (interp_find.cc find_ends).  G10 L2/L20 R
     rotates the coordinate system about its origin; arcs outside G17 under a rotation
-    are refused (their plane is no longer an axis plane).
+    are turned rigidly (program.RotatedArc), as LinuxCNC's canon does.
 
 Arcs (G2/G3, every plane; IJK or R; P turns; helical)
     Centre from IJK (incremental unless G90.1) or from R (|R| > half chord; R < 0
@@ -128,7 +128,7 @@ from .expressions import ExprError, evaluate
 from .lexer import LexError, parse_oword, parse_statement, split_comments, squeeze
 from .machine import Offsets
 from .owords import Executor, FlowError, index_file
-from .parameters import Parameters, read_var_file
+from .parameters import Parameters, read_tool_table, read_var_file
 from .program import PLANES, Line, Modal, Motion, Program, Source, Verbatim
 from .splines import SplineBlocks, nurbs_knot_vector  # noqa: F401  (re-exported)
 from .arcs import ArcBlocks
@@ -154,8 +154,9 @@ class ReadOptions:
     """What the reader takes from outside the program.
 
     subroutine_path: folders searched for ``<name>.ngc`` after the program's own folder;
-    var_file: a LinuxCNC parameter file (offsets, stored positions) and var_units the
-    length unit of its values ("mm", or "inch" as standalone rs274 reads it);
+    var_file: a LinuxCNC parameter file (offsets, stored positions); tool_table: a
+    LinuxCNC tool table (tool length offsets for G43); var_units: the length unit of
+    both files ("mm", or "inch" as standalone rs274 reads them);
     start: the machine position (mm) where the program starts (default X0 Y0 Z0, rs274's).
     """
 
@@ -163,6 +164,7 @@ class ReadOptions:
     var_file: str | None = None
     var_units: str = "mm"
     start: tuple | None = None
+    tool_table: str | None = None
 
 
 def _num_text(v: float) -> str:
@@ -219,7 +221,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.feed = 0.0  # mm/min under G94
         self.g5_prev = (0.0, 0.0)  # -P, -Q of the previous G5 (mm)
         self.cycle = CycleState()
-        self.tools: dict = {}  # tool number -> Z length offset (mm), from G10 L1/L10
+        self.tools = self._tool_table()  # tool number -> Z length offset (mm); G10 L1/L10 set it
         self.tool = 0  # in the spindle
         self.spindle = None  # "cw", "ccw" or None (stopped)
         self.next_tool = 0
@@ -231,6 +233,12 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.seen_code = False
         self._parsed: dict = {}
         self._settled = False
+
+    def _tool_table(self) -> dict:
+        if self.options.tool_table is None:
+            return {}
+        scale = MM_PER_INCH if self.options.var_units == "inch" else 1.0
+        return {t: z * scale for t, z in read_tool_table(self.options.tool_table).items()}
 
     def _var_values(self) -> dict:
         if self.options.var_file is None:
@@ -279,11 +287,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         if self.offsets.identity:
             return g
         frame = self.offsets.frame
-        try:
-            return frame.geometry(g)
-        except ValueError:
-            raise _Fail("an arc outside the XY plane (G18/G19) under a coordinate rotation "
-                        "(G10 L2 R) is not supported") from None
+        return frame.geometry(g)
 
     def _note_move(self, src, kind, absolute):
         """Warn once when a feed move starts from a coordinate the program never set
@@ -781,7 +785,7 @@ class _Reader(SplineBlocks, ArcBlocks):
                 length = 0.0
                 if h != 0:
                     self._warn(f"tool{h}", src, f"tool {h}'s length offset is not set by the program "
-                               "(G10 L1): 0 is assumed; set it with G10 L1 P{h} Z... or use G43.1 Z")
+                               f"(G10 L1 P{h} Z...): 0 is assumed; --tool-table FILE sets it")
             new = length + (off.tool[2] if code == 432 else 0.0)
         if new != off.tool[2]:
             def update():
@@ -913,7 +917,7 @@ class _Reader(SplineBlocks, ArcBlocks):
                 self.motion = motion_code
             m = off.frame.to_machine(self.pos)
             for a in given:
-                m[a] = params[AXES[a]] * scale + off.tool[a]
+                m[a] = params[AXES[a]] * scale
             self._straight_to(src, move, off.frame.from_machine(m), given)
             return
         if motion_code is not None:
@@ -928,7 +932,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         stored = off.stored(base)
         m = off.frame.to_machine(self.pos)
         for a in (given or (0, 1, 2)):
-            m[a] = stored[a] + off.tool[a]
+            m[a] = stored[a]
         self._straight_to(src, 0, off.frame.from_machine(m), given or (0, 1, 2))
 
     def _probe(self, src, code, params, scale, shared):

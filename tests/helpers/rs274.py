@@ -123,10 +123,13 @@ def _frame_update(name, args, units, frame):
 _FRAME_COMMANDS = ("SET_G5X_OFFSET", "SET_G92_OFFSET", "SET_XY_ROTATION", "USE_TOOL_LENGTH_OFFSET")
 
 
-def run_rs274(text, timeout: float = 60.0, files: dict | None = None, var_file=None) -> Rs274Result:
+def run_rs274(text, timeout: float = 60.0, files: dict | None = None, var_file=None,
+              tool_table=None) -> Rs274Result:
     """rs274 -g on the numbered text (or the text of the file at a ``Path``); parse its
     commands and its error, if any.  ``files``: {file name: text} written beside the
-    program (subroutine files); ``var_file``: a parameter file given to ``rs274 -v``."""
+    program (subroutine files); ``var_file``: a parameter file given to ``rs274 -v``;
+    ``tool_table``: a tool table for ``rs274 -t`` (without it rs274 2.9 reads LinuxCNC's
+    sample table, sample-configs/common/tool.tbl, in inches)."""
     if isinstance(text, os.PathLike):
         with open(text, encoding="utf-8", errors="replace") as f:
             text = f.read()
@@ -142,6 +145,8 @@ def run_rs274(text, timeout: float = 60.0, files: dict | None = None, var_file=N
         if var_file is not None:
             shutil.copy(var_file, os.path.join(tmp, "given.var"))
             cmd += ["-v", os.path.join(tmp, "given.var")]
+        if tool_table is not None:
+            cmd += ["-t", str(tool_table)]
         proc = subprocess.run(cmd + [path], stdin=subprocess.DEVNULL,
                               capture_output=True, text=True, timeout=timeout, cwd=tmp)
     commands, units, feed = [], "mm", None
@@ -243,6 +248,11 @@ def _compare_one(m, c, line) -> list[str]:
         return [f"{where}: rs274 {c.name}, jerkpost {m.kind}"]
     scale = MM_PER_INCH if c.units == "inch" else 1.0
     tol = TOL * scale * 1.000001 + 1e-9
+    g92, g5x, rot, tool = c.frame
+    # rs274 prints each offset rounded to 4 decimals too (and R in degrees)
+    tol += TOL * scale * sum(1 for v in (g92, g5x, tool) if any(v)) * 1.5
+    if rot:
+        tol += np.radians(0.5e-4) * (float(np.linalg.norm(m.end)) + 1.0)
     known = [ax not in m.unknown_axes for ax in "XYZ"]
     problems = []
     if c.name in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED"):

@@ -441,7 +441,6 @@ REFUSALS = [
     ("G41 G1 X1 F10", "cutter radius compensation (G41)"),
     ("G42 G1 X1 F10", "cutter radius compensation (G42)"),
     ("G68 X0 Y0 R30", "coordinate rotation G68"),
-    ("G10 L2 P1 R30\nG18 G2 X1 Z1 I1 F10", "under a coordinate rotation"),
     ("G84 X1 Y1 Z-1 R1 F10", "tapping cycle G84"),
     ("G76 P0.05 Z-1 I-0.07 J0.01 K0.1", "threading cycle G76"),
     ("G1 @1 X1 F10", "polar coordinates"),
