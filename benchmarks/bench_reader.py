@@ -27,12 +27,19 @@ from jerkpost.postproc.gcode import reader as gcode_reader  # noqa: E402
 
 
 def best_time(path, repeat):
-    best = float("inf")
+    """Best wall time and best CPU time (time.process_time) of ``repeat`` reads."""
+    best = cpu = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         program = gcode_reader.read_file(path)
         best = min(best, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    global LAST_CPU
+    LAST_CPU = cpu
     return best, program
+
+
+LAST_CPU = float("nan")
 
 
 #: lines the subroutine body runs per call (with the loop's own lines: see looped_program)
@@ -77,11 +84,13 @@ def main(argv=None):
         with open(path) as fh:
             lines = sum(1 for _ in fh)
         t_fast, program = best_time(path, args.repeat)
+        c_fast = LAST_CPU
         loop_path = os.path.join(tmp, "looped.ngc")
         with open(loop_path, "w") as fh:
             fh.write(looped_program(args.loop_lines))
         t_loop, looped = best_time(loop_path, args.repeat) if hasattr(gcode_reader, "ReadOptions") \
             else (float("nan"), None)
+        c_loop = LAST_CPU
         fast = gcode_reader._Reader._fast
         gcode_reader._Reader._fast = lambda self, src, m: False
         try:
@@ -90,12 +99,12 @@ def main(argv=None):
             gcode_reader._Reader._fast = fast
     print(f"{lines} lines, {len(program.motions)} motions, {os.cpu_count()} CPUs, "
           f"load {os.getloadavg()[0]:.1f}")
-    print(f"read_file (fast path):    {t_fast:6.2f} s  {lines / t_fast:9.0f} lines/s")
+    print(f"read_file (fast path):    {t_fast:6.2f} s  {lines / t_fast:9.0f} lines/s  (CPU {c_fast:.2f} s)")
     print(f"read_file (general only): {t_general:6.2f} s  {lines / t_general:9.0f} lines/s")
     if looped is not None:
         ran = (args.loop_lines // (SUB_BODY + 2)) * (SUB_BODY + 2)
-        print(f"looped subroutine:        {t_loop:6.2f} s  {ran / t_loop:9.0f} lines/s "
-              f"({ran} lines run, {len(looped.motions)} motions)")
+        print(f"looped subroutine:        {t_loop:6.2f} s  {ran / t_loop:9.0f} lines/s  (CPU {c_loop:.2f} s; "
+              f"{ran} lines run, {len(looped.motions)} motions)")
 
 
 if __name__ == "__main__":

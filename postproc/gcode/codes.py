@@ -4,7 +4,6 @@ small helpers that name codes in messages."""
 from __future__ import annotations
 
 import math
-import re
 
 MM_PER_INCH = 25.4
 #: LinuxCNC CENTER_ARC_RADIUS_TOLERANCE_{MM,INCH}, in mm

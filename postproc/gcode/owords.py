@@ -193,7 +193,7 @@ class Executor:
         while stack:
             call = stack[-1]
             code, k = call.code, call.pc
-            lines, owords, n = code.lines, code.owords, len(code.lines)
+            owords, n = code.owords, len(code.lines)
             repeating = len(stack) > 1 or bool(call.passes)
             while k < n and k not in owords:  # the plain lines up to the next O-word
                 call.pc = k + 1

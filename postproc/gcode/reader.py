@@ -129,7 +129,7 @@ from .lexer import LexError, parse_oword, parse_statement, split_comments, squee
 from .machine import Offsets
 from .owords import Executor, FlowError, index_file
 from .parameters import Parameters, read_tool_table, read_var_file
-from .program import PLANES, Line, Modal, Motion, Program, Source, Verbatim
+from .program import Line, Modal, Motion, Program, Source, Verbatim
 from .splines import SplineBlocks, nurbs_knot_vector  # noqa: F401  (re-exported)
 from .arcs import ArcBlocks
 
@@ -178,12 +178,6 @@ def _num_text(v: float) -> str:
     return "0" if t in ("-0", "") else t
 
 
-def _plain_words(code: str):
-    """Words of an upper-case plain line (numbers only): list of (letter, value)."""
-    if not _WORDS_RE.fullmatch(code):
-        m = _WORDS_RE.match(code)
-        raise _Fail(f"cannot read the words: bad text {code[m.end():][:20]!r}")
-    return [(a, float(t)) for a, t in _WORD_RE.findall(code)]
 
 
 class _Reader(SplineBlocks, ArcBlocks):
