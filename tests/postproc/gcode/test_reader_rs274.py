@@ -106,3 +106,57 @@ def test_compare_reports_differences():
     blocks[k] = replace(blocks[k], geometry=Arc(g.start, g.end, g.center, g.plane, g.sweep, g.r0,
                                                 g.r1, g.theta0, g.turns + 1))
     assert any("turns" in p for p in compare(Program(program.name, tuple(blocks)), ref))
+
+
+FLATTENED = """(a loop over a parameterised subroutine, a canned cycle, offsets)
+G21 G90 G17
+G0 X0 Y0 Z5
+F600
+o<zig> sub
+  G1 Z-1
+  G1 X[#1 + 10] Y#2
+  G0 Z5
+o<zig> endsub
+#1 = 0
+o1 while [#1 LT 3]
+  o<zig> call [#1] [#1 * 2]
+  G0 X#1
+  #1 = [#1 + 1]
+o1 endwhile
+o2 repeat [3]
+  G91 G1 X1 Y0.5
+o2 endrepeat
+G90
+G92 X0 Y0
+G81 X5 Y5 Z-2 R1
+X10
+G80
+G10 L2 P1 X2 R15
+G1 X1 Y1
+G28
+M2
+"""
+
+
+@pytest.mark.slow
+def test_blocks_output_of_an_interpreted_program_runs_the_same_path_in_rs274():
+    """The blocks-mode G-code of a program with a loop, a subroutine, a cycle and offsets
+    (written flattened, see docs/design/reader.md) is read by rs274 with the same
+    canonical moves as the input."""
+    import io
+
+    from jerkpost import AxisLimits, retime
+    from jerkpost.postproc.output.gcode_writer import write_gcode
+    from tests.helpers.rs274 import canonical_path
+
+    job = retime(FLATTENED, AxisLimits(jerk=(2000.0, 2000.0, 2000.0)), name="flat.ngc")
+    out = io.StringIO()
+    write_gcode(job, out, "blocks")
+    text = out.getvalue()
+    assert "o<zig>" not in text and "#" not in text
+    a, b = run_rs274(FLATTENED), run_rs274(text)
+    assert a.ok and b.ok, (a.error, b.error, text)
+    pa, ka, _, _ = canonical_path(a)
+    pb, kb, _, _ = canonical_path(b)
+    assert ka == kb and pa.shape == pb.shape
+    assert abs(pa - pb).max() <= 1e-4, text
