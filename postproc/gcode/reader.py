@@ -124,7 +124,7 @@ from ..errors import GCodeError, InputError
 from . import codes as C
 from .codes import AXES, MM_PER_INCH, LineError as _Fail, gname as _gname
 from .cycles import CycleError, CycleState, expand as expand_cycle
-from .expressions import ExprError, evaluate
+from .expressions import ExprError, evaluate, param_index
 from .lexer import LexError, parse_oword, parse_statement, split_comments, squeeze
 from .machine import Offsets
 from .owords import Executor, FlowError, index_file
@@ -176,8 +176,6 @@ def _num_text(v: float) -> str:
         return "0" if r == "-0" else r
     t = f"{v:.10f}".rstrip("0").rstrip(".")
     return "0" if t in ("-0", "") else t
-
-
 
 
 class _Reader(SplineBlocks, ArcBlocks):
@@ -530,7 +528,6 @@ class _Reader(SplineBlocks, ArcBlocks):
             if kind == "named":
                 done.append((kind, target, v))
             else:
-                from .expressions import param_index
                 done.append((kind, param_index(evaluate(target, ctx)), v))
         for kind, target, v in done:
             if kind == "named":
