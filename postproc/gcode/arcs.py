@@ -26,7 +26,7 @@ class ArcBlocks:
         for a in absolute:
             self.known[a] = True
         self.pos = end
-        self._note_move(src, "arc", absolute)
+        self._note_move(src, "arc", absolute, depends=[i, j] + ([n] if n in absolute else []))
         if any(AXES[a] in unknown for a in (i, j)) or (AXES[n] in unknown and n in absolute):
             self._verbatim("opaque", src,
                            reason=f"arc from where a probe stopped ({unknown} not known)")

@@ -225,6 +225,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.seen_code = False
         self._parsed: dict = {}
         self._settled = False
+        self._start_warned = False
 
     def _tool_table(self) -> dict:
         if self.options.tool_table is None:
@@ -281,20 +282,23 @@ class _Reader(SplineBlocks, ArcBlocks):
         frame = self.offsets.frame
         return frame.geometry(g)
 
-    def _note_move(self, src, kind, absolute):
-        """Warn once when a feed move starts from a coordinate the program never set
-        (rs274's start position is assumed); rapids set the axes they give."""
+    def _note_move(self, src, kind, absolute, depends=None):
+        """Warn once when a feed move's path depends on a start coordinate the program
+        never set (rs274's start position is then assumed): ``depends`` are the axes
+        its shape needs the start of (default: those it gives absolutely).  Every move
+        sets the axes it gives absolutely."""
         sa = self.set_axes
         if sa[0] and sa[1] and sa[2]:
             return
-        if kind != "rapid":
-            if self.options.start is None:
-                unset = " ".join(f"{AXES[a]}0" for a in range(3) if not sa[a])
-                self._warn("start", src, f"this feed move starts from {unset} (machine), a position "
-                           "the program never sets: rs274's start position is assumed; "
-                           "--start X Y Z sets it")
-            sa[0] = sa[1] = sa[2] = True
-            return
+        if kind != "rapid" and not self._start_warned:
+            unset = [a for a in (absolute if depends is None else depends) if not sa[a]]
+            if unset:
+                self._start_warned = True
+                if self.options.start is None:
+                    names = " ".join(f"{AXES[a]}0" for a in sorted(set(unset)))
+                    self._warn("start", src, f"this feed move starts from {names} (machine), a "
+                               "position the program never sets: rs274's start position is "
+                               "assumed; --start X Y Z sets it")
         for a in absolute:
             sa[a] = True
 
@@ -467,7 +471,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         """May the next plain G0/G1 line take the fast path (absolute moves, every axis
         known and set, no offsets)?  Recomputed after every general-path line."""
         k, sa = self.known, self.set_axes
-        self._settled = (k[0] and k[1] and k[2] and sa[0] and sa[1] and sa[2]
+        self._settled = (k[0] and k[1] and k[2] and (self._start_warned or sa[0] and sa[1] and sa[2])
                          and self.offsets.identity and self.distance == "absolute"
                          and self.feed_mode == "per_minute")
 

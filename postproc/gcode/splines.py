@@ -55,7 +55,7 @@ class SplineBlocks:
         if "X" in unknown or "Y" in unknown:
             self._verbatim("opaque", src, reason=f"spline from an unknown position ({unknown} not known yet)")
             return
-        self._note_move(src, "bezier", absolute)
+        self._note_move(src, "bezier", absolute, depends=[0, 1])
         geom = self._geom(Bezier(ctrl))
         self.blocks.append(Motion("bezier", geom, feed, src, self.modal,
                                   inverse_time=self._duration(f_inv, geom.length)))
@@ -141,7 +141,7 @@ class SplineBlocks:
         z = nb["start"][2]
         ctrl = np.array([[x, y, z] for x, y in pts])
         knots = np.array(nurbs_knot_vector(len(pts), k), dtype=float)
-        self._note_move(nb["src"], "nurbs", ())
+        self._note_move(nb["src"], "nurbs", (0, 1), depends=[0, 1])
         geom = self._geom(Nurbs(ctrl, np.array(nb["weights"], dtype=float), knots, k - 1))
         self.pos = [ctrl[-1, 0], ctrl[-1, 1], z]
         self.known[0] = self.known[1] = True
@@ -235,7 +235,7 @@ class SplineBlocks:
             raise GCodeError(self.name, where, "G6.2: only clamped knot vectors (first and last knot "
                              f"repeated P = {k} times) are supported")
         ctrl = np.array(g6["points"], dtype=float)
-        self._note_move(g6["src"], "nurbs", ())
+        self._note_move(g6["src"], "nurbs", (0, 1, 2), depends=[0, 1, 2])
         geom = self._geom(Nurbs(ctrl, np.array(g6["weights"]), knots, k - 1))
         self.pos = list(ctrl[-1])
         self.blocks.append(Motion("nurbs", geom, self.feed / 60.0, g6["src"], self.modal,

@@ -135,7 +135,7 @@ def test_start_is_rs274s_with_one_warning():
     assert [m.kind for m in p.motions] == ["rapid", "line", "rapid", "line"]
     assert list(p.motions[1].start) == [0.0, 0.0, 5.0]
     assert len(p.warnings) == 1 and p.warnings[0].startswith("u.ngc:3: ")
-    assert "--start X Y Z" in p.warnings[0] and "X0 Y0" in p.warnings[0]
+    assert "--start X Y Z" in p.warnings[0] and "starts from X0 (machine)" in p.warnings[0]
     p = read_program("G21\nG0 X0 Y0 Z5\nG1 X1 F100\n", "u.ngc")
     assert p.warnings == ()
     opts = gr.ReadOptions(start=(1.0, 2.0, 3.0))

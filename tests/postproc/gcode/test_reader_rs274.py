@@ -17,9 +17,8 @@ from tests.helpers.repo import FIXTURES as FIXTURE_DIR
 from tests.helpers.rs274 import RS274, compare, run_rs274
 
 READER_FIXTURES = sorted((FIXTURE_DIR / "reader").glob("*.ngc"))
-#: subroutine files called by the fixtures (o<name> call finds name.ngc here)
-SUBS = FIXTURE_DIR / "reader" / "subs"
-SUB_FILES = {p.name: p.read_text() for p in sorted(SUBS.glob("*.ngc"))}
+#: subroutine files called by fixtures (o<name> call finds name.ngc beside the program)
+SUB_FILES = {name: (FIXTURE_DIR / "reader" / name).read_text() for name in ("hole.ngc",)}
 
 pytestmark = pytest.mark.skipif(RS274 is None, reason="rs274 (Debian package linuxcnc-uspace) "
                                 "is not installed; it is LinuxCNC's reference interpreter")
@@ -53,7 +52,7 @@ def test_fixture_against_rs274(path):
     var = var if var.exists() else None
     ref = run_rs274(text, files=SUB_FILES, var_file=var)
     # standalone rs274 reads a parameter file's lengths as inches
-    options = ReadOptions(subroutine_path=(str(SUBS),), var_file=var and str(var), var_units="inch")
+    options = ReadOptions(var_file=var and str(var), var_units="inch")
     try:
         program = read_program(text, path.name, options, path=path)
         mine = None
