@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,6 +43,17 @@ class Line:
     def __post_init__(self):
         object.__setattr__(self, "start", _ro(self.start))
         object.__setattr__(self, "end", _ro(self.end))
+
+    @classmethod
+    def between(cls, start, end) -> "Line":
+        """The same Line as ``Line(start, end)``, built with one array (the reader's
+        hot path: one per G0/G1 block)."""
+        pts = np.array((start, end), dtype=float)
+        pts.setflags(write=False)
+        line = object.__new__(cls)
+        object.__setattr__(line, "start", pts[0])
+        object.__setattr__(line, "end", pts[1])
+        return line
 
     def evaluate(self, s) -> np.ndarray:
         s = np.asarray(s, dtype=float)[..., None]
@@ -109,6 +121,57 @@ class Arc:
     def length(self) -> float:
         """Arc length: 16-point Gauss-Legendre over s in [0, 1]."""
         return arc_length(self.derivative, (0.0, 1.0), 16)
+
+
+@dataclass(frozen=True, eq=False)
+class RotatedArc:
+    """An :class:`Arc` in the ZX or YZ plane of a rotated coordinate system (G10 L2 R):
+    the arc, turned by ``rotation`` radians about Z, then moved by ``shift`` (mm):
+    p = Rz(rotation) arc(s) + shift.  LinuxCNC's canon turns such an arc rigidly
+    (its plane is then no axis plane).  Start, end and centre are in the turned frame;
+    radii, sweep and turns are the arc's."""
+
+    arc: Arc
+    rotation: float
+    shift: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "shift", _ro(self.shift))
+
+    def _turn(self, p):
+        c, s = np.cos(self.rotation), np.sin(self.rotation)
+        p = np.array(p, dtype=float)
+        x, y = p[..., 0].copy(), p[..., 1].copy()
+        p[..., 0], p[..., 1] = c * x - s * y, s * x + c * y
+        return p
+
+    def evaluate(self, s) -> np.ndarray:
+        return self._turn(self.arc.evaluate(s)) + self.shift
+
+    def derivative(self, s) -> np.ndarray:
+        return self._turn(self.arc.derivative(s))
+
+    @cached_property
+    def start(self) -> np.ndarray:
+        return _ro(self._turn(self.arc.start) + self.shift)
+
+    @cached_property
+    def end(self) -> np.ndarray:
+        return _ro(self._turn(self.arc.end) + self.shift)
+
+    @cached_property
+    def center(self) -> np.ndarray:
+        return _ro(self._turn(self.arc.center) + self.shift)
+
+    plane = property(lambda self: self.arc.plane)
+    sweep = property(lambda self: self.arc.sweep)
+    r0 = property(lambda self: self.arc.r0)
+    r1 = property(lambda self: self.arc.r1)
+    turns = property(lambda self: self.arc.turns)
+
+    @property
+    def length(self) -> float:
+        return self.arc.length
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,20 +298,25 @@ class Nurbs:
         return arc_length(self.derivative, b, 16)
 
 
-Geometry = Line | Arc | Bezier | Nurbs
+Geometry = Line | Arc | RotatedArc | Bezier | Nurbs
 
 
 # ----------------------------------------------------------------------------------
 # Blocks
 # ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Source:
-    """Where a block came from: file name for messages, 1-based line, raw text
-    (without the line ending)."""
+class Source(NamedTuple):
+    """Where a block came from: file name for messages, 1-based line, and the text the
+    G-code writers give back (without the line ending): the raw line, or for a line the
+    reader evaluated (parameters, expressions, polar words) the same words with their
+    values, so that the text means the same thing wherever it is written.  ``visit``
+    counts the executions of a line run more than once (loops, subroutines), so that two
+    passes through one line are two distinct sources.  (A NamedTuple: immutable, and
+    the cheapest object to make once per block.)"""
 
     file: str
     line: int
     text: str
+    visit: int = 0
 
 
 @dataclass(frozen=True)
@@ -288,14 +356,13 @@ class Motion:
     line, comments included).
 
     ``unknown_axes`` names the axes (e.g. "XZ") whose START coordinate is not known
-    from the program: at program start, and after blocks that move or re-offset the
-    machine in ways only the controller knows (G28, G53, probing, canned cycles,
-    G92.x, G10, work-offset or tool-length changes, M6 tool changes).  The reader then uses
-    placeholder values (rs274's convention: 0 at program start, else the last
-    programmed value).  A rapid, or a feed move that is incremental in the unknown
-    axes (its shape is known, its absolute position is not), can have unknown axes;
-    a feed move whose shape depends on an unknown start becomes a Verbatim "opaque"
-    block.
+    from the program: after a probing move (G38.x), which stops where the probe touched
+    the workpiece.  The reader then uses the probe's programmed end as a placeholder.  A
+    rapid, or a feed move that is incremental in the unknown axes (its shape is known,
+    its absolute position is not), can have unknown axes; a feed move whose shape
+    depends on an unknown start becomes a Verbatim "opaque" block.  Everything else
+    (canned cycles, G28/G30, G53, G92, G10, work offsets, tool lengths) the reader turns
+    into known moves, in machine coordinates (see machine.py).
     """
 
     kind: str
@@ -323,9 +390,9 @@ class Verbatim:
     kind: "comment" (nothing but a comment, blank or %), "mode" (modal settings
     only, machine need not stop), "dwell" (G4, ``dwell`` seconds), "stop" (needs the
     machine at rest: spindle, coolant, tool change, program stop or end, feed-mode
-    change), "opaque" (moves whose path depends on the machine's own state: canned
-    cycles, G53, G28/G30, G92/G10, probing; passed through for G-code output with the
-    machine at rest before and after, refused for stream output).
+    change), "opaque" (moves whose path cannot be known from the program: probing,
+    feed moves from where a probe stopped, G88's manual retract; passed through for
+    G-code output with the machine at rest before and after, refused for stream output).
 
     ``shares_line`` is True when this block is the non-motion part of a line that
     also produced a Motion (same ``source``): LinuxCNC executes S, T, M6, M3-M9,
@@ -351,10 +418,13 @@ Block = Motion | Verbatim
 
 @dataclass(frozen=True)
 class Program:
-    """An ordered list of blocks read from one file."""
+    """An ordered list of blocks read from one file (with the subroutine files it
+    calls), and the reader's warnings: defaults assumed for values the program never
+    sets, each naming the line, the assumption and the option that changes it."""
 
     name: str
     blocks: tuple[Block, ...] = field(default_factory=tuple)
+    warnings: tuple[str, ...] = ()
 
     @property
     def motions(self) -> tuple[Motion, ...]:
@@ -362,6 +432,7 @@ class Program:
 
     @property
     def opaque(self) -> tuple[Verbatim, ...]:
-        """The blocks passed through unplanned whose motion depends on the machine's
-        own state (canned cycles, G28/G30, G53, offsets, probing, unknown starts)."""
+        """The blocks passed through unplanned whose motion cannot be known from the
+        program: probing (G38.x), the feed moves that start where a probe stopped, and
+        the manual retract of G88."""
         return tuple(b for b in self.blocks if isinstance(b, Verbatim) and b.kind == "opaque")
