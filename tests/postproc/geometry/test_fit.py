@@ -221,13 +221,17 @@ def test_polyline_on_a_circle_keeps_one_sense_of_turning():
 
 
 def test_rounded_corner_has_no_overshoot_wiggle():
-    # a 90 degree corner between two micro-segment legs: curvature one-signed
+    # a 60 degree turn between two micro-segment legs (blended: corners up to the measured
+    # stop angle, 68 degrees at 0.01 mm, are faster blended than stopped): one-signed
     leg = np.linspace(0, 5, 51)
-    pts = np.r_[np.c_[leg, 0 * leg, 0 * leg], np.c_[5 + 0 * leg[1:], leg[1:], 0 * leg[1:]]]
-    seg = build_segments(program(polyline(pts)))[0]
+    c, s_ = np.cos(np.pi / 3), np.sin(np.pi / 3)
+    pts = np.r_[np.c_[leg, 0 * leg, 0 * leg], np.c_[5 + c * leg[1:], s_ * leg[1:], 0 * leg[1:]]]
+    segs = build_segments(program(polyline(pts)))
+    assert len(segs) == 1  # blended, not stopped
+    seg = segs[0]
     u = np.linspace(0, 1, 400001)
     k = signed_curvature_xy(seg.path, u)
-    assert k.max() > 10  # it does turn, tightly (radius about 0.024 mm)
+    assert k.max() > 10  # it does turn, tightly (radius about 0.06 mm)
     assert k.min() >= -0.01 * k.max()
 
 

@@ -311,10 +311,12 @@ def test_feeds_per_block_ready_for_path_constraints():
 def test_inverse_time_feed_is_length_over_duration():
     g93 = Modal(feed_mode="inverse_time")
     g1 = line([0, 0, 0], [3, 4, 0]).geometry
-    g2 = line([3, 4, 0], [3, 4, 6]).geometry
+    g2 = line([3, 4, 0], [6.6, 8.8, 0]).geometry  # straight on: one segment of two blocks
     blocks = [Motion("line", g1, None, src(1), g93, inverse_time=0.5),
               Motion("line", g2, None, src(2), g93, inverse_time=2.0)]
-    seg = build_segments(program(blocks))[0]
+    segs = build_segments(program(blocks))
+    assert len(segs) == 1
+    seg = segs[0]
     np.testing.assert_allclose(seg.feed, [5.0 / 0.5, 6.0 / 2.0])
 
 
@@ -414,7 +416,10 @@ def test_read_program_end_to_end_rules():
     g93 = next(s for s in segments_of(items) if s.blocks[0].source.line == 12)
     assert g93.feed[0] == pytest.approx(10.0 / 1.0)  # 10 mm in 1/F min = 1 s
     tol = {tuple(x): s.tolerance for x, s in zip(lines, segments_of(items))}
-    assert tol[(18, 19)] == 0.05 and tol[(3, 4, 5)] == DEFAULT_TOLERANCE
+    # G64 P0.05 from line 18 on (the 96 degree joint 18/19 onto the circle is a stop: over
+    # the measured stop angle for a curved leg)
+    assert all(t == 0.05 for x, t in tol.items() if 18 in x or 19 in x) and any(19 in x for x in tol)
+    assert tol[(3,)] == DEFAULT_TOLERANCE  # 90 degree joints onto arcs stop: over the measured angle
     for seg in segments_of(items):
         check_within(seg)
         check_c2(seg)

@@ -75,7 +75,8 @@ def test_command_line_hal_stream_takes_the_ini_period_and_units(tmp_path):
     text = out.read_text()
     assert "one line per 0.00025 s" in text and "in inch" in text
     data = np.array(stream_lines(out), dtype=float)
-    assert np.abs(data).max() == pytest.approx(12 / 25.4, rel=1e-4)  # the arc reaches X12 mm: in inch
+    # the arc reaches X12 mm: in inch, to the fitted curve's tolerance (0.01 mm)
+    assert np.abs(data).max() == pytest.approx(12 / 25.4, abs=0.01 / 25.4)
     r = CliRunner().invoke(main, [str(PROGRAM), "-o", str(out), "--format", "hal", "--columns", "velocity",
                                   "--machine", str(inch)])
     assert r.exit_code == 2 and "--columns is for csv/npy streams" in r.output
