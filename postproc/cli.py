@@ -32,6 +32,7 @@ import click
 from jerkpost.planner.errors import JerkpostError, LimitError
 
 from .errors import InputError
+from .units import MM_PER_INCH
 from .verify.check import DEFAULT_ALLOWANCE
 
 GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap")
@@ -238,7 +239,8 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
         if not os.path.isfile(in_path):
             raise InputError(in_path, None, "no such file")
         program, name = Path(in_path), None
-    program = read_program_input(program, name, settings.reader)
+    reader = machine_reader_options(machine.profile, settings.reader)
+    program = read_program_input(program, name, reader)
     if stream:
         from .output.stream_writer import check_streamable
 
@@ -257,7 +259,7 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
             progress=cb,
             jobs=settings.jobs,
             path_speed=machine.path_speed,
-            reader_options=settings.reader,
+            reader_options=reader,
         )
     finally:
         close()
@@ -444,6 +446,27 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
     if output is None:
         raise click.UsageError("missing -o OUT (or --out-dir DIR)")
     ctx.exit(_run_single(inputs[0], output, settings, report_path, plot_path, debug))
+
+
+def machine_reader_options(profile, given):
+    """The reader options of the command line, completed from a machine INI's
+    ``[RS274NGC]``: its SUBROUTINE_PATH folders are searched after the ones given with
+    --subroutine-path, and its PARAMETER_FILE is the parameter file unless --var-file
+    gives one.  A machine's parameter file is in the machine's units; one that does not
+    exist yet (LinuxCNC writes it on its first run) means the defaults, as in LinuxCNC."""
+    from dataclasses import replace
+
+    from .gcode.reader import ReadOptions
+
+    if profile is None or not (profile.parameter_file or profile.subroutine_path):
+        return given
+    opts = given or ReadOptions()
+    folders = tuple(opts.subroutine_path) + tuple(d for d in profile.subroutine_path if d not in opts.subroutine_path)
+    opts = replace(opts, subroutine_path=folders)
+    if opts.var_file is None and profile.parameter_file and os.path.isfile(profile.parameter_file):
+        units = "inch" if abs(profile.mm_per_unit / MM_PER_INCH - 1.0) < 1e-3 else "mm"
+        opts = replace(opts, var_file=profile.parameter_file, var_units=units)
+    return opts
 
 
 def _reader_options(subroutine_path, var_file, tool_table, start):

@@ -12,6 +12,7 @@ from jerkpost.postproc.api import retime
 from jerkpost.postproc.errors import InputError
 from jerkpost.postproc.ini_file import read_ini
 from jerkpost.postproc.machine_profile import load_profile, merge_limits
+from tests.helpers.repo import FIXTURES
 
 MILL = """# a test mill
 [EMC]
@@ -353,3 +354,34 @@ def test_every_sample_configuration_with_three_linear_axes_parses_as_linuxcnc_re
         assert prof.servo_period == (None if period is None else pytest.approx(_leading_number(period) * 1e-9)), path
         parsed += 1
     assert parsed >= 200, f"only {parsed} sample configurations with X, Y and Z found in {SAMPLE_CONFIGS}"
+
+
+def test_ini_rs274ngc_files_reach_the_reader(tmp_path):
+    """[RS274NGC] SUBROUTINE_PATH and PARAMETER_FILE of the machine's INI are what the
+    reader uses (LinuxCNC runs its interpreter with them): a subroutine found only in the
+    INI's folder, and a G28 position only in its parameter file, in the machine's units."""
+    from click.testing import CliRunner
+
+    from jerkpost.postproc.cli import main
+
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    (subs / "square.ngc").write_text("o<square> sub\nG1 X[#1] F600\nG1 Y[#1]\no<square> endsub\nM2\n")
+    (tmp_path / "m.var").write_text("5161\t0.5\n5162\t0.25\n5163\t0.0\n")  # inch
+    ini = tmp_path / "m.ini"
+    ini.write_text(FIXTURES.joinpath("linuxcnc", "mill_mm.ini").read_text()
+                   .replace("LINEAR_UNITS = mm", "LINEAR_UNITS = inch")
+                   + "\n[RS274NGC]\nSUBROUTINE_PATH = subs\nPARAMETER_FILE = m.var\n")
+    prog = tmp_path / "p.ngc"
+    prog.write_text("G21 G90 G17\nG0 X0 Y0 Z0\no<square> call [10]\nG28\nM2\n")
+    out = tmp_path / "o.csv"
+    r = CliRunner().invoke(main, [str(prog), "-o", str(out), "--machine", str(ini), "-q"])
+    assert r.exit_code == 0, r.output
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    # the subroutine's square corner (10, 10), then G28 to the stored (0.5, 0.25) inch
+    assert np.min(np.hypot(rows[:, 1] - 10.0, rows[:, 2] - 10.0)) < 0.02
+    np.testing.assert_allclose(rows[-1, 1:4], [12.7, 6.35, 0.0], atol=1e-9)
+    # without the INI's folder the subroutine is not found: the same clear error as ever
+    ini.write_text(ini.read_text().replace("SUBROUTINE_PATH = subs", "SUBROUTINE_PATH = elsewhere"))
+    r = CliRunner().invoke(main, [str(prog), "-o", str(out), "--machine", str(ini), "-q"])
+    assert r.exit_code == 2 and "p.ngc:3" in r.output and "square" in r.output
