@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-MM_PER_INCH = 25.4
+from ..units import MM_PER_INCH  # noqa: F401  (re-exported: the tables are in mm)
 #: LinuxCNC CENTER_ARC_RADIUS_TOLERANCE_{MM,INCH}, in mm
 ARC_ABS_TOL_MM = {"mm": 2 * 0.01 * math.sqrt(2.0), "inch": 2 * 0.001 * math.sqrt(2.0) * MM_PER_INCH}
 #: LinuxCNC SPIRAL_RELATIVE_TOLERANCE

@@ -48,31 +48,42 @@ class Statement:
     plain: bool
 
 
-def split_comments(text: str):
-    """Split a line into code parts and comment texts (LinuxCNC rules)."""
-    if "(" not in text and ";" not in text:
-        return [text], []
-    code, comments = [], []
+def code_spans(text: str) -> list[tuple[int, int]]:
+    """(start, end) ranges of ``text`` outside comments (LinuxCNC rules): ``(...)``
+    comments, not nested, closed on the line, and ``;`` to the end of the line, mixed in any
+    order.  The one definition of a comment, for the reader and for the writer that edits
+    lines in place."""
+    if "(" not in text and ";" not in text:  # most lines: no comment, one span
+        return [(0, len(text))]
+    spans = []
     i, n = 0, len(text)
     while i < n:
         p = text.find("(", i)
         q = text.find(";", i)
         if q != -1 and (p == -1 or q < p):
-            code.append(text[i:q])
-            comments.append(text[q + 1:])
-            return code, comments
+            spans.append((i, q))
+            return spans
         if p == -1:
-            code.append(text[i:])
-            break
-        code.append(text[i:p])
+            spans.append((i, n))
+            return spans
+        spans.append((i, p))
         e = text.find(")", p + 1)
         if e == -1:
             raise LexError("unclosed comment '(' on this line")
-        inner = text[p + 1:e]
-        if "(" in inner:
+        if "(" in text[p + 1:e]:
             raise LexError("nested comment '(' inside '(...)'")
-        comments.append(inner)
         i = e + 1
+    return spans
+
+
+def split_comments(text: str):
+    """Split a line into code parts and comment texts (:func:`code_spans`)."""
+    spans = code_spans(text)
+    code = [text[a:b] for a, b in spans]
+    comments = []
+    for (_, b), nxt in zip(spans, [s[0] for s in spans[1:]] + [len(text)]):
+        if b < len(text):
+            comments.append(text[b + 1:nxt - 1] if text[b] == "(" else text[b + 1:])
     return code, comments
 
 

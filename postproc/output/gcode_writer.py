@@ -39,6 +39,7 @@ import numpy as np
 
 from jerkpost.planner.tolerances import CLOCK_RTOL
 
+from ..gcode.lexer import code_spans
 from ..gcode.program import Motion
 from ..units import LENGTH_SCALE
 
@@ -77,44 +78,20 @@ def format_coord(value: float, units: str) -> str:
     return format_quantised(quantise(value, units), units)
 
 
-def _code_spans(text: str):
-    """(start, end) ranges of ``text`` outside comments: () comments and ; to the end."""
-    if "(" not in text and ";" not in text:  # most lines: no comment, one span
-        return [(0, len(text))]
-    spans, i, depth, start = [], 0, 0, 0
-    n = len(text)
-    while i < n:
-        c = text[i]
-        if depth == 0 and c == ";":
-            break
-        if c == "(":
-            if depth == 0:
-                spans.append((start, i))
-            depth += 1
-        elif c == ")" and depth > 0:
-            depth -= 1
-            if depth == 0:
-                start = i + 1
-        i += 1
-    if depth == 0:
-        spans.append((start, i))
-    return spans
-
-
 _F_WORD = re.compile(r"[Ff]\s*([-+]?(?:\d+\.?\d*|\.\d+))")
 
 
 def find_feed_words(text: str):
     """Matches of F words outside comments, in order."""
     out = []
-    for a, b in _code_spans(text):
+    for a, b in code_spans(text):
         for m in _F_WORD.finditer(text, a, b):
             out.append(m)
     return out
 
 
 def _comment_start(text: str) -> int:
-    spans = _code_spans(text)
+    spans = code_spans(text)
     return spans[0][1] if spans else len(text)
 
 
@@ -237,7 +214,7 @@ def strip_motion(text: str) -> str:
     are removed, everything else (M, S, T, mode G codes, comments) is kept.  Empty when
     nothing but the motion was there."""
     kept, cut = [], 0
-    spans = _code_spans(text)
+    spans = code_spans(text)
     code_words = []
     for a, b in spans:
         code_words.extend(_WORD.finditer(text, a, b))
@@ -252,7 +229,7 @@ def strip_motion(text: str) -> str:
     pieces.append(text[cut:])
     kept = "".join(pieces)
     kept = re.sub(r"[ \t]+", " ", kept).strip()
-    code = "".join(kept[a:b] for a, b in _code_spans(kept)).strip()
+    code = "".join(kept[a:b] for a, b in code_spans(kept)).strip()
     code = re.sub(r"^[Nn]\d+", "", code).strip()
     return kept if code else ""
 
