@@ -139,9 +139,46 @@ def choose_half_width(derivative: int, period: float, error_bound: float, target
     return hi
 
 
+#: Kernels up to this many taps are applied by direct sums of shifted slices (a few
+#: multiply-adds per sample, no FFT set-up); longer ones by overlap-add convolution.
+DIRECT_TAPS = 17
+
+
+def _correlate_valid(y: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """out[i] = sum_j c[j] y[i + j] for every i with a full window (n - len(c) + 1 rows),
+    column by column: eq. (1) without the 1 / T^d."""
+    n, w = y.shape[0], c.size
+    if n < w:
+        return np.empty((0,) + y.shape[1:])
+    if w > DIRECT_TAPS:
+        from scipy.signal import oaconvolve
+
+        # correlation with c == convolution with reversed c; 'valid' keeps full windows only
+        return oaconvolve(y, c[::-1, None], mode="valid", axes=0)
+    out = c[0] * y[: n - w + 1]
+    for j in range(1, w):
+        if c[j] != 0.0:
+            out += c[j] * y[j : n - w + 1 + j]
+    return out
+
+
+def estimate_valid(x, period: float, derivative: int, half_width: int) -> np.ndarray:
+    """Eq. (1) at the samples of ``x`` ((N,) or (N, k)) that have a full window: rows
+    m .. N - m - 1, N - 2 m of them (none if N < 2 m + 1)."""
+    _check(half_width, derivative)
+    x = np.asarray(x, dtype=float)
+    one_d = x.ndim == 1
+    y = x[:, None] if one_d else x
+    # remove each column's level: the positions can be large, the differences small
+    if y.shape[0]:
+        y = y - y[:1]
+    out = _correlate_valid(y, sg_coefficients(int(half_width), derivative)) / float(period) ** derivative
+    return out[:, 0] if one_d else out
+
+
 def estimate(x, period: float, derivative: int, half_width: int, ends: str = "rest") -> np.ndarray:
     """d-th time derivative of samples ``x`` (shape (N,) or (N, k), one column per axis)
-    taken every ``period`` seconds, by eq. (1).  Vectorised (FFT convolution).
+    taken every ``period`` seconds, by eq. (1) (:func:`estimate_valid`), at every sample.
 
     ends="rest": pad with the first and last sample (machine at rest outside the
     stream); ends="trim": NaN within m samples of either end.
@@ -149,26 +186,19 @@ def estimate(x, period: float, derivative: int, half_width: int, ends: str = "re
     _check(half_width, derivative)
     if ends not in ("rest", "trim"):
         raise ValueError(f"ends must be 'rest' or 'trim', got {ends!r}")
-    from scipy.signal import oaconvolve
-
     x = np.asarray(x, dtype=float)
     one_d = x.ndim == 1
     if one_d:
         x = x[:, None]
     m = int(half_width)
-    c = sg_coefficients(m, derivative)
-    # remove each column's mean level: the positions can be large, the differences small
-    ref = x[:1] if x.shape[0] else np.zeros((1, x.shape[1]))
-    y = x - ref
     if ends == "rest":
-        y = np.concatenate([np.repeat(y[:1], m, axis=0), y, np.repeat(y[-1:], m, axis=0)], axis=0)
-    # correlation with c == convolution with reversed c; 'valid' keeps full windows only
-    out = oaconvolve(y, c[::-1, None], mode="valid", axes=0) / float(period) ** derivative
-    if ends == "trim":
-        full = np.full(x.shape, np.nan)
-        if out.shape[0] > 0:
-            full[m : m + out.shape[0]] = out
-        out = full
+        x = np.concatenate([np.repeat(x[:1], m, axis=0), x, np.repeat(x[-1:], m, axis=0)], axis=0)
+        out = estimate_valid(x, period, derivative, m)
+    else:
+        out = np.full(x.shape, np.nan)
+        valid = estimate_valid(x, period, derivative, m)
+        if valid.shape[0] > 0:
+            out[m : m + valid.shape[0]] = valid
     return out[:, 0] if one_d else out
 
 

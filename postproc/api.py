@@ -162,7 +162,7 @@ class PlanOutcome:
     for a bug, the worker's ``trace`` say what happened."""
 
     plan: Plan | None = None
-    failure: str | None = None
+    failure: str | None = None  # "input", "bug", "worker" (the worker process died)
     message: str = ""
     trace: str | None = None
 
@@ -179,32 +179,48 @@ def _plan_one(task: PlanTask) -> PlanOutcome:
         return PlanOutcome(failure="bug", message=f"{type(e).__name__}: {e}", trace=traceback.format_exc())
 
 
+# --- worker processes: a pool that stops at once on an interruption, a dead worker named --
 def _plan_segments(tasks: list[PlanTask], jobs: int, progress) -> list[PlanOutcome]:
     """The outcomes of :func:`_plan_one` for ``tasks``, in order, up to the first
     failure.  With ``jobs`` > 1 the segments of at least POOL_MIN_PIECES knot spans go to
     a pool of worker processes, largest first, while this process plans the small ones;
-    ``progress(done, total)`` is called after each segment, in order."""
+    ``progress(done, total)`` is called after each segment, in order.  A worker that
+    died gives the outcome "worker" for the segment it was planning; an interruption
+    stops the workers at once."""
+    from .workers import new_pool, stop_pool
+
     heavy = [k for k, t in enumerate(tasks) if t.path.n_pieces >= POOL_MIN_PIECES]
     pool = None
     futures = {}
     if jobs > 1 and len(heavy) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(heavy)))
+        pool = new_pool(min(jobs, len(heavy)))
         for k in sorted(heavy, key=lambda k: -tasks[k].path.n_pieces):
             futures[k] = pool.submit(_plan_one, tasks[k])
     out = []
+    finished = False
     try:
         for k, task in enumerate(tasks):
-            out.append(futures[k].result() if k in futures else _plan_one(task))
+            out.append(_pooled_outcome(futures[k]) if k in futures else _plan_one(task))
             if out[-1].failure is not None:
                 break
             if progress is not None:
                 progress(k + 1, len(tasks))
+        finished = True
         return out
     finally:
         if pool is not None:
-            pool.shutdown(cancel_futures=True)
+            stop_pool(pool, now=not finished or out[-1].failure is not None)
+
+
+def _pooled_outcome(future) -> PlanOutcome:
+    from .workers import BrokenProcessPool
+
+    try:
+        return future.result()
+    except BrokenProcessPool:
+        return PlanOutcome(failure="worker", message="the worker process planning it died "
+                                                     "(killed by a signal, or out of memory)")
+# --- end worker processes ------------------------------------------------------------------
 
 
 def _check_arguments(planner, period, tolerance, jobs) -> None:
@@ -266,6 +282,11 @@ def _checked_plan(seg, outcome: PlanOutcome) -> Plan:
     first = seg.blocks[0].source
     if outcome.failure == "input":
         raise InputError(first.file, first.line, f"cannot plan the segment starting here: {outcome.message}")
+    if outcome.failure == "worker":
+        from .workers import WorkerDied
+
+        raise WorkerDied(f"planning the {seg.kind} segment at {first.file}:{first.line}: {outcome.message}; "
+                         "nothing was written")
     if outcome.failure is not None:
         raise PlanningFailure(
             f"planning the {seg.kind} segment at {first.file}:{first.line} failed: {outcome.message}"

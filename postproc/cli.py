@@ -10,9 +10,12 @@ stream) unless --format says otherwise (``--format hal``: LinuxCNC's halstreamer
 ``--machine`` takes a TOML profile, a bundled profile's name or a LinuxCNC machine INI
 file, whose [EMCMOT] SERVO_PERIOD is then the default ``--period``.  Exit status: 0
 success, 2 bad input or usage (message ``FILE:LINE: ...`` on stderr), 1 internal error (a
-bug: short message, the traceback with --debug).  Every output is written to a temporary
-file in the target's folder and renamed into place once all of them are complete, so a
-failure leaves nothing behind and an existing OUT untouched.
+bug: short message, the traceback with --debug) or an output that could not be written (a
+full disk, a folder that disappeared, a worker process that died: one line), 130 / 143
+interrupted by SIGINT / SIGTERM.  Every output is written to a temporary file in the
+target's folder and renamed into place once all of them are complete and the motion they
+carry has passed the self-check (``verify/self_check.py``), so a failure leaves nothing
+behind and an existing OUT untouched (``output/commit.py``).
 """
 
 from __future__ import annotations
@@ -21,9 +24,7 @@ import json
 import math
 import os
 import sys
-import tempfile
 import traceback
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,9 +32,13 @@ import click
 
 from jerkpost.planner.errors import JerkpostError, LimitError
 
+from . import interrupts
 from .errors import InputError
+from .output.commit import OutputError, OutputSet, make_folder, prepare_folders
 from .units import MM_PER_INCH
 from .verify.check import DEFAULT_ALLOWANCE
+from .verify.self_check import SelfCheckFailure
+from .workers import WorkerDied
 
 GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap")
 FORMATS = ("gcode", "csv", "npy", "hal")
@@ -164,45 +169,6 @@ def _overrides(limit_values: dict) -> dict:
     return out
 
 
-class _Outputs:
-    """Temporary files renamed into place together by :meth:`commit`."""
-
-    def __init__(self):
-        self._pending = []  # (tmp path, final path or "-")
-
-    def open(self, final: str, binary: bool):
-        folder = os.path.dirname(os.path.abspath(final)) if final != "-" else None
-        if folder:
-            os.makedirs(folder, exist_ok=True)
-        base = os.path.basename(final) if final != "-" else "stdout"
-        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=".tmp", dir=folder)
-        self._pending.append((tmp, final))
-        if binary:
-            return os.fdopen(fd, "wb")
-        return os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-
-    def commit(self):
-        for tmp, final in self._pending:
-            if final == "-":
-                with open(tmp, "rb") as f:
-                    while chunk := f.read(1 << 20):
-                        sys.stdout.buffer.write(chunk)
-                sys.stdout.buffer.flush()
-                os.unlink(tmp)
-            else:
-                os.chmod(tmp, 0o644)
-                os.replace(tmp, final)
-        self._pending = []
-
-    def discard(self):
-        for tmp, _ in self._pending:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-        self._pending = []
-
-
 def _progress_callback(enabled: bool):
     if not enabled:
         return None, lambda: None
@@ -265,44 +231,61 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
         close()
 
 
+# --- writing: the self-check, then all outputs or none --------------------------------
 def write_outputs(job, out_path: str, settings: RunSettings, report_path=None, plot_path=None) -> dict:
-    """Write the outputs of a planned job, all or nothing; returns the report dict."""
+    """Write the outputs of a planned job, all or nothing, once the motion in them has
+    passed the self-check (:func:`jerkpost.postproc.verify.self_check.gate`: else
+    :class:`SelfCheckFailure` and nothing is written); returns the report dict, whose
+    per-axis peaks are that check's."""
+    from .output.report import build_report
+    from .verify import self_check
+
     fmt = format_for(out_path, settings.fmt)
-    outputs = _Outputs()
-    try:
-        if fmt == "gcode":
-            from .output.gcode_writer import write_gcode
-
-            with outputs.open(out_path, binary=False) as f:
-                write_gcode(job, f, settings.mode)
-        elif fmt == "hal":  # LinuxCNC halstreamer, in the machine's units
-            from .output.stream_writer import write_hal_stream
-
-            profile = load_machine(settings.machine)
-            with outputs.open(out_path, binary=True) as f:
-                write_hal_stream(job, f, mm_per_unit=profile.mm_per_unit if profile else 1.0,
-                                 units=profile.units if profile else "mm")
-        else:
-            from .output.stream_writer import write_stream
-
-            with outputs.open(out_path, binary=True) as f:
-                write_stream(job, f, fmt, settings.columns)
-        report = job.report
+    with OutputSet() as outputs:
+        check = self_check.gate(_write_main(job, out_path, fmt, settings, outputs), job)
+        report = build_report(job, check)
         if report_path:
             from .output.report import write_report
 
-            with outputs.open(report_path, binary=False) as f:
+            with outputs.writing(report_path, binary=False) as f:
                 write_report(report, f)
         if plot_path:
             from .output.plot import write_plot
 
-            with outputs.open(plot_path, binary=True) as f:
+            with outputs.writing(plot_path, binary=True) as f:
                 write_plot(job, f)
         outputs.commit()
-    except BaseException:
-        outputs.discard()
-        raise
     return report
+
+
+def _write_main(job, out_path: str, fmt: str, settings: RunSettings, outputs: OutputSet):
+    """The main output into its temporary file; returns the self-check of the motion it
+    carries (the samples the writer produced; blocks-mode G-code: the plan at 1 kHz)."""
+    from .verify import self_check
+
+    if fmt == "gcode":
+        from .output.gcode_writer import write_gcode
+
+        if settings.mode == "blocks":
+            result = self_check.check_plan(job)
+            with outputs.writing(out_path, binary=False) as f:
+                write_gcode(job, f, "blocks")
+            return result
+        monitor = self_check.for_job(job, job.options.period, "inverse-time G-code")
+        with outputs.writing(out_path, binary=False) as f:
+            write_gcode(job, f, settings.mode, monitor=monitor)
+        return monitor.result()
+    from .output.stream_writer import write_hal_stream, write_stream
+
+    monitor = self_check.for_job(job, job.options.period, "stream")
+    with outputs.writing(out_path, binary=True) as f:
+        if fmt == "hal":  # LinuxCNC halstreamer, in the machine's units
+            profile = load_machine(settings.machine)
+            write_hal_stream(job, f, mm_per_unit=profile.mm_per_unit if profile else 1.0,
+                             units=profile.units if profile else "mm", monitor=monitor)
+        else:
+            write_stream(job, f, fmt, settings.columns, monitor=monitor)
+    return monitor.result()
 
 
 def run_one(in_path: str, out_path: str, settings: RunSettings, report_path=None, plot_path=None) -> dict:
@@ -311,8 +294,10 @@ def run_one(in_path: str, out_path: str, settings: RunSettings, report_path=None
     for p, what in ((out_path, "output"), (report_path, "report"), (plot_path, "plot")):
         if p and in_path != "-" and _same_file(in_path, p):
             raise UsageProblem(f"{what} {p!r} is the input file: refusing to overwrite it")
+    prepare_folders((out_path, report_path, plot_path))  # now: a folder removed later is a fault
     job = plan_job(in_path, settings, stream=fmt != "gcode")
     return write_outputs(job, out_path, settings, report_path, plot_path)
+# --- end writing ------------------------------------------------------------------------
 
 
 # ----------------------------------------------------------------------------------
@@ -326,19 +311,6 @@ def _batch_output(in_path: str, out_dir: str, fmt: str | None) -> tuple[str, str
     else:
         ext = _BATCH_EXT[fmt]
     return str(Path(out_dir) / (p.stem + ext)), str(Path(out_dir) / (p.stem + ".json"))
-
-
-def _batch_one(args) -> tuple[int, str]:
-    in_path, out_path, report_path, settings, debug = args
-    try:
-        report = run_one(in_path, out_path, settings, report_path=report_path)
-    except (InputError, UsageProblem) as e:
-        return 2, f"FAILED {in_path}: {e}"
-    except Exception as e:  # noqa: BLE001 - one file's bug must not stop the others
-        tb = traceback.format_exc() if debug else ""
-        return 1, f"ERROR  {in_path}: internal error: {type(e).__name__}: {e}\n{tb}".rstrip()
-    ct = report["cycle_time"]
-    return 0, f"ok     {in_path} -> {out_path} (planned {ct['planned_s']:.6g} s)"
 
 
 # ----------------------------------------------------------------------------------
@@ -432,6 +404,11 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
         progress=(not quiet) and sys.stderr.isatty(), jobs=jobs,
         reader=_reader_options(subroutine_path, var_file, tool_table, start),
     )
+    with interrupts.handled():
+        ctx.exit(_dispatch(inputs, output, out_dir, settings, jobs, report_path, plot_path, debug))
+
+
+def _dispatch(inputs, output, out_dir, settings, jobs, report_path, plot_path, debug) -> int:
     batch = out_dir is not None or len(inputs) > 1
     if batch:
         if output is not None:
@@ -442,10 +419,10 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
             raise click.UsageError("--report/--plot are for one input; batch mode writes DIR/NAME.json reports")
         if "-" in inputs:
             raise click.UsageError("stdin (-) cannot be one of several inputs")
-        ctx.exit(_run_batch(inputs, out_dir, settings, jobs, debug))
+        return _run_batch(inputs, out_dir, settings, jobs, debug)
     if output is None:
         raise click.UsageError("missing -o OUT (or --out-dir DIR)")
-    ctx.exit(_run_single(inputs[0], output, settings, report_path, plot_path, debug))
+    return _run_single(inputs[0], output, settings, report_path, plot_path, debug)
 
 
 def machine_reader_options(profile, given):
@@ -492,9 +469,16 @@ def _run_single(in_path, output, settings, report_path, plot_path, debug) -> int
     except JerkpostError as e:  # a LimitError or PathError that escaped: still bad input
         click.echo(f"{in_path}: {e}", err=True)
         return 2
-    except KeyboardInterrupt:
-        click.echo("jerkpost: interrupted", err=True)
-        return 130
+    except SelfCheckFailure as e:
+        if debug:
+            traceback.print_exc()
+        click.echo(f"jerkpost: internal error: {e} (this is a bug)", err=True)
+        return 1
+    except (OutputError, WorkerDied) as e:
+        click.echo(f"jerkpost: {e}", err=True)
+        return 1
+    except (KeyboardInterrupt, interrupts.Interrupted) as e:
+        return _interrupted(e)
     except Exception as e:  # noqa: BLE001
         if debug:
             traceback.print_exc()
@@ -507,35 +491,39 @@ def _run_single(in_path, output, settings, report_path, plot_path, debug) -> int
     return 0
 
 
+def _interrupted(e: BaseException) -> int:
+    name = e.name if isinstance(e, interrupts.Interrupted) else "SIGINT"
+    click.echo(f"jerkpost: interrupted by {name}: stopped, temporary files removed", err=True)
+    return interrupts.exit_status(e)
+
+
 def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
-    os.makedirs(out_dir, exist_ok=True)
+    """Batch mode (``batch.py``): every file on its own, one line each; the exit status
+    is 0 only if every file succeeded, else 1 if any had an internal error, else 2."""
+    from .batch import BatchTask, run_batch
+
+    try:
+        make_folder(out_dir)
+    except OutputError as e:
+        click.echo(f"jerkpost: {e}", err=True)
+        return 1
     tasks, seen = [], {}
+    one = RunSettings(**{**settings.__dict__, "progress": False, "jobs": 1})
     for p in inputs:
         out_path, rep = _batch_output(p, out_dir, settings.fmt)
         if out_path in seen:
             raise click.UsageError(f"{p} and {seen[out_path]} would both write {out_path}")
         seen[out_path] = p
-        tasks.append((p, out_path, rep, settings, debug))
-    one = RunSettings(**{**settings.__dict__, "progress": False, "jobs": 1})
-    batch_settings = [t[:3] + (one,) + t[4:] for t in tasks]
-    if jobs == 1:
-        results = map(_batch_one, batch_settings)
-    else:
-        pool = ProcessPoolExecutor(max_workers=jobs)
-        results = pool.map(_batch_one, batch_settings, chunksize=1)
-    worst = 0
-    n_fail = 0
+        tasks.append(BatchTask(p, out_path, rep, one, debug))
     try:
-        for status, line in results:
-            click.echo(line)
-            if status:
-                n_fail += 1
-                worst = 1 if status == 1 or worst == 1 else 2
-    finally:
-        if jobs != 1:
-            pool.shutdown()
-    click.echo(f"{len(inputs) - n_fail} of {len(inputs)} programs re-timed", err=True)
-    return worst
+        failed = run_batch(tasks, jobs, lambda r: click.echo(r.line))
+    except (KeyboardInterrupt, interrupts.Interrupted) as e:
+        return _interrupted(e)
+    names = f"; failed: {', '.join(r.in_path for r in failed)}" if failed else ""
+    click.echo(f"{len(inputs) - len(failed)} of {len(inputs)} programs re-timed{names}", err=True)
+    if not failed:
+        return 0
+    return 1 if any(r.status == 1 for r in failed) else 2
 
 
 @main.command("verify")

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from typing import TextIO
 
 import numpy as np
@@ -248,8 +249,11 @@ def _segment_program_ranges(job):
     return ranges
 
 
-def write_inverse_time(job, out: TextIO, period: float | None = None) -> None:
-    """Mode ``inverse-time``: see the module docstring."""
+def write_inverse_time(job, out: TextIO, period: float | None = None, monitor=None) -> None:
+    """Mode ``inverse-time``: see the module docstring.  ``monitor`` (a
+    :class:`jerkpost.postproc.verify.self_check.ClockCheck`) is given the positions of each
+    resampled segment, one run per segment, before they are rounded to the printed
+    decimals."""
     period = job.options.period if period is None else period
     blocks = job.program.blocks
     ranges = _segment_program_ranges(job)
@@ -264,7 +268,7 @@ def write_inverse_time(job, out: TextIO, period: float | None = None) -> None:
     while i < len(blocks):
         if i in ranges:
             k, last = ranges[i]
-            _write_resampled(job, k, blocks[i : last + 1], out, period, feed, written_lines)
+            _write_resampled(job, k, blocks[i : last + 1], _Resampling(out, period, feed, written_lines, monitor))
             i = last + 1
             continue
         b = blocks[i]
@@ -285,23 +289,52 @@ def _units_word(units: str) -> str:
     return "G20" if units == "inch" else "G21"
 
 
-def _write_resampled(job, k, span_blocks, out: TextIO, period: float, feed: "_FeedState", written_lines) -> None:
-    plan = job.plans[k]
-    motions = [b for b in span_blocks if isinstance(b, Motion)]
-    first, last = motions[0], motions[-1]
-    units = first.modal.units
-    scale = _units_scale(first)
-    lo, hi = first.source.line, (last.extra_lines[-1].line if last.extra_lines else last.source.line)
-    T = plan.duration
-    n = max(1, int(math.ceil(T / period - CLOCK_RTOL)))
-    out.write(
-        f"(jerkpost: lines {lo}-{hi} resampled every {format_feed(period * 1000.0)} ms, "
-        f"{format_feed(T) if T > 0 else 0} s, engine {plan.engine})\n"
-    )
-    out.write("G90 G93\n")
-    # non-motion text inside the segment goes out when the plan passes the end of the
-    # motion block before it; the non-motion words of the resampled lines (modes such
-    # as G20 or G64 written on a motion line) go out after the run
+@dataclass
+class _Resampling:
+    """What every resampled segment of one output shares."""
+
+    out: TextIO
+    period: float
+    feed: "_FeedState"
+    written_lines: set
+    monitor: object = None
+
+
+class _Moves:
+    """The G1 moves of one resampled segment, each written once the next one (or the
+    end) is known, so that its F = 60 / dt carries its whole duration."""
+
+    def __init__(self, out: TextIO, start_words: list):
+        self.out = out
+        self.prev = list(start_words)
+        self.held = None  # (axis words, start time) of the last move, not written yet
+        self.t_prev = 0.0
+        self.t_end_held = 0.0
+
+    def flush(self, t_end: float) -> None:
+        if self.held is not None:
+            axes, t0 = self.held
+            self.out.write(f"G1 {axes} F{format_feed(60.0 / (t_end - t0))}\n")
+            self.held = None
+
+    def sample(self, t: float, words: list, units: str) -> None:
+        """The position (quantised ``words``) at time t of the segment."""
+        moved = [a for a in range(3) if words[a] != self.prev[a]]
+        if not moved or not t > self.t_prev:
+            return  # too short to show: its time goes to the next visible move
+        self.flush(self.t_end_held)
+        self.held = (" ".join(f"{'XYZ'[a]}{format_quantised(words[a], units)}" for a in moved), self.t_prev)
+        self.t_end_held = t
+        for a in moved:
+            self.prev[a] = words[a]
+        self.t_prev = t
+
+
+def _interleaved_texts(job, k, span_blocks, written_lines) -> tuple[list, list]:
+    """Text inside segment k: ``pending``, the non-motion blocks, each with the segment
+    time at which the plan passes the end of the motion block before it (latest first);
+    ``after``, the non-motion words of the resampled lines (modes such as G20 or G64
+    written on a motion line), which go out after the run."""
     pending, after = [], []
     last_motion_end = 0.0
     t_start = job.segment_start(k)
@@ -320,51 +353,24 @@ def _write_resampled(job, k, span_blocks, out: TextIO, period: float, feed: "_Fe
             written_lines.add(key)
             pending.append((last_motion_end, [b.source.text]))
     pending.reverse()
-    prev = quantise(plan.path(np.array(0.0)) / scale, units).tolist()
-    held = None  # the last move, written once the next one (or the end) is known
-    t_prev = 0.0
-    t_end_held = 0.0
-    reassert = f"G90 G93 {_units_word(units)}"
+    return pending, after
 
-    def flush(t_end):
-        nonlocal held
-        if held is not None:
-            axes, t0 = held
-            out.write(f"G1 {axes} F{format_feed(60.0 / (t_end - t0))}\n")
-            held = None
 
-    chunk = 65536
-    for k0 in range(1, n + 1, chunk):
-        kk = np.arange(k0, min(k0 + chunk, n + 1), dtype=np.float64)
-        tt = np.minimum(kk * period, T)
-        q = quantise(plan(tt) / scale, units).tolist()
-        for j in range(tt.size):
-            t = float(tt[j])
-            if pending and pending[-1][0] <= t:
-                flush(t_end_held)
-                while pending and pending[-1][0] <= t:
-                    for text in pending.pop()[1]:
-                        feed.observe(text)
-                        out.write(text + "\n")
-                        if strip_motion(text):
-                            out.write(reassert + "\n")  # a mode line may have changed them
-            words = q[j]
-            moved = [a for a in range(3) if words[a] != prev[a]]
-            if not moved or not t > t_prev:
-                continue  # too short to show: its time goes to the next visible move
-            flush(t_end_held)
-            held = (" ".join(f"{'XYZ'[a]}{format_quantised(words[a], units)}" for a in moved), t_prev)
-            t_end_held = t
-            for a in moved:
-                prev[a] = words[a]
-            t_prev = t
-    flush(T)  # the last move absorbs any time at the end too short to show
-    while pending:
+def _write_pending(pending, t: float, rs: _Resampling, reassert: str | None) -> None:
+    """The pending texts due at segment time t (all of them for t = inf), each mode
+    line followed by ``reassert`` (a mode line may have changed G90 G93 or the units)."""
+    while pending and pending[-1][0] <= t:
         for text in pending.pop()[1]:
-            feed.observe(text)
-            out.write(text + "\n")
+            rs.feed.observe(text)
+            rs.out.write(text + "\n")
+            if reassert and strip_motion(text):
+                rs.out.write(reassert + "\n")
+
+
+def _restore_modes(first, last) -> str:
+    """The program's own modes after a resampled run: units, G94 with its F, G91."""
     restore = []
-    if last.modal.units != units:
+    if last.modal.units != first.modal.units:
         restore.append(_units_word(last.modal.units))
     if last.modal.feed_mode == "per_minute":
         restore.append("G94")
@@ -373,17 +379,71 @@ def _write_resampled(job, k, span_blocks, out: TextIO, period: float, feed: "_Fe
             restore.append(f"F{format_feed(fprog * 60.0 / _units_scale(last))}")
     if last.modal.distance == "incremental":
         restore.append("G91")
+    return " ".join(restore)
+
+
+def _write_resampled(job, k, span_blocks, rs: _Resampling) -> None:
+    """Segment k resampled every period: the framing comment and modes, the G1 moves
+    with the segment's other blocks at their instants, the program's modes after."""
+    plan = job.plans[k]
+    motions = [b for b in span_blocks if isinstance(b, Motion)]
+    first, last = motions[0], motions[-1]
+    units = first.modal.units
+    lo, hi = first.source.line, (last.extra_lines[-1].line if last.extra_lines else last.source.line)
+    T = plan.duration
+    rs.out.write(
+        f"(jerkpost: lines {lo}-{hi} resampled every {format_feed(rs.period * 1000.0)} ms, "
+        f"{format_feed(T) if T > 0 else 0} s, engine {plan.engine})\n"
+    )
+    rs.out.write("G90 G93\n")
+    pending, after = _interleaved_texts(job, k, span_blocks, rs.written_lines)
+    _resample_moves(plan, job.segment_start(k), units, pending, rs)
+    _write_pending(pending, math.inf, rs, None)
+    restore = _restore_modes(first, last)
     if restore:
-        out.write(" ".join(restore) + "\n")
+        rs.out.write(restore + "\n")
     for text in after:  # after the restored modes: an M2 written on the last line ends the program
-        out.write(text + "\n")
+        rs.out.write(text + "\n")
 
 
-def write_gcode(job, out: TextIO, mode: str = "blocks") -> None:
-    """Write the re-fed program of ``job`` to the text stream ``out``."""
+def _resample_moves(plan, t_start: float, units: str, pending, rs: _Resampling) -> None:
+    """The positions r(u(k Ts)), k = 1 .. ceil(T / Ts) (the last one at T), as G1 moves;
+    the pending texts go out at their instants.  The monitor sees every position, from
+    t = 0, on the program's clock from ``t_start``."""
+    scale = _MM if units == "inch" else 1.0
+    T = plan.duration
+    n = max(1, int(math.ceil(T / rs.period - CLOCK_RTOL)))
+    start = plan.path(np.array(0.0))
+    moves = _Moves(rs.out, quantise(start / scale, units).tolist())
+    reassert = f"G90 G93 {_units_word(units)}"
+    if rs.monitor is not None:
+        rs.monitor.begin(t_start)
+        rs.monitor.add(start)
+    chunk = 65536
+    for k0 in range(1, n + 1, chunk):
+        kk = np.arange(k0, min(k0 + chunk, n + 1), dtype=np.float64)
+        tt = np.minimum(kk * rs.period, T)
+        pos = plan(tt)
+        if rs.monitor is not None:
+            rs.monitor.add(pos)
+        q = quantise(pos / scale, units).tolist()
+        for j in range(tt.size):
+            t = float(tt[j])
+            if pending and pending[-1][0] <= t:
+                moves.flush(moves.t_end_held)
+                _write_pending(pending, t, rs, reassert)
+            moves.sample(t, q[j], units)
+    moves.flush(T)  # the last move absorbs any time at the end too short to show
+    if rs.monitor is not None:
+        rs.monitor.end()
+
+
+def write_gcode(job, out: TextIO, mode: str = "blocks", monitor=None) -> None:
+    """Write the re-fed program of ``job`` to the text stream ``out``.  ``monitor``: see
+    :func:`write_inverse_time` (blocks mode has no clock: the caller checks its plan)."""
     if mode == "blocks":
         write_blocks(job, out)
     elif mode == "inverse-time":
-        write_inverse_time(job, out)
+        write_inverse_time(job, out, monitor=monitor)
     else:
         raise ValueError(f"G-code mode must be one of {', '.join(MODES)}, not {mode!r}")

@@ -7,8 +7,13 @@ cycle_time      planned (s): the timeline's duration; programmed (s): what the
                 F, G93 moves at their inverse time, dwells, rapids at the axes' velocity
                 limits along the move -- 0 and a note when no velocity limit is given);
 axes            per axis X, Y, Z the largest |velocity| (mm/s), |acceleration|
-                (mm/s^2), |jerk| (mm/s^3) found by sampling every plan densely, and the
-                ratio of each to its limit (null where there is no limit);
+                (mm/s^2), |jerk| (mm/s^3) of the motion as written, estimated from its
+                sampled positions alone by the self-check
+                (:mod:`jerkpost.postproc.verify.self_check`), the ratio of each to its
+                limit (null where there is no limit), and the time (s) and source line
+                where each happens;
+self_check      what the self-check sampled ("stream", "inverse-time G-code", "plan"),
+                its period (s), sample count and allowance;
 segments        counts of feed and rapid segments, stops (pauses) and dwell time;
 max_deviation   largest distance (mm) between the fitted path and the programmed path,
                 both ways, as the geometry stage measured it, with the source lines of
@@ -32,8 +37,6 @@ from jerkpost.planner.path import AXES
 from ..geometry.sampling import block_length
 from ..gcode.program import Verbatim
 
-_SAMPLES_MIN = 257
-
 
 def _r(x):
     """Round to 12 significant digits; inf / nan -> None (JSON null)."""
@@ -47,25 +50,6 @@ def _r(x):
 
 def _vec(v):
     return [_r(c) for c in v]
-
-
-def _sample_times(plan, period: float) -> np.ndarray:
-    """At least one sample per period, and both sides of every piece boundary."""
-    return plan.sample_times(max(_SAMPLES_MIN, int(math.ceil(plan.duration / period)) + 1))
-
-
-def axis_peaks(job) -> np.ndarray:
-    """(3 quantities, 3 axes) largest |velocity|, |acceleration|, |jerk| over all plans."""
-    peaks = np.zeros((3, 3))
-    for plan in job.plans:
-        if plan is None or plan.duration <= 0:
-            continue
-        t = _sample_times(plan, job.options.period)
-        for c0 in range(0, t.size, 65536):
-            kin = plan.kinematics(t[c0 : c0 + 65536])
-            for q, arr in enumerate((kin.velocity, kin.acceleration, kin.jerk)):
-                peaks[q] = np.maximum(peaks[q], np.max(np.abs(arr), axis=0))
-    return peaks
 
 
 def max_deviation(job) -> tuple[float, list[int] | None]:
@@ -150,18 +134,32 @@ def _plan_entry(k, seg, plan, t0):
     }
 
 
-def build_report(job) -> dict:
-    peaks = axis_peaks(job)
-    lim = (job.limits.velocity, job.limits.acceleration, job.limits.jerk)
+def _axes(check) -> dict:
+    """Per axis and quantity: the largest value found by the self-check ``check`` (a
+    :class:`jerkpost.postproc.verify.self_check.ClockCheckResult` with its lines), its
+    limit and ratio, and where it happens."""
     axes = {}
-    for k, ax in enumerate(AXES):
+    for ax in AXES:
         entry = {}
-        for q, name in enumerate(("velocity", "acceleration", "jerk")):
-            limit = float(lim[q][k])
-            entry[f"max_{name}"] = _r(peaks[q, k])
-            entry[f"{name}_limit"] = _r(limit)
-            entry[f"{name}_ratio"] = _r(peaks[q, k] / limit) if math.isfinite(limit) else None
+        for name in ("velocity", "acceleration", "jerk"):
+            e = check.peak(ax, name)
+            entry[f"max_{name}"] = _r(e.value)
+            entry[f"{name}_limit"] = _r(e.limit if e.limit is not None else math.inf)
+            entry[f"{name}_ratio"] = _r(e.ratio)
+            entry[f"{name}_at_s"] = _r(e.time)
+            entry[f"{name}_line"] = e.line
         axes[ax] = entry
+    return axes
+
+
+def build_report(job, check=None) -> dict:
+    """The report of ``job``; its per-axis peaks are those of ``check``, the self-check
+    of the output it goes with (None: the stream at the job's period is sampled and
+    checked here)."""
+    from ..verify import self_check
+
+    if check is None:
+        check = self_check.locate(self_check.check_plan(job, job.options.period, "stream"), job)
     claimed, notes = programmed_time(job)
     dev, dev_lines = max_deviation(job)
     warnings = list(job.warnings) + notes
@@ -196,7 +194,9 @@ def build_report(job) -> dict:
         "cycle_time": {"planned_s": _r(job.duration), "programmed_s": _r(claimed),
                        "T_lower_s": _r(None if t_lower is None else t_lower + dwell),
                        "gap": _r(job.duration / (t_lower + dwell) if t_lower else None)},
-        "axes": axes,
+        "axes": _axes(check),
+        "self_check": {"output": check.what, "period_s": _r(check.period), "samples": check.samples,
+                       "allowance": _r(check.allowance)},
         "segments": {
             "feed": n_feed,
             "rapid": n_rapid,
@@ -219,17 +219,21 @@ def summary(report: dict) -> str:
     """A few lines for stderr."""
     ct = report["cycle_time"]
     seg = report["segments"]
-    parts = []
-    for ax, e in report["axes"].items():
-        r = e["jerk_ratio"]
-        if r is not None and e["max_jerk"]:
-            parts.append(f"{ax} {100 * r:.1f}%")
+    chk = report["self_check"]
+    peaks = []
+    for name in ("jerk", "acceleration", "velocity"):
+        parts = [f"{ax} {100 * e[f'{name}_ratio']:.1f}%" for ax, e in report["axes"].items()
+                 if e[f"{name}_ratio"] is not None and e[f"max_{name}"]]
+        if parts:
+            peaks.append(f"{name} {' '.join(parts)}")
     eng = ", ".join(f"{n} {k}" for k, n in seg["engines"].items()) or "none"
     lines = [
         f"{report['program']}: planned {ct['planned_s']:.4g} s; at programmed feeds {ct['programmed_s']:.4g} s"
         + (f"; lower bound {ct['T_lower_s']:.4g} s (gap {ct['gap']:.4f})" if ct.get("gap") else ""),
         f"  {seg['feed']} feed + {seg['rapid']} rapid segments ({eng}), {seg['stops']} stops; "
-        f"peak jerk / limit: {', '.join(parts) or '-'}; max deviation {report['max_deviation']['mm']:.3g} mm",
+        f"max deviation {report['max_deviation']['mm']:.3g} mm",
+        f"  peak / limit of the {chk['output']} sampled every {1e3 * chk['period_s']:g} ms: "
+        f"{'; '.join(peaks) or '-'}",
     ]
     lines.extend(f"  warning: {w}" for w in report["warnings"])
     return "\n".join(lines)

@@ -88,14 +88,20 @@ def _derivatives_needed(columns) -> int:
     return max([0] + [i + 1 for i, c in enumerate(("velocity", "acceleration", "jerk")) if c in columns])
 
 
-def iter_records(job, columns=(), period: float | None = None):
-    """Structured arrays of ``stream_dtype(columns)``, one per chunk, in time order."""
+def iter_records(job, columns=(), period: float | None = None, monitor=None):
+    """Structured arrays of ``stream_dtype(columns)``, one per chunk, in time order.
+    ``monitor`` (a :class:`jerkpost.postproc.verify.self_check.ClockCheck`) is given the
+    positions of every chunk, as one run, before the chunk is yielded."""
     period = job.options.period if period is None else period
     dt = stream_dtype(columns)
     nder = _derivatives_needed(columns)
     want_line = "line" in columns
     k0 = 0
+    if monitor is not None:
+        monitor.begin(0.0)
     for smp in job.timeline.chunks(period, derivatives=nder, lines=want_line):
+        if monitor is not None:
+            monitor.add(smp.position)
         n = smp.t.size
         rec = np.empty(n, dtype=dt)
         rec["t"] = (np.arange(k0, k0 + n, dtype=np.float64)) * period
@@ -110,6 +116,8 @@ def iter_records(job, columns=(), period: float | None = None):
         if want_line:
             rec["line"] = smp.line
         yield rec
+    if monitor is not None:
+        monitor.end()
 
 
 def _csv_row_format(columns) -> str:
@@ -142,27 +150,37 @@ def hal_header(total: int, period: float, units: str) -> str:
 
 
 def write_hal_stream(job, out: BinaryIO, period: float | None = None, mm_per_unit: float = 1.0,
-                     units: str = "mm") -> int:
+                     units: str = "mm", monitor=None) -> int:
     """Write the stream of ``job`` for halstreamer (module docstring) to the binary file
-    ``out``, positions divided by ``mm_per_unit``; returns the line count."""
+    ``out``, positions divided by ``mm_per_unit``; returns the line count.  ``monitor``
+    (a :class:`jerkpost.postproc.verify.self_check.ClockCheck`) is given the positions of
+    every chunk (in mm), as one run, before they are written."""
     check_streamable(job.program)
     period = job.options.period if period is None else period
     total = job.timeline.n_samples(period)
     out.write(hal_header(total, period, units).encode("ascii"))
     row = " ".join(["%.15g"] * 3) + "\n"
     written = 0
+    if monitor is not None:
+        monitor.begin(0.0)
     for smp in job.timeline.chunks(period):
+        if monitor is not None:
+            monitor.add(smp.position)
         pos = smp.position / mm_per_unit + 0.0  # + 0.0: no "-0"
         out.write(((row * pos.shape[0]) % tuple(pos.ravel().tolist())).encode("ascii"))
         written += pos.shape[0]
+    if monitor is not None:
+        monitor.end()
     if written != total:
         raise RuntimeError(f"stream wrote {written} samples, expected {total}")
     return written
 # --- end hal ---------------------------------------------------------------------------
 
 
-def write_stream(job, out: BinaryIO, fmt: str = "csv", columns=(), period: float | None = None) -> int:
-    """Write the stream of ``job`` to the binary file ``out``; returns the sample count."""
+def write_stream(job, out: BinaryIO, fmt: str = "csv", columns=(), period: float | None = None,
+                 monitor=None) -> int:
+    """Write the stream of ``job`` to the binary file ``out``; returns the sample count.
+    ``monitor``: see :func:`iter_records`."""
     check_streamable(job.program)
     period = job.options.period if period is None else period
     if fmt not in ("csv", "npy"):
@@ -176,7 +194,7 @@ def write_stream(job, out: BinaryIO, fmt: str = "csv", columns=(), period: float
         out.write((",".join(field_names(columns)) + "\n").encode("ascii"))
         row = _csv_row_format(columns)
     written = 0
-    for rec in iter_records(job, columns, period):
+    for rec in iter_records(job, columns, period, monitor):
         if fmt == "npy":
             out.write(rec.tobytes())
         else:

@@ -393,6 +393,133 @@ def _jsonable(x):
     return x
 
 
+def noise_budget(allowance: float) -> float:
+    """The share of the allowance that rounding may take (the windows are chosen for it):
+    NOISE_SHARE of the allowance, and never less than NOISE_SHARE of
+    MIN_ALLOWANCE_FOR_WINDOWS (a zero allowance still needs some room)."""
+    return NOISE_SHARE * max(allowance, MIN_ALLOWANCE_FOR_WINDOWS)
+
+
+def axis_windows(limits: AxisLimits, axis: int, period: float, error_bound: float, budget: float,
+                 max_half: int) -> dict:
+    """Half-width of the estimation window of each quantity on one axis: the shortest
+    for which positions off by at most ``error_bound`` (mm) move the estimate by at most
+    ``budget`` x the limit (:func:`jerkpost.planner.finite_differences.choose_half_width`);
+    the shortest possible where the axis has no such limit."""
+    out = {}
+    for q in QUANTITIES:
+        d = ORDER[q]
+        lim = float(getattr(limits, q)[axis])
+        if math.isfinite(lim):
+            out[q] = fd.choose_half_width(d, period, error_bound, budget * lim, max_half)
+        else:
+            out[q] = fd.min_half_width(d)
+    return out
+
+
+def largest(estimate: np.ndarray) -> tuple[int, float]:
+    """(index, value) of the largest |estimate| (NaN where a window did not fit is
+    skipped); index -1 when there is none."""
+    a = np.abs(estimate)
+    if a.size == 0 or np.all(np.isnan(a)):
+        return -1, math.nan
+    i = int(np.nanargmax(a))
+    return i, float(a[i])
+
+
+@dataclass(frozen=True)
+class _Clock:
+    """The sample times of a stream read as a regular clock."""
+
+    times: np.ndarray
+    period: float
+    jitter: float
+
+
+def _stream_clock(stream: Stream) -> _Clock:
+    """t_i = start + i T fitted to the time stamps; a step far from T is bad input."""
+    try:
+        reg = fd.regular_times(stream.t)
+    except ValueError as e:
+        raise InputError(stream.name, None, f"time column: {e}") from None
+    steps = np.diff(stream.t)
+    nominal = float(np.median(steps))
+    irregular = np.abs(steps - nominal) > 0.25 * nominal
+    if np.any(irregular):
+        i = int(np.flatnonzero(irregular)[0])
+        raise InputError(
+            stream.name,
+            stream.first_row + i + 1,
+            f"not sampled at a fixed period: t steps by {steps[i]:.6g} s where the period is {nominal:.6g} s",
+        )
+    return _Clock(reg.start + np.arange(stream.t.size) * reg.period, reg.period, reg.jitter)
+
+
+@dataclass(frozen=True)
+class _Deviation:
+    """The largest distance from the programmed path, when there was and when, and the
+    source line of every sample (None without a program)."""
+
+    distance: float | None = None
+    time: float | None = None
+    line: int | None = None
+    lines: np.ndarray | None = None
+
+
+def _deviation(stream: Stream, program, times: np.ndarray) -> _Deviation:
+    if program is None:
+        return _Deviation(lines=stream.line)
+    path = ProgrammedPath.from_program(program)
+    full = np.zeros((stream.t.size, 3))
+    full[:, list(stream.axes)] = stream.positions
+    if len(stream.axes) < 3:
+        # axes missing from the stream are taken at the programmed start
+        start = _geom_eval(program.motions[0].geometry, np.array([0.0]))[0]
+        for k in range(3):
+            if k not in stream.axes:
+                full[:, k] = start[k]
+    dist, near_line = path.nearest(full)
+    i = int(np.argmax(dist))
+    lines = stream.line if stream.line is not None else near_line
+    return _Deviation(float(dist[i]), float(times[i]), int(lines[i]), lines)
+
+
+def _axis_extremes(stream: Stream, j: int, clock: _Clock, limits: AxisLimits, allowance: float, ends: str,
+                   lines) -> tuple[list, dict, dict, list]:
+    """Column j of the stream: the :class:`Extreme` of each quantity, the estimates,
+    the windows (m, noise) and the warnings."""
+    k = stream.axes[j]
+    x = stream.positions[:, j]
+    n, T = x.size, clock.period
+    speed = float(np.max(np.abs(np.diff(x)))) / T if n > 1 else 0.0
+    # a column that never changes is exact: its derivatives are 0
+    delta = 0.0 if np.ptp(x) == 0 else 0.5 * stream.quantum[j] + speed * clock.jitter
+    budget = noise_budget(allowance)
+    max_half = max(fd.min_half_width(3), min(MAX_HALF_WIDTH, (n - 1) // 2))
+    windows = axis_windows(limits, k, T, delta, budget, max_half)
+    extremes, est, win, warnings = [], {}, {}, []
+    for q in QUANTITIES:
+        m, lim = windows[q], float(getattr(limits, q)[k])
+        est[q] = fd.estimate(x, T, ORDER[q], m, ends=ends)
+        noise = fd.noise_bound(m, ORDER[q], T, delta)
+        win[q] = (m, noise)
+        i, value = largest(est[q])
+        if i < 0:
+            raise InputError(stream.name, None, f"stream too short for a {2 * m + 1}-sample window")
+        if math.isfinite(lim) and noise > budget * lim * (1 + 1e-9):
+            warnings.append(
+                f"{AXES[k]} {q}: the printed precision ({stream.quantum[j]:.3g} mm at Ts = {T:.3g} s) "
+                f"leaves a rounding error up to {noise / lim:.2%} of the limit even with a "
+                f"{2 * m + 1}-sample window; print more digits to check within {allowance:.2%}"
+            )
+        extremes.append(Extreme(
+            axis=AXES[k], quantity=q, limit=lim if math.isfinite(lim) else None, value=value,
+            ratio=value / lim if math.isfinite(lim) else None, time=float(clock.times[i]), sample=i,
+            line=int(lines[i]) if lines is not None else None, window=m, noise=noise,
+        ))
+    return extremes, est, win, warnings
+
+
 def verify_stream(
     stream: Stream,
     limits: AxisLimits,
@@ -407,113 +534,31 @@ def verify_stream(
     """
     if not (allowance >= 0 and math.isfinite(allowance)):
         raise ValueError(f"allowance = {allowance!r} must be >= 0")
-    try:
-        reg = fd.regular_times(stream.t)
-    except ValueError as e:
-        raise InputError(stream.name, None, f"time column: {e}") from None
-    T = reg.period
-    n = stream.t.size
-    steps = np.diff(stream.t)
-    nominal = float(np.median(steps))
-    irregular = np.abs(steps - nominal) > 0.25 * nominal
-    if np.any(irregular):
-        i = int(np.flatnonzero(irregular)[0])
-        raise InputError(
-            stream.name,
-            stream.first_row + i + 1,
-            f"not sampled at a fixed period: t steps by {steps[i]:.6g} s where the period is {nominal:.6g} s",
-        )
-    warnings = []
-    times = reg.start + np.arange(n) * T
-    pos = stream.positions
-    # rounding may use half the allowance (a zero allowance still needs some room:
-    # the windows are chosen for at least 0.1 % of each limit)
-    budget = NOISE_SHARE * max(allowance, MIN_ALLOWANCE_FOR_WINDOWS)
-
-    lines = stream.line
-    path = None
-    dev = dev_t = dev_line = None
-    if program is not None:
-        path = ProgrammedPath.from_program(program)
-        full = np.zeros((n, 3))
-        full[:, list(stream.axes)] = pos
-        if len(stream.axes) < 3:
-            # axes missing from the stream are taken at the programmed start
-            start = _geom_eval(program.motions[0].geometry, np.array([0.0]))[0]
-            for k in range(3):
-                if k not in stream.axes:
-                    full[:, k] = start[k]
-        dist, near_line = path.nearest(full)
-        i = int(np.argmax(dist))
-        dev, dev_t = float(dist[i]), float(times[i])
-        if lines is None:
-            lines = near_line
-        dev_line = int(lines[i])
-
-    max_half = max(fd.min_half_width(3), min(MAX_HALF_WIDTH, (n - 1) // 2))
-    extremes = []
+    clock = _stream_clock(stream)
+    dev = _deviation(stream, program, clock.times)
+    extremes, warnings = [], []
     rest_start, rest_end = [], []
     for j, k in enumerate(stream.axes):
-        x = pos[:, j]
-        speed = float(np.max(np.abs(np.diff(x)))) / T if n > 1 else 0.0
-        # a column that never changes is exact: its derivatives are 0
-        delta = 0.0 if np.ptp(x) == 0 else 0.5 * stream.quantum[j] + speed * reg.jitter
-        est, win = {}, {}
-        for q in QUANTITIES:
-            d = ORDER[q]
-            lim = float(getattr(limits, q)[k])
-            if math.isfinite(lim):
-                m = fd.choose_half_width(d, T, delta, budget * lim, max_half)
-            else:
-                m = fd.min_half_width(d)
-            e = fd.estimate(x, T, d, m, ends=ends)
-            est[q] = e
-            noise = fd.noise_bound(m, d, T, delta)
-            win[q] = (m, noise)
-            a = np.abs(e)
-            if np.all(np.isnan(a)):
-                raise InputError(stream.name, None, f"stream too short for a {2 * m + 1}-sample window")
-            i = int(np.nanargmax(a))
-            ratio = float(a[i] / lim) if math.isfinite(lim) else None
-            if math.isfinite(lim) and noise > budget * lim * (1 + 1e-9):
-                warnings.append(
-                    f"{AXES[k]} {q}: the printed precision ({stream.quantum[j]:.3g} mm at Ts = {T:.3g} s) "
-                    f"leaves a rounding error up to {noise / lim:.2%} of the limit even with a "
-                    f"{2 * m + 1}-sample window; print more digits to check within {allowance:.2%}"
-                )
-            extremes.append(
-                Extreme(
-                    axis=AXES[k],
-                    quantity=q,
-                    limit=lim if math.isfinite(lim) else None,
-                    value=float(a[i]),
-                    ratio=ratio,
-                    time=float(times[i]),
-                    sample=i,
-                    line=int(lines[i]) if lines is not None else None,
-                    window=m,
-                    noise=noise,
-                )
-            )
+        axis_ext, est, win, warn = _axis_extremes(stream, j, clock, limits, allowance, ends, dev.lines)
+        extremes.extend(axis_ext)
+        warnings.extend(warn)
         ev, ea = est["velocity"], est["acceleration"]
         ok_v = np.flatnonzero(np.isfinite(ev) & np.isfinite(ea))
-        tol_v, tol_a = _rest_tolerance(k, limits, extremes, win, T, allowance)
+        tol_v, tol_a = _rest_tolerance(k, limits, axis_ext, win, clock.period, allowance)
         for i, out in ((ok_v[0], rest_start), (ok_v[-1], rest_end)):
             out.append((abs(float(ev[i])), abs(float(ea[i])), tol_v, tol_a))
-    start = _rest(rest_start)
-    end = _rest(rest_end)
     return VerifyReport(
         stream=stream.name,
-        samples=n,
-        period=T,
-        duration=float(times[-1] - times[0]),
+        samples=stream.t.size,
+        period=clock.period,
+        duration=float(clock.times[-1] - clock.times[0]),
         allowance=allowance,
         extremes=tuple(extremes),
-        start=start,
-        end=end,
-        deviation=dev,
-        deviation_time=dev_t,
-        deviation_line=dev_line,
+        start=_rest(rest_start),
+        end=_rest(rest_end),
+        deviation=dev.distance,
+        deviation_time=dev.time,
+        deviation_line=dev.line,
         warnings=tuple(warnings),
     )
 
