@@ -187,18 +187,18 @@ def _plan_segments(tasks: list[PlanTask], jobs: int, progress) -> list[PlanOutco
     ``progress(done, total)`` is called after each segment, in order.  A worker that
     died gives the outcome "worker" for the segment it was planning; an interruption
     stops the workers at once."""
-    from .workers import new_pool, stop_pool
+    from .workers import new_pool, stop_pool, submit
 
     heavy = [k for k, t in enumerate(tasks) if t.path.n_pieces >= POOL_MIN_PIECES]
     pool = None
     futures = {}
-    if jobs > 1 and len(heavy) > 1:
-        pool = new_pool(min(jobs, len(heavy)))
-        for k in sorted(heavy, key=lambda k: -tasks[k].path.n_pieces):
-            futures[k] = pool.submit(_plan_one, tasks[k])
     out = []
     finished = False
     try:
+        if jobs > 1 and len(heavy) > 1:
+            pool = new_pool(min(jobs, len(heavy)))
+            for k in sorted(heavy, key=lambda k: -tasks[k].path.n_pieces):
+                futures[k] = submit(pool, _plan_one, tasks[k])
         for k, task in enumerate(tasks):
             out.append(_pooled_outcome(futures[k]) if k in futures else _plan_one(task))
             if out[-1].failure is not None:
@@ -209,7 +209,7 @@ def _plan_segments(tasks: list[PlanTask], jobs: int, progress) -> list[PlanOutco
         return out
     finally:
         if pool is not None:
-            stop_pool(pool, now=not finished or out[-1].failure is not None)
+            stop_pool(pool, now=not finished or bool(out) and out[-1].failure is not None)
 
 
 def _pooled_outcome(future) -> PlanOutcome:

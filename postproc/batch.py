@@ -22,7 +22,7 @@ from . import interrupts
 from .errors import InputError
 from .output.commit import OutputError, remove_leftovers
 from .verify.self_check import SelfCheckFailure
-from .workers import BrokenProcessPool, WorkerDied, new_pool, stop_pool
+from .workers import BrokenProcessPool, WorkerDied, new_pool, stop_pool, submit
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ class _Slots:
             if self.pools[s] is None:
                 self.pools[s] = new_pool(1)
             try:
-                fut = self.pools[s].submit(run_task, task)
+                fut = submit(self.pools[s], run_task, task)
                 self.busy.add(s)
                 return fut
             except BrokenProcessPool:  # its worker died while idle: nothing was lost

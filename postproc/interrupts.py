@@ -96,6 +96,8 @@ def worker_init() -> None:
     signal.signal(signal.SIGTERM, _worker_term)
     if hasattr(signal, "SIGXFSZ"):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    # a worker forked while its parent held the signals (:func:`held`) starts with them blocked
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
 
 
 def in_worker() -> bool:

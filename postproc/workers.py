@@ -12,12 +12,12 @@ from __future__ import annotations
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from .interrupts import worker_init
+from .interrupts import held, worker_init
 
 #: Seconds a worker is given to end after SIGTERM before it is killed.
 STOP_GRACE_S = 5.0
 
-__all__ = ["BrokenProcessPool", "WorkerDied", "new_pool", "stop_pool"]
+__all__ = ["BrokenProcessPool", "WorkerDied", "new_pool", "stop_pool", "submit"]
 
 
 class WorkerDied(RuntimeError):
@@ -26,6 +26,14 @@ class WorkerDied(RuntimeError):
 
 def new_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, initializer=worker_init)
+
+
+def submit(pool: ProcessPoolExecutor, fn, *args):
+    """``pool.submit(fn, *args)`` with SIGINT and SIGTERM held: a submit may fork the
+    workers, and a signal handled inside fork's own callbacks would be lost (Python
+    prints "Exception ignored" and goes on); held, it acts right after."""
+    with held():
+        return pool.submit(fn, *args)
 
 
 def stop_pool(pool: ProcessPoolExecutor, now: bool) -> None:
