@@ -410,7 +410,7 @@ def _resample_moves(plan, t_start: float, units: str, pending, rs: _Resampling) 
     """The positions r(u(k Ts)), k = 1 .. ceil(T / Ts) (the last one at T), as G1 moves;
     the pending texts go out at their instants.  The monitor sees every position, from
     t = 0, on the program's clock from ``t_start``."""
-    scale = _MM if units == "inch" else 1.0
+    scale = LENGTH_SCALE[units]
     T = plan.duration
     n = max(1, int(math.ceil(T / rs.period - CLOCK_RTOL)))
     start = plan.path(np.array(0.0))
