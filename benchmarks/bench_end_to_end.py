@@ -7,10 +7,14 @@
 gcode   the 100,000-block surfacing program (benchmarks/gen_surface_program.py, seed
         1234) read, fitted, planned (``--machine linuxcnc_scurve``) and written as
         re-fed G-code; targets: under 30 s wall, planned motion >= 100 x faster than the
-        machine runs it (ratio = planned cycle time / wall time).
+        machine runs it (ratio = planned cycle time / wall time).  The self-check of
+        blocks-mode G-code (the plan sampled at 1 kHz, ``self_check.check_plan``) is
+        timed apart and counted in the wall time; target: under 10 % of it.
 stream  a program of about ``--hours`` hours (slow zig-zag passes, F120, reversing at
         each end) streamed at 1 kHz to .npy; targets: under 30 s for the stream, peak
-        memory under 2 GB.
+        memory under 2 GB.  The stream is written twice, without and with the
+        self-check fed by the writer; the difference is the check's cost (target: under
+        10 % of the wall time with it).
 
 Each part runs in a fresh subprocess so that its peak resident memory (ru_maxrss) is
 its own (with ``--jobs``, the largest of it and its workers).  Stages are timed
@@ -71,6 +75,7 @@ def part_gcode(blocks: int, jobs: int) -> dict:
     import gen_surface_program
 
     from jerkpost.postproc.output.gcode_writer import write_gcode
+    from jerkpost.postproc.verify import self_check
 
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "surface.ngc"
@@ -80,7 +85,12 @@ def part_gcode(blocks: int, jobs: int) -> dict:
         with open(Path(tmp) / "out.ngc", "w", newline="\n") as f:
             write_gcode(job, f, "blocks")
         stages["write_s"] = time.perf_counter() - t
-        wall += stages["write_s"]
+        t = time.perf_counter()
+        check = self_check.check_plan(job)
+        stages["self_check_s"] = time.perf_counter() - t
+        stages["self_check_samples"] = check.samples
+        wall += stages["write_s"] + stages["self_check_s"]
+        stages["self_check_share"] = stages["self_check_s"] / wall
     return {
         "part": "gcode",
         "blocks": blocks,
@@ -105,20 +115,49 @@ def _zigzag_program(hours: float) -> str:
     return "\n".join(lines) + "\n"
 
 
+class _Timed:
+    """A self-check that counts the time spent in it."""
+
+    def __init__(self, check):
+        self.check, self.seconds = check, 0.0
+
+    def __getattr__(self, name):
+        fn = getattr(self.check, name)
+
+        def timed(*args):
+            t = time.perf_counter()
+            try:
+                return fn(*args)
+            finally:
+                self.seconds += time.perf_counter() - t
+
+        return timed
+
+
 def part_stream(hours: float, jobs: int) -> dict:
     from jerkpost.postproc.output.stream_writer import write_stream
+    from jerkpost.postproc.verify import self_check
 
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "zigzag.ngc"
         src.write_text(_zigzag_program(hours))
         job, stages, wall = _timed_job(src, jobs)
-        t = time.perf_counter()
         out = Path(tmp) / "stream.npy"
+        t = time.perf_counter()
         with open(out, "wb") as f:
-            n = write_stream(job, f, "npy")
+            write_stream(job, f, "npy")
+        plain = time.perf_counter() - t
+        t = time.perf_counter()
+        monitor = _Timed(self_check.for_job(job, job.options.period, "stream"))
+        with open(out, "wb") as f:
+            n = write_stream(job, f, "npy", monitor=monitor)
+        monitor.result()
         stages["stream_s"] = time.perf_counter() - t
+        stages["self_check_s"] = monitor.seconds
+        stages["stream_difference_s"] = stages["stream_s"] - plain
         size = out.stat().st_size
         wall += stages["stream_s"]
+        stages["self_check_share"] = stages["self_check_s"] / wall
     return {
         "part": "stream",
         "program_hours": job.duration / 3600.0,
