@@ -1,10 +1,10 @@
-"""Signals during a run: SIGINT and SIGTERM stop it cleanly, a file-size limit is an error.
+"""Signals during a run: SIGINT and SIGTERM stop it cleanly.
 
 The command line runs inside :func:`handled`: SIGTERM raises :class:`Interrupted` (SIGINT
 raises KeyboardInterrupt, as Python does), so that the temporary files of the outputs
 are removed on the way out and the exit status is 128 + the signal number (130, 143).
-SIGXFSZ (a write past ``ulimit -f``) is ignored, so that the write fails with EFBIG and
-is reported like a full disk instead of killing the process.  :func:`held` holds both
+(SIGXFSZ, sent by a write past ``ulimit -f``, is ignored by Python from its start, so
+that write fails with EFBIG and is reported like a full disk.)  :func:`held` holds both
 signals while outputs are renamed into place, so a run is never stopped half-way
 through its commit; a signal that arrives then acts right after it.
 
@@ -49,19 +49,16 @@ def _raise(signum, frame):
 
 @contextmanager
 def handled():
-    """SIGTERM raises :class:`Interrupted` and SIGXFSZ is ignored within the block (the
-    handlers before are put back after it).  Outside the main thread: no change."""
+    """SIGTERM raises :class:`Interrupted` within the block (the handler before is put
+    back after it).  Outside the main thread: no change."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = {signal.SIGTERM: signal.signal(signal.SIGTERM, _raise)}
-    if hasattr(signal, "SIGXFSZ"):
-        before[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    before = signal.signal(signal.SIGTERM, _raise)
     try:
         yield
     finally:
-        for s, h in before.items():
-            signal.signal(s, h)
+        signal.signal(signal.SIGTERM, before)
 
 
 @contextmanager
@@ -94,8 +91,6 @@ def worker_init() -> None:
     _worker = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _worker_term)
-    if hasattr(signal, "SIGXFSZ"):
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     # a worker forked while its parent held the signals (:func:`held`) starts with them blocked
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
 
