@@ -7,6 +7,8 @@ planner.
    tolerance), and both G-code modes pass rs274 with the same path as the input.
 2. The outputs are byte-identical across ``--jobs 1/2/4`` and across runs in separate
    processes, on a program of many segments (fixtures/determinism/many_segments.ngc).
+3. The regression fixture of the jump (fixtures/regression/corner_jump.ngc): its stream
+   passes ``jerkpost verify``.
 """
 
 from __future__ import annotations
@@ -182,3 +184,27 @@ def test_outputs_are_byte_identical_across_jobs_and_runs(tmp_path):
                         "--jobs", "2", "-q"], cwd=REPO, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr
     assert out.read_bytes() == ref["s.npy"]
+
+
+# ----------------------------------------------------------------------------------
+# the jump: a regression fixture
+# ----------------------------------------------------------------------------------
+CORNER_JUMP = FIXTURES / "regression" / "corner_jump.ngc"
+#: the limits it was found with (a random search over programs and limits on 707dc26~1)
+JUMP_LIMITS = {"j": 47911.494420342744, "a": 3130.718753489242, "v": 303.93716751221996}
+
+
+@pytest.mark.slow
+def test_corner_jump_fixture_stream_passes_verify(tmp_path):
+    """On 707dc26~1 (the interval times of the robust timing law from a capped Newton)
+    this stream jumped at line 11, t = 4.857 s: Z velocity 2.23 x its limit, Z jerk
+    14,988 x, X and Y accelerations 203 x and 160 x (``jerkpost verify``); the same code
+    with the self-check refuses to write it (exit 1, line 11, the Z jerk limit)."""
+    args = [f"--{q}{ax}" if i == 0 else repr(v) for q, v in JUMP_LIMITS.items() for ax in "xyz" for i in (0, 1)]
+    out = tmp_path / "s.npy"
+    p = subprocess.run([sys.executable, "-m", "jerkpost.postproc.cli", str(CORNER_JUMP), "-o", str(out), *args, "-q"],
+                       cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    rep = verify_files(str(out), _limits_of(args), DEFAULT_ALLOWANCE, str(CORNER_JUMP))
+    assert rep.ok, [(e.axis, e.quantity, e.ratio, e.line) for e in rep.extremes if e.ratio > 1 + DEFAULT_ALLOWANCE]
+    assert rep.start.at_rest and rep.end.at_rest
