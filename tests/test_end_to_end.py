@@ -31,8 +31,7 @@ from tests.helpers.rs274 import canonical_path, hausdorff, requires_rs274, run_r
 from tests.regen_golden import _settings
 
 TOLERANCE = 0.01  # mm: the path tolerance given to jerkpost
-#: feed segments of a random program: more than POLISH_MAX_SEGMENTS, so that each one
-#: is planned quickly
+#: feed segments of a random program (each short, separated by a rapid or a dwell)
 GROUPS = (9, 11)
 
 

@@ -13,13 +13,13 @@ import resource
 import shutil
 import signal
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from jerkpost.planner.plan import ParamState, Plan
+from jerkpost.planner.plan import ParamState
 from jerkpost.postproc.cli import main
 from tests.helpers.programs import (
     JERK_ONLY, children, long_dwell, open_files, start_cli, temp_files, wait_for, wavy_passes,
@@ -77,10 +77,9 @@ def corrupted(monkeypatch):
 
     real = engines.plan_segment
 
-    def jumping(path, limits, constraints, engine="auto", polish=True):
-        plan = real(path, limits, constraints, engine=engine, polish=polish)
-        timing = JumpTiming(plan.timing, 0.5 * plan.duration, 0.1 / path.length())
-        return Plan(plan.path, timing, plan.engine, plan.pieces, plan.notes)
+    def jumping(path, *args, **kwargs):
+        plan = real(path, *args, **kwargs)
+        return replace(plan, timing=JumpTiming(plan.timing, 0.5 * plan.duration, 0.1 / path.length()))
 
     monkeypatch.setattr(engines, "plan_segment", jumping)
 
