@@ -62,6 +62,7 @@ window does not fit.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -174,6 +175,51 @@ def estimate_valid(x, period: float, derivative: int, half_width: int) -> np.nda
         y = y - y[:1]
     out = _correlate_valid(y, sg_coefficients(int(half_width), derivative)) / float(period) ** derivative
     return out[:, 0] if one_d else out
+
+
+#: The shortest windows (half-widths m by derivative d): those of float64 samples.
+SHORTEST = {1: 1, 2: 1, 3: 2}
+
+
+def _largest_abs(a: np.ndarray) -> tuple[int, float]:
+    """(index, value) of the largest |a|; a NaN counts as inf (np.argmax finds the
+    first NaN)."""
+    a = np.abs(a)
+    i = int(np.argmax(a))
+    v = float(a[i])
+    return i, (math.inf if v != v else v)
+
+
+def peak(x, period: float, derivative: int, half_width: int, first: int, last: int) -> tuple[int, float]:
+    """(c, value): the largest |eq. (1)| over the centres first <= c < last of the
+    column ``x`` (each with a full window), and its centre; a sample that is not
+    finite gives inf."""
+    m = int(half_width)
+    est = estimate_valid(np.asarray(x)[first - m : last + m], period, derivative, m)
+    i, v = _largest_abs(est)
+    return first + i, v
+
+
+def shortest_peaks(x, period: float, first: int, last: int) -> dict:
+    """:func:`peak` at the SHORTEST windows for d = 1, 2, 3 at once: {d: (c, value)},
+    first >= 2, last <= len(x) - 2.  The weights of eq. (1) at these windows are sums
+    of consecutive differences -- velocity (x_{c+1} - x_{c-1}) / 2 = (D_{c-1} + D_c) / 2,
+    acceleration D^2_{c-1}, jerk (x_{c+2} - 2 x_{c+1} + 2 x_{c-1} - x_{c-2}) / 2 =
+    (D^3_{c-2} + D^3_{c-1}) / 2 (D^k the k-th forward difference) -- so one chain of
+    differences gives all three, each difference of nearby samples exact to rounding."""
+    x = np.asarray(x, dtype=float)
+    d1 = np.diff(x[first - 2 : last + 2])  # d1[k] = D x at first - 2 + k
+    d2 = np.diff(d1)
+    d3 = np.diff(d2)
+    n = last - first
+    out = {}
+    i, v = _largest_abs(d1[1 : n + 1] + d1[2 : n + 2])
+    out[1] = (first + i, 0.5 * v / period)
+    i, v = _largest_abs(d2[1 : n + 1])
+    out[2] = (first + i, v / period**2)
+    i, v = _largest_abs(d3[0:n] + d3[1 : n + 1])
+    out[3] = (first + i, 0.5 * v / period**3)
+    return out
 
 
 def estimate(x, period: float, derivative: int, half_width: int, ends: str = "rest") -> np.ndarray:

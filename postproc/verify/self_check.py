@@ -149,18 +149,20 @@ class ClockCheck:
         if n < 2 * M + 1:
             self._buf = buf
             return
-        for q in QUANTITIES:
-            for m in sorted({self._windows[k][q] for k in range(3)}):
-                axes = [k for k in range(3) if self._windows[k][q] == m]
-                est = fd.estimate_valid(buf[M - m : n - M + m, axes], self.period, ORDER[q], m)
-                a = np.abs(est)
-                np.nan_to_num(a, copy=False, nan=np.inf)  # a position that is not finite fails
-                rows = np.argmax(a, axis=0)
-                for col, k in enumerate(axes):
-                    i, value = int(rows[col]), float(a[rows[col], col])
-                    if value > self._best[(k, q)][0]:
-                        run_index = self._g0 + M + i
-                        self._best[(k, q)] = (value, self._t0 + run_index * self.period, self._run_start + run_index)
+        for k in range(3):
+            col = buf[:, k]
+            if col[0] == col.min() == col.max():
+                continue  # an axis at rest: every estimate is 0 (and none is larger so far)
+            windows = self._windows[k]
+            if all(windows[q] == fd.SHORTEST[ORDER[q]] for q in QUANTITIES):
+                found = fd.shortest_peaks(col, self.period, M, n - M)
+            else:
+                found = {ORDER[q]: fd.peak(col, self.period, ORDER[q], windows[q], M, n - M) for q in QUANTITIES}
+            for q in QUANTITIES:
+                c, value = found[ORDER[q]]
+                if value > self._best[(k, q)][0]:
+                    run_index = self._g0 + c
+                    self._best[(k, q)] = (value, self._t0 + run_index * self.period, self._run_start + run_index)
         self._g0 += n - 2 * M
         self._buf = buf[n - 2 * M :]
 

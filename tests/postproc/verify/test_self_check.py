@@ -33,8 +33,8 @@ def _limits(scale=1.0):
     return AxisLimits(jerk=DIRECTION * J / scale, acceleration=DIRECTION * A / scale, velocity=DIRECTION * V / scale)
 
 
-def _check(pos, limits, chunk=65536, runs=None, t0=0.0):
-    c = ClockCheck(limits, T, np.abs(pos).max(axis=0))
+def _check(pos, limits, chunk=65536, runs=None, t0=0.0, extent=None):
+    c = ClockCheck(limits, T, np.abs(pos).max(axis=0) if extent is None else extent)
     for run in (runs or [pos]):
         c.begin(t0)
         for k in range(0, run.shape[0], chunk):
@@ -44,12 +44,16 @@ def _check(pos, limits, chunk=65536, runs=None, t0=0.0):
 
 
 @pytest.mark.parametrize("chunk", [1, 2, 7, 1000, 65536])
-def test_chunked_estimates_are_verify_estimates(chunk):
+@pytest.mark.parametrize("extent", [None, 1e9])
+def test_chunked_estimates_are_verify_estimates(chunk, extent):
+    """Float64 samples (the shortest windows, by differences) and, as if coordinates
+    reached 1e9 mm, longer windows (eq. 1 by its weights)."""
     t, pos = _scurve()
     lim = _limits()
-    got = _check(pos, lim, chunk)
-    ref = verify_stream(Stream("s", t, pos, (0, 1, 2), tuple(np.abs(pos).max(axis=0) * 2.0**-52), 0.0), lim,
-                        SELF_CHECK_ALLOWANCE)
+    got = _check(pos, lim, chunk, extent=None if extent is None else np.full(3, extent))
+    big = np.abs(pos).max(axis=0) if extent is None else np.full(3, extent)
+    ref = verify_stream(Stream("s", t, pos, (0, 1, 2), tuple(big * 2.0**-52), 0.0), lim, SELF_CHECK_ALLOWANCE)
+    assert (extent is None) == all(e.window == fd.SHORTEST[ORDER[e.quantity]] for e in got.extremes)
     assert got.samples == t.size and got.runs == 1
     for a, b in zip(got.extremes, ref.extremes):
         assert (a.axis, a.quantity, a.window) == (b.axis, b.quantity, b.window)
