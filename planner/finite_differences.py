@@ -68,6 +68,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from .tolerances import PEAK_TIE_RTOL
+
 #: Names of the derivatives by order.
 DERIVATIVES = {1: "velocity", 2: "acceleration", 3: "jerk"}
 
@@ -181,13 +183,18 @@ def estimate_valid(x, period: float, derivative: int, half_width: int) -> np.nda
 SHORTEST = {1: 1, 2: 1, 3: 2}
 
 
-def _largest_abs(a: np.ndarray) -> tuple[int, float]:
-    """(index, value) of the largest |a|; a NaN counts as inf (np.argmax finds the
-    first NaN)."""
+def first_peak(a: np.ndarray) -> tuple[int, float]:
+    """(i, value): the largest |a| and the first index where |a| is within PEAK_TIE_RTOL
+    of it; a NaN counts as inf (np.argmax finds the first NaN); (-1, -1.0) for no
+    values."""
+    if a.size == 0:
+        return -1, -1.0
     a = np.abs(a)
     i = int(np.argmax(a))
     v = float(a[i])
-    return i, (math.inf if v != v else v)
+    if v != v:
+        return i, math.inf
+    return int(np.argmax(a >= v * (1.0 - PEAK_TIE_RTOL))), v
 
 
 def peak(x, period: float, derivative: int, half_width: int, first: int, last: int) -> tuple[int, float]:
@@ -196,7 +203,7 @@ def peak(x, period: float, derivative: int, half_width: int, first: int, last: i
     finite gives inf."""
     m = int(half_width)
     est = estimate_valid(np.asarray(x)[first - m : last + m], period, derivative, m)
-    i, v = _largest_abs(est)
+    i, v = first_peak(est)
     return first + i, v
 
 
@@ -213,11 +220,11 @@ def shortest_peaks(x, period: float, first: int, last: int) -> dict:
     d3 = np.diff(d2)
     n = last - first
     out = {}
-    i, v = _largest_abs(d1[1 : n + 1] + d1[2 : n + 2])
+    i, v = first_peak(d1[1 : n + 1] + d1[2 : n + 2])
     out[1] = (first + i, 0.5 * v / period)
-    i, v = _largest_abs(d2[1 : n + 1])
+    i, v = first_peak(d2[1 : n + 1])
     out[2] = (first + i, v / period**2)
-    i, v = _largest_abs(d3[0:n] + d3[1 : n + 1])
+    i, v = first_peak(d3[0:n] + d3[1 : n + 1])
     out[3] = (first + i, 0.5 * v / period**3)
     return out
 

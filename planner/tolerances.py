@@ -36,3 +36,8 @@ EDGE_SAMPLE_RTOL = 1e-9
 #: A duration within this (relative) of a whole number of periods counts as that number
 #: (the sample count of the stream and of inverse-time G-code).
 CLOCK_RTOL = 1e-9
+
+#: Estimates within this (relative) of the largest count as the same peak: where a
+#: quantity peaks is the first sample that reaches it, so that rounding does not move it
+#: along a plateau (constant jerk, acceleration or cruise) from run to run.
+PEAK_TIE_RTOL = 1e-9

@@ -419,12 +419,13 @@ def axis_windows(limits: AxisLimits, axis: int, period: float, error_bound: floa
 
 def largest(estimate: np.ndarray) -> tuple[int, float]:
     """(index, value) of the largest |estimate| (NaN where a window did not fit is
-    skipped); index -1 when there is none."""
+    skipped), the index the first that reaches it to PEAK_TIE_RTOL
+    (:func:`jerkpost.planner.finite_differences.first_peak`); index -1 when there is
+    none."""
     a = np.abs(estimate)
     if a.size == 0 or np.all(np.isnan(a)):
         return -1, math.nan
-    i = int(np.nanargmax(a))
-    return i, float(a[i])
+    return fd.first_peak(np.where(np.isnan(a), 0.0, a))
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,7 @@ import numpy as np
 from jerkpost.planner import finite_differences as fd
 from jerkpost.planner.limits import AxisLimits
 from jerkpost.planner.path import AXES
+from jerkpost.planner.tolerances import PEAK_TIE_RTOL
 
 from .check import ORDER, QUANTITIES, Extreme, axis_windows, noise_budget
 
@@ -159,12 +160,20 @@ class ClockCheck:
             else:
                 found = {ORDER[q]: fd.peak(col, self.period, ORDER[q], windows[q], M, n - M) for q in QUANTITIES}
             for q in QUANTITIES:
-                c, value = found[ORDER[q]]
-                if value > self._best[(k, q)][0]:
-                    run_index = self._g0 + c
-                    self._best[(k, q)] = (value, self._t0 + run_index * self.period, self._run_start + run_index)
+                self._keep(k, q, *found[ORDER[q]])
         self._g0 += n - 2 * M
         self._buf = buf[n - 2 * M :]
+
+    def _keep(self, k: int, q: str, c: int, value: float) -> None:
+        """A chunk's largest ``value`` of axis k, quantity q, first reached at buffer
+        index c: a new peak if it beats the one so far by more than PEAK_TIE_RTOL (else
+        the earlier sample stays where the peak is)."""
+        best, t, sample = self._best[(k, q)]
+        if value > best * (1.0 + PEAK_TIE_RTOL) or (best <= 0 < value):
+            run_index = self._g0 + c
+            self._best[(k, q)] = (value, self._t0 + run_index * self.period, self._run_start + run_index)
+        elif value > best:
+            self._best[(k, q)] = (value, t, sample)
 
     def result(self) -> ClockCheckResult:
         if self._buf is not None:

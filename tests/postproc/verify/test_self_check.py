@@ -7,7 +7,7 @@ import pytest
 
 from jerkpost.planner import finite_differences as fd
 from jerkpost.planner.limits import AxisLimits
-from jerkpost.planner.tolerances import LIMIT_RTOL
+from jerkpost.planner.tolerances import LIMIT_RTOL, PEAK_TIE_RTOL
 from jerkpost.postproc.verify.check import ORDER, Stream, verify_stream
 from jerkpost.postproc.verify.self_check import (
     SELF_CHECK_ALLOWANCE, ClockCheck, SelfCheckFailure, check_plan, gate, position_extent,
@@ -60,10 +60,12 @@ def test_chunked_estimates_are_verify_estimates(chunk, extent):
         # equal to rounding (the noise bound: each chunk is differenced from its own level)
         assert a.value == pytest.approx(b.value, rel=1e-12, abs=2 * a.noise)
         # a plateau (cruise, constant acceleration or jerk) has many maxima to rounding:
-        # the sample found is one of them
+        # the sample given is the first that reaches the peak to PEAK_TIE_RTOL
         k = "XYZ".index(a.axis)
-        est = fd.estimate(pos[:, k], T, ORDER[a.quantity], a.window, ends="rest")
-        assert abs(est[a.sample]) == pytest.approx(b.value, rel=1e-12, abs=2 * a.noise)
+        est = np.abs(fd.estimate(pos[:, k], T, ORDER[a.quantity], a.window, ends="rest"))
+        tie = 2 * a.noise + PEAK_TIE_RTOL * b.value
+        assert est[a.sample] == pytest.approx(b.value, rel=1e-12, abs=tie)
+        assert np.all(est[: a.sample] < b.value - tie + 4 * a.noise)
         assert a.time == pytest.approx(a.sample * T)
 
 
