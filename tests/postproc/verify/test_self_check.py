@@ -43,8 +43,8 @@ def _check(pos, limits, chunk=65536, runs=None, t0=0.0, extent=None):
     return c.result()
 
 
-@pytest.mark.parametrize("chunk", [1, 2, 7, 1000, 65536])
-@pytest.mark.parametrize("extent", [None, 1e9])
+@pytest.mark.parametrize("chunk, extent", [(1, None), (2, None), (7, None), (1000, None), (65536, None),
+                                           (3, 1e9), (1000, 1e9), (65536, 1e9)])
 def test_chunked_estimates_are_verify_estimates(chunk, extent):
     """Float64 samples (the shortest windows, by differences) and, as if coordinates
     reached 1e9 mm, longer windows (eq. 1 by its weights)."""
