@@ -84,8 +84,8 @@ def corrupted(monkeypatch):
     monkeypatch.setattr(engines, "plan_segment", jumping)
 
 
-@pytest.mark.parametrize("name, extra", [("out.npy", []), ("out.csv", []), ("out.ngc", ["--mode", "inverse-time"]),
-                                         ("out.ngc", [])])
+@pytest.mark.parametrize("name, extra", [("out.npy", []), ("out.csv", []), ("out.txt", ["--format", "hal"]),
+                                         ("out.ngc", ["--mode", "inverse-time"]), ("out.ngc", [])])
 def test_a_plan_that_jumps_is_never_written(tmp_path, corrupted, name, extra):
     src = tmp_path / "part.ngc"
     src.write_text("G21 G90\nG0 X0 Y0\nG1 X10 Y5 F6000\nM2\n")
