@@ -64,6 +64,27 @@ class AxisLimits:
         """True when only jerk is limited: the paper's problem (section 2.1)."""
         return bool(np.all(np.isinf(self.acceleration)) and np.all(np.isinf(self.velocity)))
 
+    def within_path_caps(self, moving, acceleration: float | None = None,
+                         jerk: float | None = None) -> "AxisLimits":
+        """These limits lowered so that the path's acceleration and jerk vectors stay
+        within ``acceleration`` (mm/s^2) and ``jerk`` (mm/s^3) on a path that moves
+        the axes ``moving`` (booleans of 3); None: no cap.
+
+        With n moving axes, |a|_2 <= sqrt(n) max_k |a_k|, so |a_k| <= A / sqrt(n) on
+        every axis gives |a|_2 <= A, and the same for jerk.  Conservative: exact on a
+        move along one axis or along a diagonal of the moving axes, up to sqrt(n) too
+        strict where one axis carries the motion.  The velocity limits are unchanged
+        (the path speed cap is a feed, :class:`PathConstraints`)."""
+        n = max(int(np.count_nonzero(moving)), 1)
+        acc, jrk = self.acceleration, self.jerk
+        if acceleration is not None:
+            acc = np.minimum(acc, _positive_or_none("path acceleration", acceleration) / np.sqrt(n))
+        if jerk is not None:
+            jrk = np.minimum(jrk, _positive_or_none("path jerk", jerk) / np.sqrt(n))
+        if acc is self.acceleration and jrk is self.jerk:
+            return self
+        return AxisLimits(jerk=jrk, acceleration=acc, velocity=self.velocity)
+
     def require_jerk(self, moving) -> None:
         """Raise unless every axis in ``moving`` (booleans of 3) has a finite jerk limit."""
         for k in range(N_AXES):

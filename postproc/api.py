@@ -56,6 +56,10 @@ class Options:
     machine: str | None = None
     #: cap on the path speed of every move (mm/s), e.g. a LinuxCNC machine's MAX_LINEAR_VELOCITY
     path_speed: float | None = None
+    #: caps on the path's acceleration (mm/s^2) and jerk (mm/s^3) vectors, e.g. a LinuxCNC
+    #: machine's MAX_LINEAR_ACCELERATION and MAX_LINEAR_JERK (AxisLimits.within_path_caps)
+    path_acceleration: float | None = None
+    path_jerk: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -256,7 +260,8 @@ def _segment_tasks(segments, limits: AxisLimits, options: Options) -> list[PlanT
             chord = options.chord_error
             constraints = seg.constraints(chord, options.period if chord is not None else None)
         constraints = _capped(constraints, options.path_speed)
-        tasks.append(PlanTask(seg.path, limits, constraints, options.planner))
+        seg_limits = limits.within_path_caps(moving, options.path_acceleration, options.path_jerk)
+        tasks.append(PlanTask(seg.path, seg_limits, constraints, options.planner))
     return tasks
 
 
@@ -364,6 +369,8 @@ def retime(
     progress: Callable[[int, int], None] | None = None,
     jobs: int | None = None,
     path_speed: float | None = None,
+    path_acceleration: float | None = None,
+    path_jerk: float | None = None,
     reader_options=None,
 ) -> JobResult:
     """Re-time a G-code program so that every axis stays within its limits.
@@ -390,6 +397,11 @@ def retime(
     path_speed : cap (mm/s) on the path speed of every move, rapids included, on top
         of the programmed feed (a LinuxCNC machine's [TRAJ] MAX_LINEAR_VELOCITY);
         None: no cap.
+    path_acceleration, path_jerk : caps (mm/s^2, mm/s^3) on the length of the path's
+        acceleration and jerk vectors (a LinuxCNC machine's [TRAJ] MAX_LINEAR_ACCELERATION
+        and MAX_LINEAR_JERK), met conservatively by lowering each moving axis's limit to
+        cap / sqrt(moving axes) in that segment (:meth:`AxisLimits.within_path_caps`);
+        None: no cap.
     reader_options : :class:`jerkpost.postproc.gcode.reader.ReadOptions` for reading
         text or a path (subroutine folders, LinuxCNC parameter file, start position);
         the reader's warnings (defaults it assumed) come first in ``warnings``.
@@ -404,10 +416,11 @@ def retime(
     jobs = DEFAULT_JOBS if jobs is None else jobs
     _check_arguments(planner, period, tolerance, jobs)
     _capped(PathConstraints(), path_speed)  # checks path_speed
+    limits.within_path_caps((True,) * 3, path_acceleration, path_jerk)  # checks the caps
     prog = read_program_input(program, name, reader_options)
     segments = tuple(toolpath.build_segments(prog, tolerance))
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
-                      path_speed=path_speed)
+                      path_speed=path_speed, path_acceleration=path_acceleration, path_jerk=path_jerk)
     outcomes = iter(_plan_segments(_segment_tasks(segments, limits, options), jobs, progress))
     clock = _Clock(prog)
     plans = []

@@ -120,8 +120,11 @@ class Machine:
         return self.profile.name if self.profile is not None else None
 
     @property
-    def path_speed(self) -> float | None:
-        return self.profile.path_caps.velocity if self.profile is not None else None
+    def path_caps(self):
+        """The profile's caps along the path (a LinuxCNC INI's [TRAJ] MAX_LINEAR_*)."""
+        from .machine_profile import PathCaps
+
+        return self.profile.path_caps if self.profile is not None else PathCaps()
 
 
 def load_machine(machine: str | None):
@@ -224,7 +227,9 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
             machine=machine.name,
             progress=cb,
             jobs=settings.jobs,
-            path_speed=machine.path_speed,
+            path_speed=machine.path_caps.velocity,
+            path_acceleration=machine.path_caps.acceleration,
+            path_jerk=machine.path_caps.jerk,
             reader_options=reader,
         )
     finally:

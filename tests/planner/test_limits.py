@@ -54,3 +54,16 @@ def test_feed_at_block_boundaries():
 def test_bad_path_constraints(kwargs, match):
     with pytest.raises(LimitError, match=match):
         PathConstraints(**kwargs)
+
+
+def test_path_caps_lower_each_moving_axis_by_the_root_of_their_count():
+    lim = AxisLimits(jerk=[500, 400, 300], acceleration=[100, 100, 20])
+    capped = lim.within_path_caps([True, True, False], acceleration=120, jerk=None)
+    np.testing.assert_allclose(capped.acceleration, [120 / np.sqrt(2), 120 / np.sqrt(2), 20])
+    np.testing.assert_array_equal(capped.jerk, lim.jerk)
+    one = lim.within_path_caps([False, False, True], acceleration=120, jerk=250)
+    np.testing.assert_allclose(one.jerk, [250, 250, 250])
+    np.testing.assert_allclose(one.acceleration, [100, 100, 20])
+    assert lim.within_path_caps([True] * 3) is lim
+    with pytest.raises(LimitError, match="path jerk"):
+        lim.within_path_caps([True] * 3, jerk=-1)

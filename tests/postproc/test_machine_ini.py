@@ -385,3 +385,41 @@ def test_ini_rs274ngc_files_reach_the_reader(tmp_path):
     ini.write_text(ini.read_text().replace("SUBROUTINE_PATH = subs", "SUBROUTINE_PATH = elsewhere"))
     r = CliRunner().invoke(main, [str(prog), "-o", str(out), "--machine", str(ini), "-q"])
     assert r.exit_code == 2 and "p.ngc:3" in r.output and "square" in r.output
+
+
+def _vector_peaks(job, dt=0.0005):
+    t = np.arange(0.0, job.duration, dt)
+    s = job.timeline.sample(t, derivatives=3)
+    return np.linalg.norm(s.acceleration, axis=1).max(), np.linalg.norm(s.jerk, axis=1).max()
+
+
+@pytest.mark.parametrize("program", [
+    "G21 G90\nG0 X0 Y0 Z0\nG1 X20 Y20 F6000\nM2\n",                  # a diagonal: the cap is met exactly
+    "G21 G90\nG0 X0 Y0 Z0\nG2 X10 Y0 I5 J0 F6000\nG1 Z-2 F600\nM2\n",  # an arc, then a plunge on one axis
+])
+def test_path_acceleration_and_jerk_caps_hold_the_vectors(tmp_path, program):
+    """[TRAJ] MAX_LINEAR_ACCELERATION / MAX_LINEAR_JERK bound |a| and |j| of the path, through
+    the command line's INI (the caps are below what the per-axis limits would give)."""
+    from click.testing import CliRunner
+
+    from jerkpost.postproc.cli import main
+
+    text = MILL.replace("MAX_LINEAR_ACCELERATION = 1500", "MAX_LINEAR_ACCELERATION = 300").replace(
+        "MAX_LINEAR_JERK = 30000", "MAX_LINEAR_JERK = 3000")
+    prof = load_profile(_write(tmp_path, text))
+    caps = prof.path_caps
+    job = retime(program, merge_limits(prof), path_speed=caps.velocity, path_acceleration=caps.acceleration,
+                 path_jerk=caps.jerk)
+    acc, jerk = _vector_peaks(job)
+    assert acc <= 300 * (1 + 1e-3) and jerk <= 3000 * (1 + 1e-3)
+    free = retime(program, merge_limits(prof), path_speed=caps.velocity)
+    assert max(_vector_peaks(free)[1] / 3000, _vector_peaks(free)[0] / 300) > 1.5  # without them they break
+    assert free.duration < job.duration
+    if "G2" not in program:
+        assert jerk > 3000 * 0.99  # exact on a diagonal, not merely safe
+    prog = _write(tmp_path, program, "p.ngc")
+    out = tmp_path / "p.csv"
+    r = CliRunner().invoke(main, [str(prog), "-o", str(out), "--machine", str(_write(tmp_path, text)), "-q"])
+    assert r.exit_code == 0, r.output
+    t = np.loadtxt(out, delimiter=",", skiprows=1, usecols=0)
+    assert t[-1] == pytest.approx(job.duration, abs=1e-3)  # the command line takes the caps from the INI
