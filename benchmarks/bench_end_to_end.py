@@ -1,4 +1,4 @@
-"""End-to-end benchmarks of the command line's work (run by hand; figures in README).
+"""End-to-end benchmarks of the command line's work (run by hand; figures in docs/results/).
 
     python3 benchmarks/bench_end_to_end.py                 # both parts
     python3 benchmarks/bench_end_to_end.py gcode [--blocks 100000] [--jobs 2]

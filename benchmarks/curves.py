@@ -154,7 +154,7 @@ def line(dx: float, dy: float = 0.0, dz: float = 0.0) -> PiecewisePolyPath:
 
 # -- the set ---------------------------------------------------------------------------
 def curve_set() -> list[Curve]:
-    """The curves of the README table, in order."""
+    """The curves of the reference table (docs/results/reference-optimum.md), in order."""
     cs = [
         Curve("paper (u, u^2)", paper_example(), "the paper's example, Jx = Jy = 1", units="1"),
         Curve("line 50 mm diagonal", line(40.0, 30.0), "straight line, both axes"),
@@ -214,7 +214,7 @@ def cases() -> list[Case]:
     return out
 
 
-#: (curve name, limits name) -> (T_reference, its error estimate) in s: README's
+#: (curve name, limits name) -> (T_reference, its error estimate) in s: docs/results/reference-optimum.md
 #: "Reference optimum" table, measured by ``python3 benchmarks/reference_optimum.py``
 #: on 2026-12-13 (direct transcription, independent of both engines)
 REFERENCE = {

@@ -52,7 +52,7 @@ jump), which on the paper's example makes T(m) m^2 constant to three digits.
 in time until its densely sampled overshoot between the check points is gone.
 
 ``python benchmarks/reference_optimum.py`` runs the curve set of
-``benchmarks/curves.py`` and prints the README table, with T_engine / T_reference for
+``benchmarks/curves.py`` and prints the table of docs/results/reference-optimum.md, with T_engine / T_reference for
 the engines that exist (``jerkpost.planner.exact.greedy.plan_exact``, ``jerkpost.planner.robust.engine.plan_robust``);
 the engines are imported in the table runner only, never by the solver.
 """
@@ -958,7 +958,7 @@ def run_table(cases, grids=DEFAULT_GRIDS, engines=True, log=sys.stderr):
 
 
 def format_table(rows) -> str:
-    """The README table (markdown)."""
+    """The table of docs/results/reference-optimum.md (markdown)."""
     lines = [
         "| curve | limits | T_reference (s) | T_exact / T_ref | T_robust / T_ref |",
         "|---|---|---|---|---|",

@@ -1,7 +1,7 @@
 """Named numerical tolerances, in one place (units: mm, s).
 
 Every check in the planner and the tests refers to these names, so the guarantees
-in README's table and the code cannot drift apart.
+in README's guarantees table and the code cannot drift apart.
 """
 
 #: A returned plan holds every limit to this relative allowance, between nodes too.

@@ -603,8 +603,9 @@ class _FilterCommand(click.Command):
 def filter_command(program, machine, tolerance, period, mode, planner, chord_error, jobs, **limit_values):
     """Re-time FILE for LinuxCNC: G-code on stdout, FILTER_PROGRESS=N on stderr.
 
-    For the machine's INI file::
+    For the machine's INI file:
 
+    \b
         [FILTER]
         PROGRAM_EXTENSION = .ngc Jerk-limited G-code
         ngc = jerkpost filter --machine /path/machine.ini

@@ -1,7 +1,7 @@
 """Golden files: fresh outputs of every case in tests/regen_golden.py against the
 stored ones, and checks of the stream that know nothing of the planner.
 
-Comparison rules (README, "Golden files"):
+Comparison rules (docs/design/testing.md, "Golden files"):
 * G-code: every line's text with its numbers masked must match exactly; the numbers
   (feeds, coordinates) within a relative 1e-5 (absolute 1e-6), since they come from
   floating-point planning that may differ in the last digits across numpy / HiGHS builds;

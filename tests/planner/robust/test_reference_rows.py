@@ -2,7 +2,7 @@
 
 The target: T_robust / T_reference <= 1.002 on the benchmark curves
 (``benchmarks/curves.py``), with and without V, A and F.  T_reference and its error
-estimate are those of README's "Reference optimum" table, measured by
+estimate are those of docs/results/reference-optimum.md, measured by
 ``python3 benchmarks/reference_optimum.py`` (direct transcription, IPOPT; independent
 of both engines).  A plan may not be faster than the reference beyond its error.
 """
