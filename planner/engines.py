@@ -7,10 +7,12 @@
   with an affine parametrisation (rapids, G1 lines) are planned there by the
   closed-form S-curve; such a plan carries engine "robust" and a note that starts
   with "closed-form S-curve".
-* ``"auto"`` (default): the exact engine when the segment has jerk limits only and no
-  chord-error constraint, has at most ``EXACT_AUTO_MAX_PIECES`` knot spans (the exact
-  engine costs seconds per bottleneck: docs/design/exact-engine.md), that engine
-  returns a plan, and the plan's path speed stays within the programmed feed
+* ``"auto"`` (default): a straight segment with an affine parametrisation goes to the
+  closed-form S-curve (time-optimal there, and microseconds instead of the exact
+  engine's tenths of a second).  Otherwise the exact engine when the segment has jerk
+  limits only and no chord-error constraint, has at most ``EXACT_AUTO_MAX_PIECES`` knot
+  spans, that engine returns a plan within ``EXACT_AUTO_MAX_SCANS`` arc scans (it costs
+  15-40 ms per scan; docs/design/exact-engine.md), and the plan's path speed stays within the programmed feed
   (checked densely: the exact engine does not know feeds, so a feed that never
   binds does not force the robust engine); the robust engine otherwise (also when
   ``jerkpost.planner.exact.greedy`` is not available).  When the exact engine was not used, the
@@ -36,8 +38,15 @@ from .robust.lower_bound import bound_grid, lower_bound
 
 ENGINES = ("auto", "exact", "robust")
 
-#: "auto" tries the exact engine only on segments with at most this many knot spans.
-EXACT_AUTO_MAX_PIECES = 64
+#: "auto" tries the exact engine only on segments with at most this many knot spans
+#: (on the golden fixtures the exact engine planned none over 6 within its scan budget).
+EXACT_AUTO_MAX_PIECES = 16
+
+#: "auto" gives the exact engine at most this many arc scans per segment (the paper's
+#: example takes 100; measured on the golden fixtures: 16-17 per line, 348 on a
+#: 6-span arc chain (5 s), 1,480 on a 43-span helix (62 s), against 0.3-0.6 s for the
+#: robust engine within 0.2 % of the optimum)
+EXACT_AUTO_MAX_SCANS = 120
 
 #: samples per plan for the feed check of an exact plan in "auto"
 _FEED_CHECK_SAMPLES = 20001
@@ -93,14 +102,16 @@ def _plan_with(path, limits, constraints, engine):
         return out
     # auto
     why = "segment has velocity, acceleration or chord-error limits"
-    if limits.jerk_only and constraints.chord_error is None:
+    if affine_direction(path) is not None:
+        why = "straight segment: closed-form S-curve"
+    elif limits.jerk_only and constraints.chord_error is None:
         exact = _exact_engine()
         if exact is None:
             why = "exact engine not available"
         elif path.n_pieces > EXACT_AUTO_MAX_PIECES:
             why = f"{path.n_pieces} knot spans > {EXACT_AUTO_MAX_PIECES}"
         else:
-            out = exact(path, limits)
+            out = exact(path, limits, EXACT_AUTO_MAX_SCANS)
             if isinstance(out, Plan):
                 if _within_feed(out, constraints):
                     return out

@@ -48,6 +48,20 @@ class NoContinuation(Exception):
         self.reason, self.u = reason, u
 
 
+class ScanBudget:
+    """A bound on the arcs one plan may scan (both passes and the connection share it):
+    past it the rule stops with :class:`NoContinuation`.  Counting work, not time, keeps
+    the outcome the same on every machine."""
+
+    def __init__(self, limit: int | None = None):
+        self.limit, self.used = limit, 0
+
+    def spend(self, u) -> None:
+        self.used += 1
+        if self.limit is not None and self.used > self.limit:
+            raise NoContinuation(f"more than {self.limit} arcs scanned (the work budget)", float(u))
+
+
 @dataclass
 class Event:
     kind: str  # end stall branch cass vls_hi vls_lo extra limit
@@ -77,7 +91,9 @@ class ArcRecord:
 class ArcContext:
     """A path prepared for planning: jet, active axes and their limits."""
 
-    def __init__(self, path: PiecewisePolyPath, J: np.ndarray, moving: np.ndarray):
+    def __init__(self, path: PiecewisePolyPath, J: np.ndarray, moving: np.ndarray,
+                 budget: ScanBudget | None = None):
+        self.budget = ScanBudget() if budget is None else budget
         c = np.array(path.coeffs)
         c[:, 1:, ~moving] = 0.0  # an axis that does not move drops out
         self.path = PiecewisePolyPath(path.breaks, c)
@@ -279,6 +295,7 @@ def scan_arc(ctx: ArcContext, t0, u0, v0, a0, k, mode, extra=None, record=False)
     """Run one arc (axis k, s = J+ if mode = +1 else J-) from a state to its first event.
 
     Returns (arc truncated at the last feasible time, event, record or None)."""
+    ctx.budget.spend(u0)
     r1k = float(ctx.jet.axis(k, np.array(u0), nmax=1)[1])
     sg = float(np.sign(r1k))
     if sg == 0:

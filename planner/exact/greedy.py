@@ -54,7 +54,7 @@ from ..path import AXES, PiecewisePolyPath
 from ..plan import NoPlan, ParamState, Plan, axis_kinematics
 from ..tolerances import C2_JUMP_RTOL, LIMIT_RTOL, UNIT_INTERVAL_TOL
 from .arcs import Arc, ArcTiming
-from .events import ArcContext, NoContinuation, refine_extremum, run_arcs
+from .events import ArcContext, NoContinuation, ScanBudget, refine_extremum, run_arcs
 
 ENGINE = "exact"
 _BISECT_RTOL = 1e-14  # switch times to this relative precision
@@ -316,9 +316,10 @@ def forward_pass(path: PiecewisePolyPath, limits: AxisLimits) -> PassResult | No
         return NoPlan(ENGINE, f.reason, f.u)
 
 
-def plan_exact(path: PiecewisePolyPath, limits: AxisLimits) -> Plan | NoPlan:
+def plan_exact(path: PiecewisePolyPath, limits: AxisLimits, max_scans: int | None = None) -> Plan | NoPlan:
     """The paper's greedy plan (section 3.4) for ``path`` under per-axis jerk limits,
-    from rest to rest, or NoPlan with the reason and the u where the rule stopped."""
+    from rest to rest, or NoPlan with the reason and the u where the rule stopped.
+    ``max_scans``: NoPlan once more than this many arcs were scanned (None: no bound)."""
     if not isinstance(path, PiecewisePolyPath):
         raise TypeError("path must be a PiecewisePolyPath")
     if not limits.jerk_only:
@@ -336,8 +337,9 @@ def plan_exact(path: PiecewisePolyPath, limits: AxisLimits) -> Plan | NoPlan:
     rev = path.reversed()
     try:
         with np.errstate(all="ignore"):
-            ctx_f = ArcContext(path, limits.jerk, moving)
-            ctx_b = ArcContext(rev, limits.jerk, moving)
+            budget = ScanBudget(max_scans)
+            ctx_f = ArcContext(path, limits.jerk, moving, budget)
+            ctx_b = ArcContext(rev, limits.jerk, moving, budget)
             try:
                 F = _pass(ctx_f).timing
             except NoContinuation as f:

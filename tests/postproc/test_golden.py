@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
+from tests.helpers.path_deviation import program_points
 from tests.helpers.rs274 import canonical_path, hausdorff, near_distance, requires_rs274, run_rs274
 from jerkpost.postproc.gcode.reader import read_file
 from jerkpost.postproc.machine_profile import load_profile, merge_limits, resolve_profile_path
@@ -219,8 +220,12 @@ def test_rs274_accepts_output_and_canonical_path_matches_input(outputs, case, mo
         assert nurbs_out == nurbs_in
         np.testing.assert_allclose(p_out, p_in, atol=1e-4)
     else:
-        if nurbs_in:
-            pytest.skip("rs274 -g does not print NURBS control points")
         scale = 25.4 if "G20" in (REPO / CASES[case][0]).read_text() else 1.0
         step = 0.001 / scale
+        if nurbs_in:
+            # rs274 -g does not print a NURBS_FEED's points: the input's path is jerkpost's
+            # reading of it (which agrees with rs274 move for move: test_reader_rs274.py),
+            # from rs274's start at the origin
+            motions = read_file(REPO / CASES[case][0]).motions
+            p_in = np.vstack([np.zeros((1, 3)), program_points(motions, step * scale) / scale])
         assert hausdorff(p_in, p_out, step) <= (TOLERANCE + 2e-4) / scale + step
