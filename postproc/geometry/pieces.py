@@ -34,10 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..gcode.program import Bezier, Line
+from ..gcode.program import Bezier
 from . import corners
 from .exact import ExactPiece, bezier_piece, joins_c2, line_piece
-from .sampling import ZERO_LENGTH, end_curvatures
+from .sampling import end_curvatures
 
 #: Margins at joints the fit smooths, in tolerances (module docstring).
 JOINT_MARGIN = 20.0

@@ -243,7 +243,6 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
     starts = np.concatenate([[0], nxt[split], [n]])
     out = []
     for a, b in zip(starts[:-1], starts[1:]):
-        sub = blocks[a:b]
         if not np.any(lengths[a:b] > ZERO_LENGTH):
             continue
         sel = (prev >= a) & (nxt < b)
@@ -563,7 +562,6 @@ def _line_segment(blocks, geo, live, feeds, tol) -> Segment:
     its share of u by length (exact)."""
     a, b = geo.start[live[0]], geo.end[live[-1]]
     path = PiecewisePolyPath([0.0, 1.0], np.stack([a, b - a])[None, :, :])
-    total = float(np.linalg.norm(b - a))
     ends = np.zeros(len(blocks) + 1)
     ends[1:] = np.cumsum(np.where(geo.lengths > ZERO_LENGTH, geo.lengths, 0.0))
     bu = np.clip(ends / ends[-1], 0.0, 1.0)

@@ -32,9 +32,7 @@ with a full estimation window on both sides, for a fragment of a trace.
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from dataclasses import asdict, dataclass, field
 
 import numpy as np

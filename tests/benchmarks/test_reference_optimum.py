@@ -6,7 +6,6 @@ Coarse grids only.  Skips cleanly where CasADi (a development dependency, the
 
 from tests.helpers.repo import BENCHMARKS
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -80,6 +79,7 @@ def test_line_seven_phase_s_curve():
     assert ext.error < 1e-4 * exact
 
 
+@pytest.mark.slow  # up to 2.0 s (measured 2026-12-21, full suite on 2 cores)
 def test_paper_example_extrapolates_to_the_greedy_optimum():
     path = curves.paper_example()
     ext = ro.extrapolated_reference(path, AxisLimits(jerk=[1.0, 1.0, np.inf]), grids=(200, 300, 400))
@@ -143,6 +143,7 @@ def test_curve_set_is_c2_and_well_formed():
     assert len(curves.cases()) == 2 * len(cs)
 
 
+@pytest.mark.slow  # up to 1.1 s (measured 2026-12-21, full suite on 2 cores)
 def test_chord_error_bound_acts_as_the_equivalent_feed_on_a_circle():
     # v^2 Ts^2 kappa / 8 <= delta on a circle (kappa = 1 / R) is a path-speed cap
     # F = sqrt(8 delta R) / Ts: the two optima must agree (the spline's curvature

@@ -4,7 +4,6 @@ rest and covers the path."""
 
 from tests.helpers.repo import BENCHMARKS
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest

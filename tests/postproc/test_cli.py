@@ -53,6 +53,7 @@ def test_quiet_prints_nothing(prog, tmp_path):
     assert r.exit_code == 0 and r.stderr == "" and r.stdout == ""
 
 
+@pytest.mark.slow  # up to 1.8 s (measured 2026-12-21, full suite on 2 cores)
 def test_format_from_suffix_and_override(prog, tmp_path):
     assert _run([prog, "-o", tmp_path / "s.csv", *LIMITS, "-q"]).exit_code == 0
     assert (tmp_path / "s.csv").read_text().startswith("t,x,y,z\n")
@@ -107,6 +108,7 @@ def test_out_equal_to_in_is_refused(prog):
     assert prog.read_bytes() == before
 
 
+@pytest.mark.slow  # up to 1.2 s (measured 2026-12-21, full suite on 2 cores)
 def test_failure_leaves_existing_output_untouched_and_no_temp_files(prog, tmp_path, monkeypatch):
     out = tmp_path / "out.ngc"
     out.write_text("precious\n")
@@ -136,6 +138,7 @@ def test_report_failure_leaves_no_main_output(prog, tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("suffix", [".ngc", ".csv", ".npy"])
+@pytest.mark.slow  # up to 1.1 s (measured 2026-12-21, full suite on 2 cores)
 def test_byte_identical_outputs(prog, tmp_path, suffix):
     a, b = tmp_path / f"a{suffix}", tmp_path / f"b{suffix}"
     ra, rb = tmp_path / "a.json", tmp_path / "b.json"
@@ -191,6 +194,7 @@ def test_verify_subcommand_is_registered():
     assert "verify" in r.output and "run" in r.output
 
 
+@pytest.mark.slow  # up to 2.6 s (measured 2026-12-21, full suite on 2 cores)
 def test_console_script_in_a_pipe_has_no_progress_bar(prog, tmp_path):
     p = subprocess.run([sys.executable, "-m", "jerkpost.postproc.cli", str(prog), "-o", str(tmp_path / "o.ngc"), *LIMITS],
                        capture_output=True, text=True, cwd=REPO, timeout=300)

@@ -63,6 +63,7 @@ def test_filter_writes_the_retimed_program_and_its_progress(tmp_path):
     ("no jerk for Z", PROGRAM, "NOJERK", 2, r"short_3d\.ngc:4: this move drives axis Z but no jerk limit"),
     ("bad INI value", PROGRAM, "BADVALUE", 2, r"machine\.ini:\d+: \[AXIS_Y\] MAX_ACCELERATION = -1 mm/s\^2 must be > 0"),
 ])
+@pytest.mark.slow  # up to 1.2 s (measured 2026-12-21, full suite on 2 cores)
 def test_a_failing_filter_writes_one_line_and_no_program(tmp_path, case, program, machine, status, message):
     import re
 

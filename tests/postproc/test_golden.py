@@ -99,11 +99,13 @@ def _compare_json(a, b, path="report"):
 
 
 @pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.slow  # up to 2.9 s (measured 2026-12-21, full suite on 2 cores)
 def test_blocks_gcode_matches_golden(outputs, case):
     _compare_numbers_in_lines(outputs(case)["blocks"].read_text(), _expected(case, "blocks.ngc"))
 
 
 @pytest.mark.parametrize("case", [c for c, v in CASES.items() if v[2]])
+@pytest.mark.slow  # up to 1.1 s (measured 2026-12-21, full suite on 2 cores)
 def test_inverse_time_gcode_matches_golden(outputs, case):
     _compare_numbers_in_lines(outputs(case)["inverse"].read_text(), _expected(case, "inverse.ngc"))
 
@@ -208,6 +210,7 @@ def test_stream_from_positions_alone_obeys_limits_rests_and_stays_on_path(output
 # ----------------------------------------------------------------------------------
 @requires_rs274
 @pytest.mark.parametrize("case,mode", [(c, "blocks") for c in CASES] + [(c, "inverse") for c, v in CASES.items() if v[2]])
+@pytest.mark.slow  # up to 1.1 s (measured 2026-12-21, full suite on 2 cores)
 def test_rs274_accepts_output_and_canonical_path_matches_input(outputs, case, mode):
     out = outputs(case)[mode]
     ref_in, ref_out = run_rs274(REPO / CASES[case][0]), run_rs274(out)

@@ -318,6 +318,7 @@ def _expected(keys):
     return scale, out
 
 
+@pytest.mark.slow  # up to 1.2 s (measured 2026-12-21, full suite on 2 cores)
 def test_every_sample_configuration_with_three_linear_axes_parses_as_linuxcnc_reads_it():
     import json
     import subprocess

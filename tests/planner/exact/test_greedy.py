@@ -82,6 +82,7 @@ def test_axis_that_does_not_move_drops_out():
 
 
 # -- the paper's example ----------------------------------------------------------------
+@pytest.mark.slow  # up to 2.1 s (measured 2026-12-21, full suite on 2 cores)
 def test_paper_example_arcs_and_switches(paper_plan):
     assert isinstance(paper_plan, Plan)
     assert [(p.axis, p.sign) for p in paper_plan.pieces] == [(0, 1), (1, 1), (0, -1), (1, -1), (1, 1)]
@@ -93,6 +94,7 @@ def test_paper_example_holds_the_limits(paper_plan):
     assert_plan_valid(paper_plan, [1.0, 1.0, np.inf])
 
 
+@pytest.mark.slow  # up to 1.3 s (measured 2026-12-21, full suite on 2 cores)
 def test_paper_backward_pass_meets_the_vls_at_08104():
     """Section 4, step 3: the backward J+ trajectory is controlled by y, crosses the CASS
     at u = 0.9253, meets the VLS at u = 0.8104; the J- trajectory that replaces it runs
@@ -119,6 +121,7 @@ def test_paper_forward_pass_switches_at_005():
     assert res.timing.u1[-1] == 1.0
 
 
+@pytest.mark.slow  # up to 1.9 s (measured 2026-12-21, full suite on 2 cores)
 def test_scaling_follows_dimensional_analysis(paper_plan):
     """Size x10, jerk x1000: T ~ (L / J)^(1/3) gives T x (10/1000)^(1/3)."""
     big = PiecewisePolyPath.polynomial([[0, 0], [10, 0], [0, 10]])
@@ -127,6 +130,7 @@ def test_scaling_follows_dimensional_analysis(paper_plan):
     np.testing.assert_allclose([p.u1 for p in plan.pieces], [p.u1 for p in paper_plan.pieces], atol=1e-8)
 
 
+@pytest.mark.slow  # up to 2.3 s (measured 2026-12-21, full suite on 2 cores)
 def test_same_curve_as_bspline_gives_the_same_plan(paper_plan):
     """(u, u^2) interpolated exactly by a cubic B-spline (not-a-knot reproduces it) with
     uneven knots: VSC2 sections everywhere, same plan."""
@@ -157,6 +161,7 @@ def _circle_arc(a0, a1, n=13, R=1.0):
     return PiecewisePolyPath.from_bspline(sp.t, sp.c, 3)
 
 
+@pytest.mark.slow  # up to 2.5 s (measured 2026-12-21, full suite on 2 cores)
 def test_circular_arc_without_turning_points():
     """A 69 degree arc on which neither axis reverses: planned, within the limits."""
     plan = plan_exact(_circle_arc(0.2, 1.4), AxisLimits(jerk=1.0))
@@ -172,6 +177,7 @@ def _valid_or_reported(out, J):
         assert out.u is None or -1e-9 <= out.u <= 1 + 1e-9
 
 
+@pytest.mark.slow  # up to 21.5 s (measured 2026-12-21, full suite on 2 cores)
 def test_quarter_circle():
     """x' = 0 at u = 0 and y' = 0 at u = 1 (VSC1 at both ends).  The J- trajectory of
     each pass that must reach the far end on the VSC1 chatters between the two axes in
@@ -183,6 +189,7 @@ def test_quarter_circle():
     assert_plan_valid(out, [1.0, 1.0, np.inf])
 
 
+@pytest.mark.slow  # up to 18.4 s (measured 2026-12-21, full suite on 2 cores)
 def test_s_curve_with_one_inflection():
     """Cubic Bezier (0,0) (1,1) (1,-1) (2,0), inflection at u = 1/2.  Measured: planned,
     8 arcs, T = 5.57695 s (the bracket for the switch to J- reaching back over earlier
@@ -225,6 +232,7 @@ def bspline_paths(draw):
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(bspline_paths(), st.floats(0.5, 5.0))
+@pytest.mark.slow  # up to 9.3 s (measured 2026-12-21, full suite on 2 cores)
 def test_random_bsplines_plan_within_limits_or_report(path, jerk):
     J = np.array([jerk, 1.0, 2.0])
     out = plan_exact(path, AxisLimits(jerk=J))  # never raises
@@ -233,6 +241,7 @@ def test_random_bsplines_plan_within_limits_or_report(path, jerk):
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.floats(0.5, 3.0), st.floats(0.2, 3.0), st.floats(0.5, 5.0), st.floats(0.5, 5.0))
+@pytest.mark.slow  # up to 26.0 s (measured 2026-12-21, full suite on 2 cores)
 def test_paper_family_always_plans(a, b, jx, jy):
     """The paper's example scaled: r(u) = (a u, b u^2) under any jerk limits.  Every draw
     must plan (measured: 10 of 10 random draws planned in 1.4-2.3 s each), so a NoPlan

@@ -9,7 +9,7 @@ import pytest
 import jerkpost.postproc.gcode.reader as gr
 from jerkpost.postproc.errors import GCodeError, InputError
 from jerkpost.postproc.gcode.reader import nurbs_knot_vector, read_file, read_program
-from jerkpost.postproc.gcode.program import Arc, Bezier, Line, Motion, Nurbs, Verbatim
+from jerkpost.postproc.gcode.program import Arc, Bezier, Motion, Nurbs, Verbatim
 
 HEAD = "G21 G90 G17\nG0 X0 Y0 Z0\n"
 

@@ -140,6 +140,7 @@ def random_program(rng: random.Random) -> str:
 @pytest.mark.skipif(RS274 is None, reason="rs274 (linuxcnc-uspace) is not installed")
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.randoms(use_true_random=False))
+@pytest.mark.slow  # up to 3.7 s (measured 2026-12-21, full suite on 2 cores)
 def test_random_programs_read_as_rs274_reads_them(rng):
     text = random_program(rng)
     ref = run_rs274(text)
@@ -170,6 +171,7 @@ FRAGMENTS = ["#1", "#<a>", "#<_b>", "=", "[", "]", "SIN", "ATAN", "/", "**", "MO
                 | st.lists(st.sampled_from(FRAGMENTS), min_size=1, max_size=7).map("".join),
                 min_size=1, max_size=6),
        st.integers(0, 3))
+@pytest.mark.slow  # up to 1.4 s (measured 2026-12-21, full suite on 2 cores)
 def test_junk_lines_give_a_clear_error_never_a_traceback(junk, where):
     base = ["G21 G90", "G0 X0 Y0 Z0", "F100", "G1 X1"]
     lines = base[:where] + junk + base[where:]
@@ -219,6 +221,7 @@ def _expression_program(values, exprs) -> str:
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(_PARAM_VALUES, min_size=5, max_size=5), st.lists(EXPRESSIONS, min_size=1, max_size=12))
+@pytest.mark.slow  # up to 1.5 s (measured 2026-12-21, full suite on 2 cores)
 def test_random_expressions_evaluate_as_rs274_evaluates_them(values, exprs):
     """Random expressions over random parameter values: the same values (rs274 prints
     them with 6 decimals in DEBUG messages), or an error at the same line."""

@@ -6,7 +6,6 @@ programs rs274 rejects must be rejected by jerkpost too, at the same line.  Wher
 jerkpost deliberately differs, DELIBERATE says why.
 """
 
-from pathlib import Path
 
 import pytest
 

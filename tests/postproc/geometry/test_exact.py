@@ -106,6 +106,7 @@ CHAINS = {
 
 @pytest.mark.parametrize("name", sorted(CHAINS))
 @pytest.mark.parametrize("tol", [0.01, 1e-5])
+@pytest.mark.slow  # up to 1.3 s (measured 2026-12-21, full suite on 2 cores)
 def test_c2_spline_chain_is_the_programmed_curve(name, tol):
     """A chain of G5 / G5.1 blocks that is C2 in the program: one segment, one piece per
     block (knots at the block boundaries), equal to the program to 1e-9 mm at dense

@@ -12,7 +12,7 @@ import pytest
 
 from jerkpost.planner.limits import PathConstraints
 from jerkpost.postproc.geometry import corners
-from jerkpost.postproc.errors import GCodeError, InputError
+from jerkpost.postproc.errors import GCodeError
 from jerkpost.postproc.gcode.program import Modal, Motion
 from jerkpost.postproc.geometry.toolpath import DEFAULT_TOLERANCE, SPEED_BAND, Pause, Segment, build_segments
 from tests.helpers.path_deviation import (
@@ -232,6 +232,7 @@ CASES = [(name, 0.01) for name in sorted(FEATURES)] + [
 
 
 @pytest.mark.parametrize("name, tol", CASES)
+@pytest.mark.slow  # up to 3.5 s (measured 2026-12-21, full suite on 2 cores)
 def test_every_feature_within_tolerance_both_ways(name, tol):
     items = build_segments(program(FEATURES[name]()), tolerance=tol)
     segs = segments_of(items)
@@ -266,6 +267,7 @@ def test_tolerance_from_g64_p_and_the_callers_override():
     assert over[0].tolerance == 0.003
 
 
+@pytest.mark.slow  # up to 1.3 s (measured 2026-12-21, full suite on 2 cores)
 def test_larger_tolerance_gives_fewer_knots():
     loose = segments_of(build_segments(program(_micro(300)), tolerance=0.05))[0]
     tight = segments_of(build_segments(program(_micro(300)), tolerance=0.002))[0]
@@ -403,6 +405,7 @@ M2
 """
 
 
+@pytest.mark.slow  # up to 1.0 s (measured 2026-12-21, full suite on 2 cores)
 def test_read_program_end_to_end_rules():
     prog = gcode_reader.read_program(GCODE, "t.ngc")
     items = build_segments(prog)
@@ -432,6 +435,7 @@ FIXTURES = sorted(p for p in glob.glob(os.path.join(ROOT, "fixtures", "**", "*.n
 
 
 @pytest.mark.parametrize("path", FIXTURES, ids=[os.path.relpath(p, ROOT) for p in FIXTURES])
+@pytest.mark.slow  # up to 7.6 s (measured 2026-12-21, full suite on 2 cores)
 def test_every_fixture_within_tolerance_both_ways(path):
     prog = gcode_reader.read_file(path)
     for seg in segments_of(build_segments(prog)):
@@ -481,6 +485,7 @@ def random_chains(draw):
 
 @settings(max_examples=25)
 @given(random_chains(), st.sampled_from([0.01, 0.05]))
+@pytest.mark.slow  # up to 3.9 s (measured 2026-12-21, full suite on 2 cores)
 def test_random_chains_stay_within_tolerance_and_c2(blocks, tol):
     items = build_segments(program(blocks), tolerance=tol)
     covered = [b for s in items for b in s.blocks if isinstance(s, Segment)]

@@ -31,6 +31,7 @@ def _path_axes(fig):
     return next(ax for ax in fig.axes if ax.get_title(loc="left").startswith("path"))
 
 
+@pytest.mark.slow  # up to 1.1 s (measured 2026-12-21, full suite on 2 cores)
 def test_png_for_a_short_job():
     job = line_job(["G21"], [[0, 0, 0], [3, 0, 0], [3, 4, 1]], 0.8, [20.0, 10.0], dwell=0.2)
     buf = io.BytesIO()
