@@ -65,6 +65,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 from scipy.linalg import solveh_banded
 
+from ...planner.quadrature import gauss_legendre
 from .exact import control_points, gap_knots, inside_pieces
 
 K = 3  # cubic
@@ -144,14 +145,9 @@ def polyline_quadrature(t: np.ndarray, data_u: np.ndarray, data: np.ndarray):
     integral over u of |r(u) - p(u)|^2, p the polyline through the data (linear in u
     between data parameters), by Gauss-Legendre on every interval between consecutive
     data parameters and knots (on which the integrand is a polynomial)."""
-    br = np.union1d(data_u, np.unique(t))
-    a, b = br[:-1], br[1:]
-    keep = b > a
-    a, b = a[keep], b[keep]
-    xg, wg = np.polynomial.legendre.leggauss(GAUSS_NODES)
-    half = 0.5 * (b - a)
-    u = ((0.5 * (a + b))[:, None] + half[:, None] * xg[None, :]).reshape(-1)
-    w = (half[:, None] * wg[None, :]).reshape(-1)
+    br = np.union1d(data_u, t)  # sorted and distinct: every interval has a positive width
+    u, w = gauss_legendre(br, GAUSS_NODES)
+    u, w = u.reshape(-1), w.reshape(-1)
     i = np.clip(np.searchsorted(data_u, u, side="right") - 1, 0, data_u.size - 2)
     f = (u - data_u[i]) / (data_u[i + 1] - data_u[i])
     p = data[i] + f[:, None] * (data[i + 1] - data[i])
