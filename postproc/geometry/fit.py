@@ -65,7 +65,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 from scipy.linalg import solveh_banded
 
-from ...planner.quadrature import gauss_legendre
+from jerkpost.planner.quadrature import gauss_legendre
 from .exact import control_points, gap_knots, inside_pieces
 
 K = 3  # cubic
