@@ -1,10 +1,13 @@
 """Test helpers for plans: curves the engines are tried on, and the dense check of a
 returned plan against every limit."""
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from jerkpost.planner import AxisLimits, PathConstraints, PiecewisePolyPath
+from jerkpost.planner.plan import ParamState
 from jerkpost.planner.tolerances import LIMIT_RTOL
 
 T_PAPER = 3.6808806  # the paper's example, exact optimum (docs/design/exact-engine.md)
@@ -61,3 +64,39 @@ def random_case(seed):
     lim = AxisLimits(jerk=2e4, acceleration=1e3, velocity=150.0)
     pc = PathConstraints(feed_breaks=[0, 0.5, 1], feed=[100.0, 60.0], chord_error=1e-3, period=1e-3)
     return path, lim, pc
+
+
+@dataclass(frozen=True)
+class JumpTiming:
+    """A timing law whose u jumps by ``du`` at time ``at``: the axes step in one
+    period, as the stream did before 707dc26."""
+
+    inner: object
+    at: float
+    du: float
+
+    @property
+    def duration(self):
+        return self.inner.duration
+
+    def state(self, t):
+        st = self.inner.state(t)
+        u = np.clip(st.u + np.where(np.asarray(t) >= self.at, self.du, 0.0), 0.0, 1.0)
+        return ParamState(u, st.v, st.a, st.s)
+
+    def time_at(self, u):
+        return self.inner.time_at(u)
+
+
+def make_plans_jump(monkeypatch, mm: float) -> None:
+    """From now on (``monkeypatch``'s scope), every planned segment jumps by ``mm``
+    along its path half-way through: a corrupted plan that the self-check must refuse."""
+    import jerkpost.planner.engines as engines
+
+    real = engines.plan_segment
+
+    def jumping(path, *args, **kwargs):
+        plan = real(path, *args, **kwargs)
+        return replace(plan, timing=JumpTiming(plan.timing, 0.5 * plan.duration, mm / path.length()))
+
+    monkeypatch.setattr(engines, "plan_segment", jumping)

@@ -13,14 +13,12 @@ import resource
 import shutil
 import signal
 import subprocess
-from dataclasses import dataclass, replace
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from jerkpost.planner.plan import ParamState
 from jerkpost.postproc.cli import main
+from tests.helpers.plans import make_plans_jump
 from tests.helpers.programs import (
     JERK_ONLY, children, long_dwell, open_files, start_cli, temp_files, wait_for, wavy_passes,
 )
@@ -48,40 +46,10 @@ def _temp_appears(folder, name):
 # ----------------------------------------------------------------------------------
 # a corrupted plan: the self-check refuses to write it
 # ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class JumpTiming:
-    """A timing law whose u jumps by ``du`` at time ``at``: the axes step in one
-    period, as the stream did before 707dc26."""
-
-    inner: object
-    at: float
-    du: float
-
-    @property
-    def duration(self):
-        return self.inner.duration
-
-    def state(self, t):
-        st = self.inner.state(t)
-        u = np.clip(st.u + np.where(np.asarray(t) >= self.at, self.du, 0.0), 0.0, 1.0)
-        return ParamState(u, st.v, st.a, st.s)
-
-    def time_at(self, u):
-        return self.inner.time_at(u)
-
-
 @pytest.fixture
 def corrupted(monkeypatch):
     """Every planned segment jumps by 0.1 mm along its path half-way through."""
-    import jerkpost.planner.engines as engines
-
-    real = engines.plan_segment
-
-    def jumping(path, *args, **kwargs):
-        plan = real(path, *args, **kwargs)
-        return replace(plan, timing=JumpTiming(plan.timing, 0.5 * plan.duration, 0.1 / path.length()))
-
-    monkeypatch.setattr(engines, "plan_segment", jumping)
+    make_plans_jump(monkeypatch, 0.1)
 
 
 @pytest.mark.parametrize("name, extra", [("out.npy", []), ("out.csv", []), ("out.txt", ["--format", "hal"]),

@@ -11,6 +11,7 @@ by the file task loaded and by the commanded positions it recorded; a bad progra
 give LinuxCNC the exit status and the one-line message, and no program.
 """
 
+import re
 import shlex
 import subprocess
 
@@ -18,8 +19,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from jerkpost.postproc import linuxcnc_filter
 from jerkpost.postproc.cli import main
+from tests.helpers.plans import make_plans_jump
 from tests.helpers.realtime import SimAxis, jerkpost_command, need, read_recording, run_linuxcnc, sim_machine_ini
 from tests.helpers.repo import FIXTURES
 from tests.helpers.rs274 import canonical_path, near_distance, requires_rs274, run_rs274
@@ -65,8 +66,6 @@ def test_filter_writes_the_retimed_program_and_its_progress(tmp_path):
 ])
 @pytest.mark.slow  # up to 1.2 s (measured 2026-12-21, full suite on 2 cores)
 def test_a_failing_filter_writes_one_line_and_no_program(tmp_path, case, program, machine, status, message):
-    import re
-
     if machine in ("NOJERK", "BADVALUE"):
         text = MILL.read_text()
         text = text.replace("MAX_JERK = 10000", "") if machine == "NOJERK" else \
@@ -87,32 +86,30 @@ def test_filter_usage_error_is_one_line():
     assert proc.stderr.decode().strip().count("\n") == 0 and "no such option" in proc.stderr.decode().lower()
 
 
-def test_a_plan_that_breaks_a_limit_is_never_written(monkeypatch):
-    """The check runs before the first byte goes out: a plan over a limit (here made
-    so) is an internal error, one line, no program."""
-    monkeypatch.setattr(linuxcnc_filter, "worst_ratio",
-                        lambda job, period, progress=None: linuxcnc_filter.Excess("jerk", "Y", 1.5, 0.25))
-    r = CliRunner().invoke(main, ["filter", "--machine", str(MILL), str(PROGRAM)])
+@pytest.mark.parametrize("mode", ["blocks", "inverse-time"])
+def test_a_plan_that_breaks_a_limit_is_never_written(monkeypatch, mode):
+    """The self-check runs before the first byte goes out: a plan whose motion jumps
+    0.1 mm in one period is an internal error, one line naming the program line and the
+    limit, no program."""
+    make_plans_jump(monkeypatch, 0.1)
+    r = CliRunner().invoke(main, ["filter", "--machine", str(MILL), "--mode", mode, str(PROGRAM)])
     assert r.exit_code == 1 and r.stdout == ""
     _, other = _progress(r.stderr)
-    assert other == ["jerkpost filter: internal error: RuntimeError: the plan exceeds the Y jerk limit "
-                     "(1.5 x at t = 0.25 s) (this is a bug)"]
+    assert len(other) == 1 and "Traceback" not in r.stderr, other
+    assert re.match(r"jerkpost filter: internal error: .*short_3d\.ngc:\d+: the (plan|inverse-time G-code) "
+                    r"breaks the [XYZ] (velocity|acceleration|jerk) limit: .* nothing was written \(this is a bug\)$",
+                    other[0]), other
 
 
-def test_the_limit_check_sees_the_plan():
-    from jerkpost.planner.limits import AxisLimits
+def test_a_good_program_passes_the_self_check_with_its_peaks_at_the_limits():
     from jerkpost.postproc.cli import RunSettings, plan_job
+    from jerkpost.postproc.verify import self_check
 
     settings = RunSettings(overrides={}, machine=str(MILL), tolerance=None, period=None, planner="auto",
                            chord_error=None, fmt="gcode", mode="blocks", columns=(), quiet=True, progress=False)
     job = plan_job(str(PROGRAM), settings)
-    worst = linuxcnc_filter.worst_ratio(job, job.options.period)
-    assert worst.quantity == "jerk" and 0.9 < worst.ratio <= 1.01
-    # the same plan held to half its X jerk limit: the check sees the excess
-    half = AxisLimits(jerk=[10000, 20000, 10000], acceleration=job.limits.acceleration, velocity=job.limits.velocity)
-    object.__setattr__(job, "limits", half)
-    worst = linuxcnc_filter.worst_ratio(job, job.options.period)
-    assert (worst.quantity, worst.axis) == ("jerk", "X") and worst.ratio > 1.8
+    check = self_check.check_plan(job, job.options.period)
+    assert check.ok and 0.9 < max(e.ratio for e in check.extremes) <= 1 + self_check.SELF_CHECK_ALLOWANCE
 
 
 # ----------------------------------------------------------------------------------
