@@ -1,0 +1,241 @@
+"""Side by side with LinuxCNC 2.9's own trajectory planner, run headless in simulation.
+
+    python3 benchmarks/bench_linuxcnc.py [--corpus DIR] [--out FILE.json] [NAME...]
+
+For each program of a short list (fixtures of this repository and a few of LinuxCNC's
+tp performance programs from the corpus, default ``../shared/corpus`` next to the
+repository), with the limits of the bundled ``linuxcnc_scurve`` profile:
+
+1. LinuxCNC 2.9 runs it in simulation (tests/helpers/realtime.py: a trivkins XYZ mill,
+   per axis and [TRAJ] V 300 mm/s, A 1000 mm/s^2, servo period 1 ms, no jerk limit: 2.9
+   has none), its display opening the file with AXIS's own filter code (the filter is
+   ``cat``: the program runs as written) and HAL's sampler recording ``axis.N.pos-cmd``
+   every servo period while the program runs.  Sample numbers must run 0, 1, 2, ...
+   without a gap (a gap is a lost sample).  The recording is cut to the first and last
+   sample at which the position changes (the machine is not homed: NO_FORCE_HOMING, so
+   there are no homing moves; the cut removes the idle periods before AUTO_RUN starts
+   motion and after it ends).
+2. ``jerkpost PROGRAM -o OUT.npy --machine linuxcnc_scurve`` writes the 1 kHz stream.
+3. ``jerkpost verify`` checks both with the same limits (J 10,000 mm/s^3 as well) and
+   ``--program`` for the deviation.
+
+Blending: LinuxCNC gets G64 with the tolerance jerkpost uses for a program without a P
+word (toolpath.DEFAULT_TOLERANCE, 0.01 mm): every ``G64`` without P or Q in the copy
+LinuxCNC runs becomes ``G64 P<0.01 mm in the program's units>`` (same lines, same line
+numbers), and RS274NGC_STARTUP_CODE sets it for programs that never say G64.  A G64 P
+the program writes itself is kept (jerkpost reads it too).
+
+Prints a markdown table; ``--out`` also writes the rows as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from jerkpost.postproc.geometry.toolpath import DEFAULT_TOLERANCE  # noqa: E402
+from tests.helpers.realtime import (  # noqa: E402
+    SimAxis, jerkpost_command, read_recording, run_linuxcnc, sim_machine_ini,
+)
+
+CORPUS = ROOT.parent / "shared" / "corpus"
+MACHINE = "linuxcnc_scurve"
+#: the linuxcnc_scurve profile's velocity and acceleration, per axis and for [TRAJ]
+VELOCITY, ACCELERATION = 300.0, 1000.0
+PERIOD_NS = 1_000_000
+PERIOD = PERIOD_NS * 1e-9
+FIXTURES = {name: ROOT / "fixtures" / "golden" / f"{name}.ngc"
+            for name in ("lines", "arcs", "helix", "splines", "nurbs", "micro")}
+#: LinuxCNC tp performance programs of the corpus whose machine time is a few seconds
+CORPUS_PROGRAMS = {name: f"linuxcnc__tp__performance__{name}.ngc"
+                   for name in ("arc_parabolic", "circle_small_segments_ncd", "short_segments_0.001",
+                                "wheels", "spiral-circular-segments")}
+#: a program's own run in LinuxCNC: its machine time plus start-up, at most
+LINUXCNC_TIMEOUT = 240.0
+JERKPOST_TIMEOUT = 900.0
+MM_PER_INCH = 25.4
+
+
+@dataclass(frozen=True)
+class Row:
+    """One planner on one program, as ``jerkpost verify`` measured it."""
+
+    program: str
+    planner: str
+    cycle_time: float
+    worst_jerk: float
+    worst_jerk_axis: str
+    acceleration: float
+    velocity: float
+    jerk_window: int
+    deviation: float | None
+    ok: bool
+    compute: float
+
+
+# ----------------------------------------------------------------------------------
+# LinuxCNC
+# ----------------------------------------------------------------------------------
+_UNITS = re.compile(r"G0*2([01])(?![\d.])", re.I)
+_G64_BARE = re.compile(r"G0*64(?![\d.])(?!\s*[PQ])", re.I)
+
+
+def with_blend_tolerance(text: str, tolerance_mm: float) -> str:
+    """``text`` with every G64 that has no P or Q given ``P<tolerance_mm>`` in the units
+    active on its line (a G20/G21 on the same line applies first, as in LinuxCNC's
+    order of execution)."""
+    inch, out = False, []
+    for line in text.splitlines(keepends=True):
+        for m in _UNITS.finditer(line):
+            inch = m.group(1) == "0"
+        p = tolerance_mm / MM_PER_INCH if inch else tolerance_mm
+        out.append(_G64_BARE.sub(f"G64 P{p:.6g}", line))
+    return "".join(out)
+
+
+def linuxcnc_machine(folder: Path) -> Path:
+    """The simulated mill (realtime.sim_machine_ini) with the profile's V and A per axis
+    and in [TRAJ], the filter ``cat`` and G64 P<DEFAULT_TOLERANCE> at start-up."""
+    axes = {a: SimAxis(VELOCITY, ACCELERATION, None) for a in "XYZ"}
+    ini = sim_machine_ini(folder, axes, "cat", servo_period_ns=PERIOD_NS, path_velocity=VELOCITY)
+    text = ini.read_text()
+    text = text.replace("[TRAJ]\n", f"[TRAJ]\nMAX_LINEAR_ACCELERATION = {ACCELERATION:g}\n"
+                                    f"DEFAULT_LINEAR_ACCELERATION = {ACCELERATION:g}\n", 1)
+    text = text.replace("[RS274NGC]\n", f"[RS274NGC]\nRS274NGC_STARTUP_CODE = G21 G64 P{DEFAULT_TOLERANCE:g}\n", 1)
+    ini.write_text(text)
+    return ini
+
+
+def moving_span(positions: np.ndarray) -> tuple[int, int]:
+    """First and last sample index of the motion: the sample before the first change of
+    position and the sample of the last change."""
+    moved = np.flatnonzero(np.any(np.diff(positions, axis=0) != 0.0, axis=1))
+    if moved.size == 0:
+        raise SystemExit("LinuxCNC recorded no motion")
+    return int(moved[0]), int(moved[-1]) + 1
+
+
+def run_in_linuxcnc(program: Path, work: Path) -> tuple[Path, float, int]:
+    """Run ``program`` in LinuxCNC 2.9; the recording cut to the motion as a verify CSV,
+    the wall time, the number of samples recorded."""
+    work.mkdir(parents=True, exist_ok=True)
+    copy = work / program.name
+    copy.write_text(with_blend_tolerance(program.read_text(), DEFAULT_TOLERANCE))
+    ini = linuxcnc_machine(work / "machine")
+    t0 = time.perf_counter()
+    result = run_linuxcnc(ini, [copy], work, timeout=LINUXCNC_TIMEOUT)
+    wall = time.perf_counter() - t0
+    entry = result["opened"][0]
+    if entry.get("exit") != 0 or "record" not in entry:
+        raise SystemExit(f"{program.name}: LinuxCNC did not run it: {entry}\n{result['log']}")
+    rec = read_recording(entry["record"])
+    numbers = rec[:, 0].astype(np.int64)
+    if not np.array_equal(numbers, np.arange(numbers.size)):
+        gaps = np.flatnonzero(np.diff(numbers) != 1)
+        raise SystemExit(f"{program.name}: sample numbers not consecutive (first gap after sample {numbers[gaps[0]]})")
+    k0, k1 = moving_span(rec[:, 1:])
+    csv = work / "linuxcnc.csv"
+    with open(csv, "w") as f:
+        f.write("t,x,y,z\n")
+        for k in range(k0, k1 + 1):
+            x, y, z = rec[k, 1:]
+            f.write(f"{(k - k0) * PERIOD:.12g},{x:.6f},{y:.6f},{z:.6f}\n")  # as halsampler printed them (%f)
+    return csv, wall, numbers.size
+
+
+# ----------------------------------------------------------------------------------
+# jerkpost and verify
+# ----------------------------------------------------------------------------------
+def run_jerkpost(program: Path, work: Path) -> tuple[Path, float]:
+    work.mkdir(parents=True, exist_ok=True)
+    out = work / "jerkpost.npy"
+    t0 = time.perf_counter()
+    proc = subprocess.run([*jerkpost_command(), str(program), "-o", str(out), "--machine", MACHINE, "-q"],
+                          capture_output=True, text=True, timeout=JERKPOST_TIMEOUT)
+    if proc.returncode != 0:
+        raise SystemExit(f"{program.name}: jerkpost exit {proc.returncode}: {proc.stderr.strip()}")
+    return out, time.perf_counter() - t0
+
+
+def verify(stream: Path, program: Path) -> dict:
+    proc = subprocess.run([*jerkpost_command(), "verify", str(stream), "--machine", MACHINE,
+                           "--program", str(program), "--json", "-"],
+                          capture_output=True, text=True, timeout=JERKPOST_TIMEOUT)
+    if proc.returncode not in (0, 3):
+        raise SystemExit(f"verify {stream}: exit {proc.returncode}: {proc.stderr.strip()}")
+    return json.loads(proc.stdout)
+
+
+def row(name: str, planner: str, report: dict, compute: float) -> Row:
+    """The verify report of one stream as a table row (cycle time: the stream's duration)."""
+    ext = report["extremes"]
+    worst = max((e for e in ext if e["quantity"] == "jerk"), key=lambda e: e["ratio"])
+    top = {q: max(e["ratio"] for e in ext if e["quantity"] == q) for q in ("acceleration", "velocity")}
+    return Row(program=name, planner=planner, cycle_time=report["duration"], worst_jerk=worst["ratio"],
+               worst_jerk_axis=worst["axis"], acceleration=top["acceleration"], velocity=top["velocity"],
+               jerk_window=worst["window"], deviation=report.get("deviation"), ok=bool(report["ok"]),
+               compute=compute)
+
+
+def measure(name: str, program: Path, work: Path) -> list[Row]:
+    lc_csv, lc_wall, n = run_in_linuxcnc(program, work / "linuxcnc")
+    print(f"# {name}: LinuxCNC recorded {n} samples in {lc_wall:.1f} s wall", file=sys.stderr, flush=True)
+    jp_npy, jp_wall = run_jerkpost(program, work / "jerkpost")
+    print(f"# {name}: jerkpost planned in {jp_wall:.1f} s wall", file=sys.stderr, flush=True)
+    return [row(name, "LinuxCNC 2.9", verify(lc_csv, program), lc_wall),
+            row(name, "jerkpost", verify(jp_npy, program), jp_wall)]
+
+
+# ----------------------------------------------------------------------------------
+# the table
+# ----------------------------------------------------------------------------------
+def table(rows: list[Row]) -> str:
+    lines = ["| program | planner | cycle time (s) | worst jerk/limit (axis) | acc/limit | vel/limit | "
+             "deviation (mm) | verify |",
+             "|---|---|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        dev = "-" if r.deviation is None else f"{r.deviation:.4f}"
+        lines.append(f"| {r.program} | {r.planner} | {r.cycle_time:.3f} | {r.worst_jerk:.3g} ({r.worst_jerk_axis}) | "
+                     f"{r.acceleration:.3f} | {r.velocity:.3f} | {dev} | {'pass' if r.ok else 'FAIL'} |")
+    return "\n".join(lines)
+
+
+def programs(corpus: Path, names) -> dict:
+    every = {**FIXTURES, **{n: corpus / f for n, f in CORPUS_PROGRAMS.items()}}
+    chosen = {n: every[n] for n in (names or every)}
+    missing = [str(p) for p in chosen.values() if not p.exists()]
+    if missing:
+        raise SystemExit(f"missing programs: {missing}")
+    return chosen
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help=f"programs (default all): {', '.join([*FIXTURES, *CORPUS_PROGRAMS])}")
+    ap.add_argument("--corpus", type=Path, default=CORPUS)
+    ap.add_argument("--out", type=Path, help="write the rows as JSON")
+    args = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench-linuxcnc-") as tmp:
+        for name, program in programs(args.corpus, args.names).items():
+            rows += measure(name, program, Path(tmp) / name)
+    print(table(rows))
+    if args.out:
+        args.out.write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
