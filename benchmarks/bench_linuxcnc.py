@@ -21,9 +21,10 @@ repository), with the limits of the bundled ``linuxcnc_scurve`` profile:
 
 Blending: LinuxCNC gets G64 with the tolerance jerkpost uses for a program without a P
 word (toolpath.DEFAULT_TOLERANCE, 0.01 mm): every ``G64`` without P or Q in the copy
-LinuxCNC runs becomes ``G64 P<0.01 mm in the program's units>`` (same lines, same line
-numbers), and RS274NGC_STARTUP_CODE sets it for programs that never say G64.  A G64 P
-the program writes itself is kept (jerkpost reads it too).
+LinuxCNC runs becomes ``G64 P<0.01 mm in the program's units>`` (same lines), and a
+program that never says G64 gets a first line ``G64 P0.01`` (RS274NGC_STARTUP_CODE did
+not hold: a helix run with it deviated 0.48 mm at a corner, 0.009 mm with the line).  A
+G64 P the program writes itself is kept (jerkpost reads it too).
 
 Prints a markdown table; ``--out`` also writes the rows as JSON.
 """
@@ -47,14 +48,14 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from jerkpost.postproc.geometry.toolpath import DEFAULT_TOLERANCE  # noqa: E402
+from jerkpost.postproc.machine_profile import load_profile, merge_limits, resolve_profile_path  # noqa: E402
 from tests.helpers.realtime import (  # noqa: E402
     SimAxis, jerkpost_command, read_recording, run_linuxcnc, sim_machine_ini,
 )
 
 CORPUS = ROOT.parent / "shared" / "corpus"
 MACHINE = "linuxcnc_scurve"
-#: the linuxcnc_scurve profile's velocity and acceleration, per axis and for [TRAJ]
-VELOCITY, ACCELERATION = 300.0, 1000.0
+LIMITS = merge_limits(load_profile(resolve_profile_path(MACHINE)))
 PERIOD_NS = 1_000_000
 PERIOD = PERIOD_NS * 1e-9
 FIXTURES = {name: ROOT / "fixtures" / "golden" / f"{name}.ngc"
@@ -81,6 +82,7 @@ class Row:
     acceleration: float
     velocity: float
     jerk_window: int
+    raw_jerk: float
     deviation: float | None
     ok: bool
     compute: float
@@ -90,31 +92,38 @@ class Row:
 # LinuxCNC
 # ----------------------------------------------------------------------------------
 _UNITS = re.compile(r"G0*2([01])(?![\d.])", re.I)
+_G64 = re.compile(r"G0*64(?![\d.])", re.I)
 _G64_BARE = re.compile(r"G0*64(?![\d.])(?!\s*[PQ])", re.I)
+_COMMENT = re.compile(r"\([^)]*\)|;.*")
 
 
 def with_blend_tolerance(text: str, tolerance_mm: float) -> str:
     """``text`` with every G64 that has no P or Q given ``P<tolerance_mm>`` in the units
     active on its line (a G20/G21 on the same line applies first, as in LinuxCNC's
-    order of execution)."""
+    order of execution); a program without G64 gets a first line ``G64 P<tolerance_mm>``
+    (the machine starts in mm), after a leading ``%`` line."""
     inch, out = False, []
     for line in text.splitlines(keepends=True):
-        for m in _UNITS.finditer(line):
+        code = _COMMENT.sub("", line)
+        for m in _UNITS.finditer(code):
             inch = m.group(1) == "0"
         p = tolerance_mm / MM_PER_INCH if inch else tolerance_mm
-        out.append(_G64_BARE.sub(f"G64 P{p:.6g}", line))
+        out.append(_G64_BARE.sub(f"G64 P{p:.6g}", line) if _G64.search(code) else line)
+    if not any(_G64.search(_COMMENT.sub("", line)) for line in out):
+        at = 1 if out and out[0].strip() == "%" else 0
+        out.insert(at, f"G64 P{tolerance_mm:g}\n")
     return "".join(out)
 
 
 def linuxcnc_machine(folder: Path) -> Path:
     """The simulated mill (realtime.sim_machine_ini) with the profile's V and A per axis
-    and in [TRAJ], the filter ``cat`` and G64 P<DEFAULT_TOLERANCE> at start-up."""
-    axes = {a: SimAxis(VELOCITY, ACCELERATION, None) for a in "XYZ"}
-    ini = sim_machine_ini(folder, axes, "cat", servo_period_ns=PERIOD_NS, path_velocity=VELOCITY)
+    (no MAX_JERK: 2.9 has no jerk limit) and their smallest in [TRAJ], the filter ``cat``."""
+    axes = {a: SimAxis(float(LIMITS.velocity[k]), float(LIMITS.acceleration[k]), None) for k, a in enumerate("XYZ")}
+    velocity, acceleration = float(min(LIMITS.velocity)), float(min(LIMITS.acceleration))
+    ini = sim_machine_ini(folder, axes, "cat", servo_period_ns=PERIOD_NS, path_velocity=velocity)
     text = ini.read_text()
-    text = text.replace("[TRAJ]\n", f"[TRAJ]\nMAX_LINEAR_ACCELERATION = {ACCELERATION:g}\n"
-                                    f"DEFAULT_LINEAR_ACCELERATION = {ACCELERATION:g}\n", 1)
-    text = text.replace("[RS274NGC]\n", f"[RS274NGC]\nRS274NGC_STARTUP_CODE = G21 G64 P{DEFAULT_TOLERANCE:g}\n", 1)
+    text = text.replace("[TRAJ]\n", f"[TRAJ]\nMAX_LINEAR_ACCELERATION = {acceleration:g}\n"
+                                    f"DEFAULT_LINEAR_ACCELERATION = {acceleration:g}\n", 1)
     ini.write_text(text)
     return ini
 
@@ -171,22 +180,39 @@ def run_jerkpost(program: Path, work: Path) -> tuple[Path, float]:
 
 
 def verify(stream: Path, program: Path) -> dict:
+    """``jerkpost verify`` of ``stream``; its JSON report (also written next to it)."""
+    report = stream.with_suffix(".verify.json")
     proc = subprocess.run([*jerkpost_command(), "verify", str(stream), "--machine", MACHINE,
-                           "--program", str(program), "--json", "-"],
+                           "--program", str(program), "--json", str(report)],
                           capture_output=True, text=True, timeout=JERKPOST_TIMEOUT)
     if proc.returncode not in (0, 3):
         raise SystemExit(f"verify {stream}: exit {proc.returncode}: {proc.stderr.strip()}")
-    return json.loads(proc.stdout)
+    return json.loads(report.read_text())
 
 
-def row(name: str, planner: str, report: dict, compute: float) -> Row:
+def raw_jerk_ratio(positions: np.ndarray) -> float:
+    """Largest |third difference| / Ts^3 over the axes, over the jerk limit: the jerk of
+    one servo period, unsmoothed (printed to 1e-6 mm, rounding alone can give up to
+    8 * 0.5e-6 mm / Ts^3 = 4000 mm/s^3, 0.4 of the limit)."""
+    jerk = np.abs(np.diff(positions, n=3, axis=0)).max(axis=0) / PERIOD**3
+    return float((jerk / LIMITS.jerk[:positions.shape[1]]).max())
+
+
+def stream_positions(stream: Path) -> np.ndarray:
+    if stream.suffix == ".npy":
+        a = np.load(stream)
+        return np.column_stack([a[c] for c in "xyz"])
+    return np.loadtxt(stream, delimiter=",", skiprows=1)[:, 1:]
+
+
+def row(name: str, planner: str, stream: Path, report: dict, compute: float) -> Row:
     """The verify report of one stream as a table row (cycle time: the stream's duration)."""
     ext = report["extremes"]
     worst = max((e for e in ext if e["quantity"] == "jerk"), key=lambda e: e["ratio"])
     top = {q: max(e["ratio"] for e in ext if e["quantity"] == q) for q in ("acceleration", "velocity")}
     return Row(program=name, planner=planner, cycle_time=report["duration"], worst_jerk=worst["ratio"],
                worst_jerk_axis=worst["axis"], acceleration=top["acceleration"], velocity=top["velocity"],
-               jerk_window=worst["window"], deviation=report.get("deviation"), ok=bool(report["ok"]),
+               jerk_window=worst["window"], raw_jerk=raw_jerk_ratio(stream_positions(stream)), deviation=report.get("deviation"), ok=bool(report["ok"]),
                compute=compute)
 
 
@@ -195,21 +221,21 @@ def measure(name: str, program: Path, work: Path) -> list[Row]:
     print(f"# {name}: LinuxCNC recorded {n} samples in {lc_wall:.1f} s wall", file=sys.stderr, flush=True)
     jp_npy, jp_wall = run_jerkpost(program, work / "jerkpost")
     print(f"# {name}: jerkpost planned in {jp_wall:.1f} s wall", file=sys.stderr, flush=True)
-    return [row(name, "LinuxCNC 2.9", verify(lc_csv, program), lc_wall),
-            row(name, "jerkpost", verify(jp_npy, program), jp_wall)]
+    return [row(name, "LinuxCNC 2.9", lc_csv, verify(lc_csv, program), lc_wall),
+            row(name, "jerkpost", jp_npy, verify(jp_npy, program), jp_wall)]
 
 
 # ----------------------------------------------------------------------------------
 # the table
 # ----------------------------------------------------------------------------------
 def table(rows: list[Row]) -> str:
-    lines = ["| program | planner | cycle time (s) | worst jerk/limit (axis) | acc/limit | vel/limit | "
-             "deviation (mm) | verify |",
-             "|---|---|---:|---:|---:|---:|---:|---|"]
+    lines = ["| program | planner | cycle time (s) | worst jerk/limit (axis) | verify's jerk window (samples each side) | "
+             "raw servo-period jerk/limit | acc/limit | vel/limit | deviation (mm) | verify |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         dev = "-" if r.deviation is None else f"{r.deviation:.4f}"
-        lines.append(f"| {r.program} | {r.planner} | {r.cycle_time:.3f} | {r.worst_jerk:.3g} ({r.worst_jerk_axis}) | "
-                     f"{r.acceleration:.3f} | {r.velocity:.3f} | {dev} | {'pass' if r.ok else 'FAIL'} |")
+        lines.append(f"| {r.program} | {r.planner} | {r.cycle_time:.3f} | {r.worst_jerk:.3g} ({r.worst_jerk_axis}) | {r.jerk_window} | "
+                     f"{r.raw_jerk:.3g} | {r.acceleration:.3f} | {r.velocity:.3f} | {dev} | {'pass' if r.ok else 'FAIL'} |")
     return "\n".join(lines)
 
 
@@ -227,11 +253,13 @@ def main() -> None:
     ap.add_argument("names", nargs="*", help=f"programs (default all): {', '.join([*FIXTURES, *CORPUS_PROGRAMS])}")
     ap.add_argument("--corpus", type=Path, default=CORPUS)
     ap.add_argument("--out", type=Path, help="write the rows as JSON")
+    ap.add_argument("--work", type=Path, help="keep the streams, recordings and reports in this folder")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-linuxcnc-") as tmp:
+        work = args.work or Path(tmp)
         for name, program in programs(args.corpus, args.names).items():
-            rows += measure(name, program, Path(tmp) / name)
+            rows += measure(name, program, work / name)
     print(table(rows))
     if args.out:
         args.out.write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
