@@ -20,7 +20,8 @@ repository), with the limits of the bundled ``linuxcnc_scurve`` profile:
    ``--program`` for the deviation.
 
 Blending: LinuxCNC gets G64 with the tolerance jerkpost uses for a program without a P
-word (toolpath.DEFAULT_TOLERANCE, 0.01 mm): every ``G64`` without P or Q in the copy
+word (toolpath.DEFAULT_TOLERANCE, 0.01 mm; LinuxCNC's own default, P0, blends as far as
+the segments allow): every ``G64`` without P (``G64``, ``G64 Q...``) in the copy
 LinuxCNC runs becomes ``G64 P<0.01 mm in the program's units>`` (same lines), and a
 program that never says G64 gets a first line ``G64 P0.01`` (RS274NGC_STARTUP_CODE did
 not hold: a helix run with it deviated 0.48 mm at a corner, 0.009 mm with the line).  A
@@ -93,12 +94,12 @@ class Row:
 # ----------------------------------------------------------------------------------
 _UNITS = re.compile(r"G0*2([01])(?![\d.])", re.I)
 _G64 = re.compile(r"G0*64(?![\d.])", re.I)
-_G64_BARE = re.compile(r"G0*64(?![\d.])(?!\s*[PQ])", re.I)
+_P_WORD = re.compile(r"P\s*[-+.\d]", re.I)
 _COMMENT = re.compile(r"\([^)]*\)|;.*")
 
 
 def with_blend_tolerance(text: str, tolerance_mm: float) -> str:
-    """``text`` with every G64 that has no P or Q given ``P<tolerance_mm>`` in the units
+    """``text`` with every G64 that has no P given ``P<tolerance_mm>`` in the units
     active on its line (a G20/G21 on the same line applies first, as in LinuxCNC's
     order of execution); a program without G64 gets a first line ``G64 P<tolerance_mm>``
     (the machine starts in mm), after a leading ``%`` line."""
@@ -108,7 +109,9 @@ def with_blend_tolerance(text: str, tolerance_mm: float) -> str:
         for m in _UNITS.finditer(code):
             inch = m.group(1) == "0"
         p = tolerance_mm / MM_PER_INCH if inch else tolerance_mm
-        out.append(_G64_BARE.sub(f"G64 P{p:.6g}", line) if _G64.search(code) else line)
+        if _G64.search(code) and not _P_WORD.search(code):
+            line = _G64.sub(lambda m: f"{m.group(0)} P{p:.6g}", line, count=1)
+        out.append(line)
     if not any(_G64.search(_COMMENT.sub("", line)) for line in out):
         at = 1 if out and out[0].strip() == "%" else 0
         out.insert(at, f"G64 P{tolerance_mm:g}\n")
