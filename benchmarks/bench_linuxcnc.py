@@ -1,6 +1,7 @@
 """Side by side with LinuxCNC 2.9's own trajectory planner, run headless in simulation.
 
-    python3 benchmarks/bench_linuxcnc.py [--corpus DIR] [--out FILE.json] [NAME...]
+    python3 benchmarks/bench_linuxcnc.py [--corpus DIR] [--traj profile|axes] [--work DIR]
+                                         [--out FILE.json] [NAME...]
 
 For each program of a short list (fixtures of this repository and a few of LinuxCNC's
 tp performance programs from the corpus, default ``../shared/corpus`` next to the
@@ -118,11 +119,17 @@ def with_blend_tolerance(text: str, tolerance_mm: float) -> str:
     return "".join(out)
 
 
-def linuxcnc_machine(folder: Path) -> Path:
+def linuxcnc_machine(folder: Path, traj: str) -> Path:
     """The simulated mill (realtime.sim_machine_ini) with the profile's V and A per axis
-    (no MAX_JERK: 2.9 has no jerk limit) and their smallest in [TRAJ], the filter ``cat``."""
+    (no MAX_JERK: 2.9 has no jerk limit), the filter ``cat``, and in [TRAJ] (path speed
+    and acceleration caps) for ``traj`` "profile" the smallest axis V and A, for "axes"
+    sqrt(3) times the largest (no path vector within the axis limits exceeds it: only
+    the axis limits bind, as in jerkpost's profile, which has no path caps)."""
     axes = {a: SimAxis(float(LIMITS.velocity[k]), float(LIMITS.acceleration[k]), None) for k, a in enumerate("XYZ")}
-    velocity, acceleration = float(min(LIMITS.velocity)), float(min(LIMITS.acceleration))
+    if traj == "profile":
+        velocity, acceleration = float(min(LIMITS.velocity)), float(min(LIMITS.acceleration))
+    else:
+        velocity, acceleration = (float(np.sqrt(3) * max(v)) for v in (LIMITS.velocity, LIMITS.acceleration))
     ini = sim_machine_ini(folder, axes, "cat", servo_period_ns=PERIOD_NS, path_velocity=velocity)
     text = ini.read_text()
     text = text.replace("[TRAJ]\n", f"[TRAJ]\nMAX_LINEAR_ACCELERATION = {acceleration:g}\n"
@@ -140,13 +147,13 @@ def moving_span(positions: np.ndarray) -> tuple[int, int]:
     return int(moved[0]), int(moved[-1]) + 1
 
 
-def run_in_linuxcnc(program: Path, work: Path) -> tuple[Path, float, int]:
+def run_in_linuxcnc(program: Path, work: Path, traj: str) -> tuple[Path, float, int]:
     """Run ``program`` in LinuxCNC 2.9; the recording cut to the motion as a verify CSV,
     the wall time, the number of samples recorded."""
     work.mkdir(parents=True, exist_ok=True)
     copy = work / program.name
     copy.write_text(with_blend_tolerance(program.read_text(), DEFAULT_TOLERANCE))
-    ini = linuxcnc_machine(work / "machine")
+    ini = linuxcnc_machine(work / "machine", traj)
     t0 = time.perf_counter()
     result = run_linuxcnc(ini, [copy], work, timeout=LINUXCNC_TIMEOUT)
     wall = time.perf_counter() - t0
@@ -219,8 +226,8 @@ def row(name: str, planner: str, stream: Path, report: dict, compute: float) -> 
                compute=compute)
 
 
-def measure(name: str, program: Path, work: Path) -> list[Row]:
-    lc_csv, lc_wall, n = run_in_linuxcnc(program, work / "linuxcnc")
+def measure(name: str, program: Path, work: Path, traj: str) -> list[Row]:
+    lc_csv, lc_wall, n = run_in_linuxcnc(program, work / "linuxcnc", traj)
     print(f"# {name}: LinuxCNC recorded {n} samples in {lc_wall:.1f} s wall", file=sys.stderr, flush=True)
     jp_npy, jp_wall = run_jerkpost(program, work / "jerkpost")
     print(f"# {name}: jerkpost planned in {jp_wall:.1f} s wall", file=sys.stderr, flush=True)
@@ -242,6 +249,20 @@ def table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
+def time_ratios(rows: list[Row]) -> str:
+    """Per program: both cycle times, their ratio, and the median and worst ratio."""
+    by = {}
+    for r in rows:
+        by.setdefault(r.program, {})[r.planner] = r.cycle_time
+    lines = ["| program | LinuxCNC 2.9 (s) | jerkpost (s) | jerkpost / LinuxCNC |", "|---|---:|---:|---:|"]
+    ratios = []
+    for name, t in by.items():
+        ratios.append(t["jerkpost"] / t["LinuxCNC 2.9"])
+        lines.append(f"| {name} | {t['LinuxCNC 2.9']:.3f} | {t['jerkpost']:.3f} | {ratios[-1]:.3f} |")
+    lines.append(f"\nmedian ratio {np.median(ratios):.3f}, largest {max(ratios):.3f}, smallest {min(ratios):.3f}")
+    return "\n".join(lines)
+
+
 def programs(corpus: Path, names) -> dict:
     every = {**FIXTURES, **{n: corpus / f for n, f in CORPUS_PROGRAMS.items()}}
     chosen = {n: every[n] for n in (names or every)}
@@ -256,14 +277,18 @@ def main() -> None:
     ap.add_argument("names", nargs="*", help=f"programs (default all): {', '.join([*FIXTURES, *CORPUS_PROGRAMS])}")
     ap.add_argument("--corpus", type=Path, default=CORPUS)
     ap.add_argument("--out", type=Path, help="write the rows as JSON")
+    ap.add_argument("--traj", choices=("profile", "axes"), default="profile",
+                    help="LinuxCNC's [TRAJ] caps: the profile's axis V and A (default), or none that binds")
     ap.add_argument("--work", type=Path, help="keep the streams, recordings and reports in this folder")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-linuxcnc-") as tmp:
         work = args.work or Path(tmp)
         for name, program in programs(args.corpus, args.names).items():
-            rows += measure(name, program, work / name)
+            rows += measure(name, program, work / name, args.traj)
     print(table(rows))
+    print()
+    print(time_ratios(rows))
     if args.out:
         args.out.write_text(json.dumps([asdict(r) for r in rows], indent=1) + "\n")
 
