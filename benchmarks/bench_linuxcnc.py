@@ -44,6 +44,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -265,6 +266,9 @@ def time_ratios(rows: list[Row]) -> str:
 
 def programs(corpus: Path, names) -> dict:
     every = {**FIXTURES, **{n: corpus / f for n, f in CORPUS_PROGRAMS.items()}}
+    unknown = [n for n in names if n not in every]
+    if unknown:
+        raise SystemExit(f"unknown programs {unknown}; known: {', '.join(every)}")
     chosen = {n: every[n] for n in (names or every)}
     missing = [str(p) for p in chosen.values() if not p.exists()]
     if missing:
@@ -285,7 +289,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-linuxcnc-") as tmp:
         work = args.work or Path(tmp)
         for name, program in programs(args.corpus, args.names).items():
-            rows += measure(name, program, work / name, args.traj)
+            try:
+                rows += measure(name, program, work / name, args.traj)
+            except pytest.fail.Exception as e:  # the harness's failures (it is the tests' harness)
+                raise SystemExit(f"{name}: {e}") from None
     print(table(rows))
     print()
     print(time_ratios(rows))
