@@ -49,8 +49,6 @@ MU_FACTOR = 5.0
 #: (Newton steps from the cold start / from a restart; final proxy within 3e-6):
 #: CENTRED 0.5, MU_FACTOR 10: 61 / 24; 50, 5: 36 / 12; 200, 5: 32 / 11; 1000, 5: 31 / 11
 CENTRED = 200.0
-#: initial barrier weight of a restart from an earlier solution (times T / m)
-RESTART_MU = 1e-3
 #: stop when the barrier's gap bound mu m is below this fraction of T
 GAP = 1e-4
 #: fraction of the largest feasible step taken at most
@@ -77,81 +75,23 @@ def n_rows(rows: Rows) -> int:
                + np.isfinite(rows.Ut).sum())
 
 
-class _LineCache:
-    """Per-step arrays of :func:`.kernels.line_rows`, allocated once per solve."""
-
-    def __init__(self, rows: Rows, m: int):
-        P = rows.base.size
-        self.s0 = np.empty(m)
-        self.de = np.empty(m)
-        self.c = np.empty(P)
-        self.dc = np.empty(P)
-        self.wr = np.empty(m)
-
-
-def _step_length(x, dx, rows, mu, cache) -> float:
-    """alpha in (0, 1]: the minimiser of phi along dx within STEP_BACK of the
-    boundary (phi' is increasing: phi is convex along a line)."""
-    nr, amax = kernels.line_rows(x, dx, *rows.args, cache.s0, cache.de, cache.c, cache.dc, cache.wr)
-    hi = min(1.0, STEP_BACK * amax)
-
-    def deriv(a):
-        return kernels.line_derivs(a, nr, cache.s0, cache.de, cache.wr, rows.w, cache.c, cache.dc, mu)
-
-    d1, d2 = deriv(hi)
-    if d1 <= 0.0:
-        return hi
-    lo, a = 0.0, hi
-    for _ in range(30):
-        # Newton on phi' from the side where phi' > 0, bisection as the safeguard
-        nxt = a - d1 / d2 if d2 > 0 else 0.5 * (lo + hi)
-        if d1 > 0:
-            hi = a
-        else:
-            lo = a
-        a = nxt if lo < nxt < hi else 0.5 * (lo + hi)
-        d1, d2 = deriv(a)
-        if abs(d1) * a <= 1e-3 * mu or hi - lo <= 1e-6 * hi:
-            break
-    return a if d1 <= 0 or lo == 0.0 else lo
-
-
-def _predicted(x, centre_before, rows, cache):
-    """The next centre extrapolated from the last two, x(mu / f) - x(mu) ~
-    (x(mu) - x(f mu)) / f (the central path is about linear in mu near the optimum),
-    cut back to STEP_BACK of the boundary of the rows linearised at x."""
-    d = (x - centre_before) / MU_FACTOR
-    _, amax = kernels.line_rows(x, d, *rows.args, cache.s0, cache.de, cache.c, cache.dc, cache.wr)
-    return x + min(1.0, STEP_BACK * amax) * d
-
-
 def solve(rows: Rows, x0: np.ndarray, gap: float = GAP, max_steps: int = MAX_STEPS,
           mu_start: float = MU_START) -> IPResult:
-    """Path-following barrier method from the strictly feasible ``x0``."""
+    """Path-following barrier method from the strictly feasible ``x0``
+    (:func:`.kernels.barrier_solve`: the whole loop in one compiled call)."""
     x = np.array(x0, dtype=float)
-    n = x.size
-    g = np.empty(n); H0 = np.empty(n); H1 = np.empty(n); H2 = np.empty(n); dx = np.empty(n)
     m = max(n_rows(rows), 1)
-    args = rows.args
-    T = kernels.assemble(x, *args, 1.0, g, H0, H1, H2)
-    if not np.isfinite(T):
+    T0 = time_proxy(rows, x)
+    if not np.isfinite(T0):
         raise ValueError("interior point: the start is not strictly feasible")
-    mu = mu_start * T / m
-    cache = _LineCache(rows, m)
-    centre = None
-    steps = 0
-    while steps < max_steps:
-        T = kernels.assemble(x, *args, mu, g, H0, H1, H2)
-        kernels.solve_penta(H0, H1, H2, -g, dx)
-        if -float(g @ dx) / mu < CENTRED:
-            if mu * m <= gap * T:
-                return IPResult(x, T, steps, mu, True)
-            before, centre = centre, x.copy()
-            if before is not None:
-                x = _predicted(x, before, rows, cache)
-            mu /= MU_FACTOR
-            continue
-        x = x + _step_length(x, dx, rows, mu, cache) * dx
-        steps += 1
-    T = kernels.assemble(x, *args, mu, g, H0, H1, H2)
-    return IPResult(x, T, steps, mu, False)
+    status, T, steps, mu = kernels.barrier_solve(x, *rows.args, m, mu_start * T0 / m, gap, max_steps, CENTRED,
+                                                 MU_FACTOR, STEP_BACK)
+    if status < 0:
+        raise ValueError("interior point: an iterate left the rows")
+    return IPResult(x, T, int(steps), mu, status == 1)
+
+
+def time_proxy(rows: Rows, x: np.ndarray) -> float:
+    """T(x), inf where x is not strictly feasible."""
+    n = x.size
+    return kernels.assemble(x, *rows.args, 1.0, np.empty(n), np.empty(n), np.empty(n), np.empty(n))

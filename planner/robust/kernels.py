@@ -23,183 +23,276 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: barrier weight of the boxes (velocity, feed, chord) relative to the other rows
-#: (their slack at a given mu scales with it).  Measured on a feed-bound circle and
-#: benchmarks/bench_robust.py's 2,000-span case (cruise speed below the feed; Newton
-#: steps cold / restart): weight 1 and gap 1e-4: 1e-5, 32 / 11; 0.3 and 1e-5:
-#: 1.1e-6, 43 / 17; 0.1 and 1e-4: 1.4e-6, 44 / 16; 0.01 and 1e-4: < 1e-6, 101 / 28.
-#: The time lost at weight 1 is about 1e-5 of T: kept for the speed.
-BOX_WEIGHT = 1.0
+#: Every row has the same barrier weight mu, boxes too.  Measured on a feed-bound
+#: circle and benchmarks/bench_robust.py's 2,000-span case (cruise speed below the
+#: feed; Newton steps cold / restart) with the boxes weighted apart: weight 1 and gap
+#: 1e-4: 1e-5, 32 / 11; 0.3 and 1e-5: 1.1e-6, 43 / 17; 0.1 and 1e-4: 1.4e-6, 44 / 16;
+#: 0.01 and 1e-4: < 1e-6, 101 / 28.  The time lost at weight 1 is about 1e-5 of T:
+#: kept for the speed.
 
 
-@njit(cache=True)
-def _gather(x, i0, out):
-    n = x.size
-    for q in range(3):
-        j = i0 + q
-        out[q] = x[j] if 0 <= j < n else 0.0
+#: floating-point licences of the hot loops: contraction into FMA, reassociation,
+#: reciprocals; not "nnan"/"ninf" (the feasibility tests rely on NaN and inf)
+_FAST = {"contract", "arcp", "afn", "reassoc", "nsz"}
 
 
-@njit(cache=True)
-def _add_outer(hl, a, c):
-    for r in range(3):
-        for s in range(r, 3):
-            hl[r, s] += c * a[r] * a[s]
-
-
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
-    mub = mu * BOX_WEIGHT
     """Time proxy T(x), and the gradient g and banded Hessian (H0 diagonal, H1 and H2
     the first and second super-diagonals) of T - mu sum log(slack) with every jerk
-    row linearised at x.  Returns inf if x is not strictly feasible."""
+    row linearised at x.  Returns inf if x is not strictly feasible.
+
+    Both rows of a pair +-q <= r share one division (1/s+ = s- / (s+ s-)), and the
+    per-point sums stay in registers until the point's three slots are written."""
     n = x.size
+    mub = mu
     g[:] = 0.0
     H0[:] = 0.0
     H1[:] = 0.0
     H2[:] = 0.0
-    xl = np.zeros(3)
-    gl = np.zeros(3)
-    hl = np.zeros((3, 3))
-    ap = np.zeros(3)
-    am = np.zeros(3)
     T = 0.0
     K = L.shape[1]
     for p in range(base.size):
-        _gather(x, base[p], xl)
-        c = B[p, 0] * xl[0] + B[p, 1] * xl[1] + B[p, 2] * xl[2]
+        i0 = base[p]
+        x0 = x[i0] if 0 <= i0 < n else 0.0
+        x1 = x[i0 + 1] if 0 <= i0 + 1 < n else 0.0
+        x2 = x[i0 + 2] if 0 <= i0 + 2 < n else 0.0
+        b0 = B[p, 0]
+        b1 = B[p, 1]
+        b2 = B[p, 2]
+        c = b0 * x0 + b1 * x1 + b2 * x2
         if not c > 0.0:
             return np.inf
-        gl[:] = 0.0
-        hl[:, :] = 0.0
+        ic = 1.0 / c
+        f = np.sqrt(ic)
+        # gradient g = gb B + sum (...), Hessian h = hb B B^T + sum (...)
+        gb = 0.0
+        hb = 0.0
+        q0 = 0.0
+        q1 = 0.0
+        q2 = 0.0
+        h00 = 0.0
+        h01 = 0.0
+        h02 = 0.0
+        h11 = 0.0
+        h12 = 0.0
+        h22 = 0.0
         if w[p] > 0.0:
-            f = 1.0 / np.sqrt(c)
             T += w[p] * f
-            c1 = -0.5 * w[p] * f / c
-            c2 = 0.75 * w[p] * f / (c * c)
-            for q in range(3):
-                gl[q] += c1 * B[p, q]
-            _add_outer(hl, B[p], c2)
+            gb += -0.5 * w[p] * f * ic
+            hb += 0.75 * w[p] * f * ic * ic
         for k in range(K):
             J = Jl[p, k]
             if J < np.inf:
-                lv = L[p, k, 0] * xl[0] + L[p, k, 1] * xl[1] + L[p, k, 2] * xl[2]
-                r = J / np.sqrt(c)
+                l0 = L[p, k, 0]
+                l1 = L[p, k, 1]
+                l2 = L[p, k, 2]
+                lv = l0 * x0 + l1 * x1 + l2 * x2
+                r = J * f
                 sp = r - lv
                 sm = r + lv
                 if not (sp > 0.0 and sm > 0.0):
                     return np.inf
-                tau = 0.5 * r / c
-                for q in range(3):
-                    ap[q] = L[p, k, q] + tau * B[p, q]
-                    am[q] = -L[p, k, q] + tau * B[p, q]
-                    gl[q] += mu * (ap[q] / sp + am[q] / sm)
-                _add_outer(hl, ap, mu / (sp * sp))
-                _add_outer(hl, am, mu / (sm * sm))
+                tau = 0.5 * r * ic
+                inv = 1.0 / (sp * sm)
+                ip_ = sm * inv
+                im_ = sp * inv
+                # rows a+- = +-L + tau B: gradient mu (a+/s+ + a-/s-), Hessian
+                # mu (a+ a+^T / s+^2 + a- a-^T / s-^2)
+                gl = mu * (ip_ - im_)
+                gb += mu * tau * (ip_ + im_)
+                ws = mu * (ip_ * ip_ + im_ * im_)
+                wd = mu * (ip_ * ip_ - im_ * im_) * tau
+                hb += ws * tau * tau
+                q0 += gl * l0
+                q1 += gl * l1
+                q2 += gl * l2
+                h00 += ws * l0 * l0 + 2.0 * wd * l0 * b0
+                h01 += ws * l0 * l1 + wd * (l0 * b1 + b0 * l1)
+                h02 += ws * l0 * l2 + wd * (l0 * b2 + b0 * l2)
+                h11 += ws * l1 * l1 + 2.0 * wd * l1 * b1
+                h12 += ws * l1 * l2 + wd * (l1 * b2 + b1 * l2)
+                h22 += ws * l2 * l2 + 2.0 * wd * l2 * b2
             Ak = Al[p, k]
             if Ak < np.inf:
-                lv = A[p, k, 0] * xl[0] + A[p, k, 1] * xl[1] + A[p, k, 2] * xl[2]
+                a0 = A[p, k, 0]
+                a1 = A[p, k, 1]
+                a2 = A[p, k, 2]
+                lv = a0 * x0 + a1 * x1 + a2 * x2
                 sp = Ak - lv
                 sm = Ak + lv
                 if not (sp > 0.0 and sm > 0.0):
                     return np.inf
-                for q in range(3):
-                    gl[q] += mu * A[p, k, q] * (1.0 / sp - 1.0 / sm)
-                _add_outer(hl, A[p, k], mu * (1.0 / (sp * sp) + 1.0 / (sm * sm)))
+                inv = 1.0 / (sp * sm)
+                ip_ = sm * inv
+                im_ = sp * inv
+                gl = mu * (ip_ - im_)
+                ws = mu * (ip_ * ip_ + im_ * im_)
+                q0 += gl * a0
+                q1 += gl * a1
+                q2 += gl * a2
+                h00 += ws * a0 * a0
+                h01 += ws * a0 * a1
+                h02 += ws * a0 * a2
+                h11 += ws * a1 * a1
+                h12 += ws * a1 * a2
+                h22 += ws * a2 * a2
         if U[p] < np.inf:
             s = U[p] - c
             if not s > 0.0:
                 return np.inf
-            for q in range(3):
-                gl[q] += mub * B[p, q] / s
-            _add_outer(hl, B[p], mub / (s * s))
+            i_s = 1.0 / s
+            gb += mub * i_s
+            hb += mub * i_s * i_s
         if Ut[p] < np.inf:
-            s = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
+            t0 = T_[p, 0]
+            t1 = T_[p, 1]
+            t2 = T_[p, 2]
+            s = Ut[p] - (t0 * x0 + t1 * x1 + t2 * x2)
             if not s > 0.0:
                 return np.inf
-            for q in range(3):
-                gl[q] += mub * T_[p, q] / s
-            _add_outer(hl, T_[p], mub / (s * s))
-        i0 = base[p]
-        for r in range(3):
-            i = i0 + r
-            if i < 0 or i >= n:
-                continue
-            g[i] += gl[r]
-            H0[i] += hl[r, r]
-            if r + 1 < 3 and i + 1 < n:
-                H1[i] += hl[r, r + 1]
-            if r + 2 < 3 and i + 2 < n:
-                H2[i] += hl[r, r + 2]
+            i_s = 1.0 / s
+            gt = mub * i_s
+            ht = gt * i_s
+            q0 += gt * t0
+            q1 += gt * t1
+            q2 += gt * t2
+            h00 += ht * t0 * t0
+            h01 += ht * t0 * t1
+            h02 += ht * t0 * t2
+            h11 += ht * t1 * t1
+            h12 += ht * t1 * t2
+            h22 += ht * t2 * t2
+        q0 += gb * b0
+        q1 += gb * b1
+        q2 += gb * b2
+        h00 += hb * b0 * b0
+        h01 += hb * b0 * b1
+        h02 += hb * b0 * b2
+        h11 += hb * b1 * b1
+        h12 += hb * b1 * b2
+        h22 += hb * b2 * b2
+        if 0 <= i0 < n:
+            g[i0] += q0
+            H0[i0] += h00
+            if i0 + 1 < n:
+                H1[i0] += h01
+            if i0 + 2 < n:
+                H2[i0] += h02
+        if 0 <= i0 + 1 < n:
+            g[i0 + 1] += q1
+            H0[i0 + 1] += h11
+            if i0 + 2 < n:
+                H1[i0 + 1] += h12
+        if 0 <= i0 + 2 < n:
+            g[i0 + 2] += q2
+            H0[i0 + 2] += h22
     return T
 
 
-@njit(cache=True)
-def line_rows(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, wr):
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def line_rows(x, dx, base, B, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, roff, store):
     """Along dx from x, with every jerk row linearised at x: the slack s0[r] and its
-    rate de[r] (slack(alpha) = s0 - alpha de) and barrier weight wr[r] of every
-    row, b_p = c[p] and its rate
-    dc[p] at every point; returns the number of rows written and alpha_max, the
-    first alpha at which a slack or a b_p reaches zero."""
-    xl = np.zeros(3)
-    dl = np.zeros(3)
+    rate de[r] of every row (slack(alpha) = s0 - alpha de; written only if
+    ``store``; point p's rows are roff[p] .. roff[p + 1] - 1), b_p = c[p] and its
+    rate dc[p] at every point; returns the number of rows and alpha_max, the first
+    alpha at which a slack or a b_p reaches zero."""
+    n = x.size
     amax = np.inf
     K = L.shape[1]
     r = 0
     for p in range(base.size):
-        _gather(x, base[p], xl)
-        _gather(dx, base[p], dl)
-        cp = B[p, 0] * xl[0] + B[p, 1] * xl[1] + B[p, 2] * xl[2]
-        dcp = B[p, 0] * dl[0] + B[p, 1] * dl[1] + B[p, 2] * dl[2]
+        roff[p] = r
+        i0 = base[p]
+        x0 = x[i0] if 0 <= i0 < n else 0.0
+        x1 = x[i0 + 1] if 0 <= i0 + 1 < n else 0.0
+        x2 = x[i0 + 2] if 0 <= i0 + 2 < n else 0.0
+        d0 = dx[i0] if 0 <= i0 < n else 0.0
+        d1 = dx[i0 + 1] if 0 <= i0 + 1 < n else 0.0
+        d2 = dx[i0 + 2] if 0 <= i0 + 2 < n else 0.0
+        cp = B[p, 0] * x0 + B[p, 1] * x1 + B[p, 2] * x2
+        dcp = B[p, 0] * d0 + B[p, 1] * d1 + B[p, 2] * d2
         c[p] = cp
         dc[p] = dcp
-        if dcp < 0.0:
-            amax = min(amax, -cp / dcp)
+        # alpha_max: a ratio s / e is divided out only where it beats the least so far
+        if dcp < 0.0 and cp < -amax * dcp:
+            amax = -cp / dcp
+        ic = 1.0 / cp
+        f = np.sqrt(ic)
+        hc = 0.5 * dcp * ic
         for k in range(K):
             J = Jl[p, k]
             if J < np.inf:
-                lv = L[p, k, 0] * xl[0] + L[p, k, 1] * xl[1] + L[p, k, 2] * xl[2]
-                dlv = L[p, k, 0] * dl[0] + L[p, k, 1] * dl[1] + L[p, k, 2] * dl[2]
-                rr = J / np.sqrt(cp)
-                tdc = 0.5 * rr / cp * dcp
-                s0[r] = rr - lv
-                de[r] = dlv + tdc
-                s0[r + 1] = rr + lv
-                de[r + 1] = -dlv + tdc
-                wr[r] = 1.0
-                wr[r + 1] = 1.0
+                lv = L[p, k, 0] * x0 + L[p, k, 1] * x1 + L[p, k, 2] * x2
+                dlv = L[p, k, 0] * d0 + L[p, k, 1] * d1 + L[p, k, 2] * d2
+                rr = J * f
+                tdc = rr * hc
+                sp = rr - lv
+                sm = rr + lv
+                ep = dlv + tdc
+                em = tdc - dlv
+                if ep > 0.0 and sp < amax * ep:
+                    amax = sp / ep
+                if em > 0.0 and sm < amax * em:
+                    amax = sm / em
+                if store:
+                    s0[r] = sp
+                    de[r] = ep
+                    s0[r + 1] = sm
+                    de[r + 1] = em
                 r += 2
             Ak = Al[p, k]
             if Ak < np.inf:
-                lv = A[p, k, 0] * xl[0] + A[p, k, 1] * xl[1] + A[p, k, 2] * xl[2]
-                dlv = A[p, k, 0] * dl[0] + A[p, k, 1] * dl[1] + A[p, k, 2] * dl[2]
-                s0[r] = Ak - lv
-                de[r] = dlv
-                s0[r + 1] = Ak + lv
-                de[r + 1] = -dlv
-                wr[r] = 1.0
-                wr[r + 1] = 1.0
+                lv = A[p, k, 0] * x0 + A[p, k, 1] * x1 + A[p, k, 2] * x2
+                dlv = A[p, k, 0] * d0 + A[p, k, 1] * d1 + A[p, k, 2] * d2
+                sp = Ak - lv
+                sm = Ak + lv
+                if dlv > 0.0 and sp < amax * dlv:
+                    amax = sp / dlv
+                elif dlv < 0.0 and sm < -amax * dlv:
+                    amax = -sm / dlv
+                if store:
+                    s0[r] = sp
+                    de[r] = dlv
+                    s0[r + 1] = sm
+                    de[r + 1] = -dlv
                 r += 2
         if U[p] < np.inf:
-            s0[r] = U[p] - cp
-            de[r] = dcp
-            wr[r] = BOX_WEIGHT
+            s = U[p] - cp
+            if dcp > 0.0 and s < amax * dcp:
+                amax = s / dcp
+            if store:
+                s0[r] = s
+                de[r] = dcp
             r += 1
         if Ut[p] < np.inf:
-            s0[r] = Ut[p] - (T_[p, 0] * xl[0] + T_[p, 1] * xl[1] + T_[p, 2] * xl[2])
-            de[r] = T_[p, 0] * dl[0] + T_[p, 1] * dl[1] + T_[p, 2] * dl[2]
-            wr[r] = BOX_WEIGHT
+            s = Ut[p] - (T_[p, 0] * x0 + T_[p, 1] * x1 + T_[p, 2] * x2)
+            e = T_[p, 0] * d0 + T_[p, 1] * d1 + T_[p, 2] * d2
+            if e > 0.0 and s < amax * e:
+                amax = s / e
+            if store:
+                s0[r] = s
+                de[r] = e
             r += 1
-    for q in range(r):
-        if de[q] > 0.0:
-            amax = min(amax, s0[q] / de[q])
+    roff[base.size] = r
     return r, amax
 
 
-@njit(cache=True)
-def line_derivs(alpha, nr, s0, de, wr, w, c, dc, mu):
+@njit(cache=True, fastmath=True)
+def _row_derivs(alpha, nr, s0, de):
+    d1 = 0.0
+    d2 = 0.0
+    for q in range(nr):
+        t = de[q] / (s0[q] - alpha * de[q])
+        d1 += t
+        d2 += t * t
+    return d1, d2
+
+
+@njit(cache=True, error_model="numpy")
+def line_derivs(alpha, nr, s0, de, w, c, dc, mu):
     """phi'(alpha) and phi''(alpha) from the arrays of :func:`line_rows` (phi is
-    convex along the line)."""
+    convex along the line; every row has the barrier weight mu)."""
     d1 = 0.0
     d2 = 0.0
     for p in range(c.size):
@@ -208,48 +301,53 @@ def line_derivs(alpha, nr, s0, de, wr, w, c, dc, mu):
             f = 1.0 / np.sqrt(ca)
             d1 -= 0.5 * w[p] * f / ca * dc[p]
             d2 += 0.75 * w[p] * f / (ca * ca) * dc[p] * dc[p]
-    for q in range(nr):
-        s = s0[q] - alpha * de[q]
-        t = de[q] / s
-        d1 += mu * wr[q] * t
-        d2 += mu * wr[q] * t * t
-    return d1, d2
+    r1, r2 = _row_derivs(alpha, nr, s0, de)
+    return d1 + mu * r1, d2 + mu * r2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_penta(H0, H1, H2, rhs, out):
     """Solve H out = rhs for the symmetric positive definite pentadiagonal H
     (LDL^T, O(n)).  A pivot that is not positive is lifted to a small multiple of
     the diagonal (the barrier Hessian is positive definite in exact arithmetic)."""
     n = H0.size
     d = np.empty(n)
-    a = np.zeros(n)   # L[i, i-1]
-    bb = np.zeros(n)  # L[i, i-2]
+    a = np.empty(n)   # L[i, i-1]
+    bb = np.empty(n)  # L[i, i-2]
+    _penta(H0, H1, H2, rhs, out, d, a, bb)
+
+
+@njit(cache=True, error_model="numpy")
+def _penta(H0, H1, H2, rhs, out, d, a, bb):
+    """:func:`solve_penta` with its work arrays given; ``out`` may be ``rhs``."""
+    n = H0.size
     for i in range(n):
-        if i >= 2:
-            bb[i] = H2[i - 2] / d[i - 2]
+        bi = H2[i - 2] / d[i - 2] if i >= 2 else 0.0
+        ai = 0.0
         if i >= 1:
             t = H1[i - 1]
             if i >= 2:
-                t -= bb[i] * d[i - 2] * a[i - 1]
-            a[i] = t / d[i - 1]
+                t -= bi * d[i - 2] * a[i - 1]
+            ai = t / d[i - 1]
         di = H0[i]
         if i >= 1:
-            di -= a[i] * a[i] * d[i - 1]
+            di -= ai * ai * d[i - 1]
         if i >= 2:
-            di -= bb[i] * bb[i] * d[i - 2]
+            di -= bi * bi * d[i - 2]
         floor = 1e-14 * abs(H0[i]) + 1e-300
         d[i] = di if di > floor else floor
-    z = np.empty(n)
+        a[i] = ai
+        bb[i] = bi
+    # forward (unit lower), then diagonal and backward; z is kept in out
     for i in range(n):
         t = rhs[i]
         if i >= 1:
-            t -= a[i] * z[i - 1]
+            t -= a[i] * out[i - 1]
         if i >= 2:
-            t -= bb[i] * z[i - 2]
-        z[i] = t
+            t -= bb[i] * out[i - 2]
+        out[i] = t
     for i in range(n - 1, -1, -1):
-        t = z[i] / d[i]
+        t = out[i] / d[i]
         if i + 1 < n:
             t -= a[i + 1] * out[i + 1]
         if i + 2 < n:
@@ -257,7 +355,105 @@ def solve_penta(H0, H1, H2, rhs, out):
         out[i] = t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def _line_search(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, step_back, s0, de, c, dc, roff):
+    """alpha in (0, 1]: the minimiser of phi along dx within step_back of the
+    boundary (phi' is increasing: phi is convex along a line), by safeguarded Newton
+    on phi'."""
+    nr, amax = line_rows(x, dx, base, B, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, roff, True)
+    hi = min(1.0, step_back * amax)
+    d1, d2 = line_derivs(hi, nr, s0, de, w, c, dc, mu)
+    if d1 <= 0.0:
+        return hi
+    lo = 0.0
+    a = hi
+    for _ in range(30):
+        # Newton on phi' from the side where phi' > 0, bisection as the safeguard
+        nxt = a - d1 / d2 if d2 > 0 else 0.5 * (lo + hi)
+        if d1 > 0:
+            hi = a
+        else:
+            lo = a
+        a = nxt if lo < nxt < hi else 0.5 * (lo + hi)
+        d1, d2 = line_derivs(a, nr, s0, de, w, c, dc, mu)
+        if abs(d1) * a <= 1e-3 * mu or hi - lo <= 1e-6 * hi:
+            break
+    return a if d1 <= 0 or lo == 0.0 else lo
+
+
+@njit(cache=True, error_model="numpy")
+def barrier_solve(x, base, B, w, L, Jl, A, Al, U, T_, Ut, m, mu0, gap, max_steps, centred, mu_factor,
+                  step_back):
+    """The path-following barrier method of :mod:`.interior_point`, every step in
+    here (assemble, pentadiagonal solve, line search, barrier update, predictor);
+    ``x`` (strictly feasible) is overwritten with the result.  ``mu0``: the initial
+    barrier weight (absolute).  Returns (status, T, steps, mu): status 1 converged,
+    0 step limit reached, -1 the start is not strictly feasible."""
+    n = x.size
+    P = base.size
+    g = np.empty(n)
+    H0 = np.empty(n)
+    H1 = np.empty(n)
+    H2 = np.empty(n)
+    dx = np.empty(n)
+    pd = np.empty(n)
+    pa = np.empty(n)
+    pb = np.empty(n)
+    s0 = np.empty(m)
+    de = np.empty(m)
+    c = np.empty(P)
+    dc = np.empty(P)
+    roff = np.empty(P + 1, dtype=np.int64)
+    centre = np.empty(n)
+    before = np.empty(n)
+    have_centre = False
+    mu = mu0
+    steps = 0
+    while steps < max_steps:
+        T = assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2)
+        if not T < np.inf:
+            return -1, T, steps, mu
+        for i in range(n):
+            dx[i] = -g[i]
+        _penta(H0, H1, H2, dx, dx, pd, pa, pb)
+        dec = 0.0
+        for i in range(n):
+            dec -= g[i] * dx[i]
+        if dec / mu < centred:
+            if mu * m <= gap * T:
+                return 1, T, steps, mu
+            if have_centre:
+                before[:] = centre
+            centre[:] = x
+            if have_centre:
+                # the next centre extrapolated from the last two, x(mu / f) - x(mu) ~
+                # (x(mu) - x(f mu)) / f, cut back to step_back of the boundary
+                for i in range(n):
+                    dx[i] = (x[i] - before[i]) / mu_factor
+                _, amax = line_rows(x, dx, base, B, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, roff, False)
+                a = min(1.0, step_back * amax)
+                for i in range(n):
+                    x[i] += a * dx[i]
+            have_centre = True
+            mu /= mu_factor
+            continue
+        a = _line_search(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, step_back, s0, de, c, dc, roff)
+        for i in range(n):
+            x[i] += a * dx[i]
+        steps += 1
+    T = assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2)
+    return 0, T, steps, mu
+
+
+@njit(cache=True, error_model="numpy")
+def _gather(x, i0, out):
+    n = x.size
+    for q in range(3):
+        j = i0 + q
+        out[q] = x[j] if 0 <= j < n else 0.0
+
+
+@njit(cache=True, error_model="numpy")
 def point_scale(x, base, B, L, Jl, A, Al, U, T_, Ut):
     """Per point, the largest lam <= 1 such that lam x holds every row at that point
     (jerk scales with lam^1.5, acceleration and b with lam); 0 where b_p <= 0."""
@@ -291,7 +487,7 @@ def point_scale(x, base, B, L, Jl, A, Al, U, T_, Ut):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def node_pass(h, upper, fa, fb, fc, ba, bb, bc):
     """Forward/backward pass on node values b_0..b_N (b_0 = b_N = 0) of the
     acceleration-only problem (:mod:`.warm_start`): b_i <= upper_i; forward rows
@@ -318,7 +514,7 @@ def node_pass(h, upper, fa, fb, fc, ba, bb, bc):
     return b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def envelope(h, box, slope_a, slope_c):
     """Certified upper bound per interval on any feasible b (:mod:`.lower_bound`):
     going forward from w_0 = 0,
@@ -339,12 +535,12 @@ def envelope(h, box, slope_a, slope_c):
     return W
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _within(t, w, i, j):
     return abs(t[j] - t[i]) <= min(w[i], w[j])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def open_in_time(t, b, w):
     """Erosion then mean over the symmetric windows |t_j - t_i| <= min(w_i, w_j),
     over the nodes 1..N-1 (b_0 = b_N = 0 stay).  j is in i's window iff i is in
@@ -390,7 +586,7 @@ def open_in_time(t, b, w):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cone_min(t, s, kappa):
     """sigma_i = min_j s_j exp(kappa |t_i - t_j|) (s > 0): the largest function
     below s whose logarithm changes by at most kappa per unit of t, in two passes."""
@@ -404,7 +600,7 @@ def cone_min(t, s, kappa):
 
 
 # -- the dense check (:mod:`.dense_check`) ------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
     """r', r'', r''' at u on polynomial ``piece`` (ascending powers of u - breaks[piece])."""
     w = u - breaks[piece]
@@ -425,7 +621,7 @@ def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
         r3[k] = d3
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, J, A, V, F, eps, Ts, out,
                r1, r2, r3):
     """Worst |quantity| / limit of each kind (jerk, acceleration, velocity, feed,
@@ -478,7 +674,7 @@ def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, J
         out[4] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, J, A, V, F, eps, Ts,
                  points, zoom_from, zooms):
     """Per interval in ``ivs``, the worst ratio of each kind (shape (len(ivs), 5)) over
@@ -529,3 +725,35 @@ def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, J, A, 
                     centre = bc
                     step /= 4.0
     return out
+
+
+# -- the refinement indicator (:mod:`.refinement`) ----------------------------------
+@njit(cache=True, error_model="numpy")
+def utilisation(coeffs, breaks, pieces, u, b, d, k, K0, K1, s0, s1, J, A, V, F, eps, Ts, points, power, out):
+    """Per interval i, out[i] = (largest, mean) over ``points`` even samples of the
+    utilisation of the point: the largest over the kinds c of ratio_c^(1 / power_c),
+    at most 1 (1: some limit is active there; scaling b by 1 / utilisation would make
+    one active)."""
+    N = u.size - 1
+    tmp = np.empty(5)
+    r1 = np.empty(3)
+    r2 = np.empty(3)
+    r3 = np.empty(3)
+    for i in range(N):
+        h = u[i + 1] - u[i]
+        top = 0.0
+        tot = 0.0
+        for m in range(points):
+            rho = m / (points - 1)
+            uu = u[i + 1] if m == points - 1 else u[i] + rho * h
+            _ratios_at(coeffs, breaks, pieces[i], i, N, uu, u[i], b[i], d[i], k[i], K0, K1, s0, s1,
+                       J, A, V, F[i], eps, Ts, tmp, r1, r2, r3)
+            v = 0.0
+            for c in range(5):
+                if tmp[c] > 0.0:
+                    v = max(v, tmp[c] ** (1.0 / power[c]))
+            v = min(v, 1.0)
+            top = max(top, v)
+            tot += v
+        out[i, 0] = top
+        out[i, 1] = tot / points

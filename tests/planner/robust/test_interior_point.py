@@ -85,7 +85,7 @@ def test_warm_start_and_solution_are_strictly_feasible():
     assert res.converged
     assert np.all(kernels.point_scale(res.x, *sargs) >= 1.0)
     assert np.all(res.x > 0)
-    assert res.T_proxy < 0.9 * kernels.assemble(x0, *rows.args, 1.0, *(np.empty(x0.size) for _ in range(4)))
+    assert res.T_proxy < 0.9 * interior_point.time_proxy(rows, x0)
 
 
 @settings(max_examples=40, deadline=None)

@@ -99,7 +99,7 @@ def test_circle_holds_feed_below_axis_bounds():
     k = plan.kinematics(plan.time_at(u))
     speed = np.linalg.norm(k.velocity, axis=1)
     # the interior point ends inside its boxes by about 1e-5 at its default gap
-    # (kernels.BOX_WEIGHT, interior_point.GAP): the time that costs is 1e-5 of T
+    # (every row weighs mu, interior_point.GAP): the time that costs is 1e-5 of T
     assert np.all(speed <= F * (1 + LIMIT_RTOL)) and np.all(speed >= F * (1 - 2e-5))
 
 
