@@ -38,10 +38,11 @@ from .phase_timing import PhaseTiming
 
 #: the rows plan against limits reduced by this relative margin
 PLAN_MARGIN = 2e-4
-#: intervals are at most this wide in u
-HMAX = 1.0 / 2000.0
+#: the first grid's intervals are at most this wide in u (the refinement of
+#: :mod:`.refinement` then splits where the plan loses time)
+HMAX = 1.0 / 64.0
 #: every knot span is split into at least this many intervals
-SPAN_PARTS = 2
+SPAN_PARTS = 1
 #: knot spans shorter than this (in u) are not split
 MIN_SPLIT_SPAN = 1e-9
 #: start/end piece length as a fraction of the first jerk phase's distance
@@ -54,12 +55,18 @@ MAX_TIGHTEN = 4
 #: benchmarks/bench_robust.py's 12,000-span case after the first solve: 2 of 24,313
 #: intervals at 1 + 1e-4 (jerk) and 13 at 1 + 1e-6 (feed)
 RESOLVE_FROM = 2e-4
-#: refinement rounds: intervals whose densely checked worst ratio stays below
-#: SLACK_SPLIT (where the active constraint switches: the time-optimal motion is
-#: bang-bang, some limit is active almost everywhere) are halved and the problem
-#: solved again from the previous solution
-REFINE_ROUNDS = 0
-SLACK_SPLIT = 0.95
+#: refinement rounds at most (:mod:`.refinement`), each solved again from the last
+REFINE_ROUNDS = 4
+#: the refined grid holds at most max(BUDGET_FLOOR, BUDGET_GROWTH x the first
+#: grid's) intervals (the reference rows need up to 3,200 for EPS: refinement.py)
+BUDGET_FLOOR = 3000
+BUDGET_GROWTH = 2
+#: a re-solve starts at a barrier weight mu m = (the expected relative change of T)
+#: x T, within these bounds (times T / m: the barrier's bound on the distance to the
+#: optimum then matches the distance to go).  Measured on blur_torus's segments
+#: (refinement from 260 to 600 intervals, T changing by 5-10 %): 24-34 Newton
+#: steps against 58-109 at a fixed 1e-3
+RESTART_MU_RANGE = (1e-3, 1e-1)
 
 
 @dataclass(frozen=True)
@@ -175,17 +182,56 @@ def measure(path, timing, limits, constraints, previous=None):
     return _core()[0].measure(path, timing, limits, constraints, previous)
 
 
-def _solve(path, limits, constraints, grid, factor, previous=None):
-    """One interior-point solve on ``grid``: (PhaseTiming, IPResult)."""
+def _solve(path, limits, constraints, grid, factor, previous=None, change=0.0):
+    """One interior-point solve on ``grid``: (PhaseTiming, IPResult); from
+    ``previous`` (a PhaseTiming) when given, whose T is expected to change by the
+    relative amount ``change``."""
     _, interior_point, rows_mod, warm_start = _core()
     rows = rows_mod.build_rows(path, limits, constraints, grid, factor, PLAN_MARGIN)
     if previous is None:
         res = interior_point.solve(rows, warm_start.start_point(path, limits, constraints, grid, factor, rows))
     else:
-        res = interior_point.solve(rows, warm_start.from_timing(rows, previous),
-                                   mu_start=interior_point.RESTART_MU)
+        mu = float(np.clip(change, *RESTART_MU_RANGE))
+        res = interior_point.solve(rows, warm_start.from_timing(rows, previous), mu_start=mu)
     b, d = rows.profile.nodes(res.x)
     return PhaseTiming(grid, b, d), res
+
+
+@dataclass
+class _Progress:
+    """The solves so far (for the plan's note)."""
+
+    steps: int = 0
+    solves: int = 0
+    converged: bool = True
+
+    def add(self, res):
+        self.steps += res.steps
+        self.solves += 1
+        self.converged = self.converged and res.converged
+
+
+def _refined(path, limits, constraints, grid, timing, progress):
+    """Refinement rounds (:mod:`.refinement`) from the plan ``timing`` on ``grid``;
+    a round whose solve fails keeps the plan before it."""
+    from . import refinement
+
+    budget = max(BUDGET_FLOOR, BUDGET_GROWTH * (grid.size - 1))
+    for _ in range(REFINE_ROUNDS):
+        losses = refinement.interval_losses(path, timing, limits, constraints)
+        step = refinement.refined_grid(grid, losses, timing.duration, budget)
+        if step is None:
+            break
+        try:
+            new, res = _solve(path, limits, constraints, step.grid, np.ones(step.grid.size - 1), timing,
+                              step.predicted)
+        except ValueError:
+            break
+        if not np.isfinite(new.duration):
+            break
+        grid, timing = step.grid, new
+        progress.add(res)
+    return grid, timing
 
 
 def _plan_curve(path, limits, constraints):
@@ -193,19 +239,14 @@ def _plan_curve(path, limits, constraints):
     us = end_piece_estimate(path, limits, constraints, False)
     ue = end_piece_estimate(path, limits, constraints, True)
     grid = build_grid(mandatory_nodes(path, constraints), HMAX, us, ue)
+    timing, res = _solve(path, limits, constraints, grid, np.ones(grid.size - 1))
+    progress = _Progress()
+    progress.add(res)
+    if np.isfinite(timing.duration):
+        grid, timing = _refined(path, limits, constraints, grid, timing, progress)
     factor = np.ones(grid.size - 1)
-    timing, res = _solve(path, limits, constraints, grid, factor)
-    steps, solves, converged, rounds, notes = res.steps, 1, res.converged, [], []
+    rounds, notes = [], []
     measured = checked = None
-    for _ in range(REFINE_ROUNDS):
-        ratio, _ = measure(path, timing, limits, constraints)
-        slack = ratio < SLACK_SPLIT
-        slack[0] = slack[-1] = False
-        if not np.any(slack):
-            break
-        grid, factor = _split(grid, factor, slack)
-        timing, res = _solve(path, limits, constraints, grid, factor, previous=timing)
-        steps, solves, converged = steps + res.steps, solves + 1, converged and res.converged
     for _ in range(MAX_TIGHTEN):
         if not np.isfinite(timing.duration):
             raise PlanningError("robust planner: the timing law is not finite")
@@ -217,11 +258,11 @@ def _plan_curve(path, limits, constraints):
         measured = None
         grid, factor = _split(grid, dense_check.tightened(factor, checked[1], PLAN_MARGIN), bad)
         timing, res = _solve(path, limits, constraints, grid, factor, previous=timing)
-        steps, solves, converged = steps + res.steps, solves + 1, converged and res.converged
+        progress.add(res)
         rounds.append(int(bad.sum()))
     timing = dense_check.scaled_to_limits(path, timing, limits, constraints, measured, checked, notes,
                                           "interior point")
-    report = CurveReport(grid.size - 1, steps, solves, converged, tuple(rounds))
+    report = CurveReport(grid.size - 1, progress.steps, progress.solves, progress.converged, tuple(rounds))
     return Plan(path, timing, "robust", dense_check.pieces(path, timing, limits, constraints),
                 (report.note(),) + tuple(notes))
 

@@ -55,6 +55,7 @@ def test_within_one_percent_of_the_slp_on_the_same_grid(job, monkeypatch):
 
     monkeypatch.setattr(engine, "HMAX", 1.0 / 300.0)
     monkeypatch.setattr(engine, "SPAN_PARTS", 1)
+    monkeypatch.setattr(engine, "REFINE_ROUNDS", 0)
     checked = 0
     for seg, _ in _feed_segments(job):
         pc = seg.constraints(None, None)
