@@ -15,7 +15,9 @@ Each Newton step minimises the log-barrier function
 with every jerk row linearised at x_k.  Since the linearised slack is at most the
 true slack, with equality at x_k, the linearised barrier majorises the true one and
 touches it at x_k: a step that decreases it decreases the true phi_mu, and every
-iterate is strictly feasible for the true rows.  Rows touch three consecutive
+iterate is strictly feasible for the true rows.  Every coefficient is kept positive
+too (x_i > 0: b > 0 on the whole path, not only at the rows' points;
+:func:`.kernels._coefficient_rows`).  Rows touch three consecutive
 unknowns, so the Hessian is pentadiagonal and each step is O(N)
 (:func:`.kernels.solve_penta`).
 
@@ -70,9 +72,10 @@ class IPResult:
 
 
 def n_rows(rows: Rows) -> int:
-    """Rows of the barrier (each sign of a jerk or acceleration row counts)."""
+    """Rows of the barrier (each sign of a jerk or acceleration row counts, and each
+    coefficient row x_i > 0)."""
     return int(2 * np.isfinite(rows.Jl).sum() + 2 * np.isfinite(rows.Al).sum() + np.isfinite(rows.U).sum()
-               + np.isfinite(rows.Ut).sum())
+               + np.isfinite(rows.Ut).sum() + rows.profile.n)
 
 
 def solve(rows: Rows, x0: np.ndarray, gap: float = GAP, max_steps: int = MAX_STEPS,

@@ -43,7 +43,8 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
     row linearised at x.  Returns inf if x is not strictly feasible.
 
     Both rows of a pair +-q <= r share one division (1/s+ = s- / (s+ s-)), and the
-    per-point sums stay in registers until the point's three slots are written."""
+    per-point sums stay in registers until the point's three slots are written.  The
+    coefficient rows x_i > 0 (:func:`_coefficient_rows`) come last."""
     n = x.size
     mub = mu
     g[:] = 0.0
@@ -187,14 +188,35 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
         if 0 <= i0 + 2 < n:
             g[i0 + 2] += q2
             H0[i0 + 2] += h22
+    if not _coefficient_rows(x, mu, g, H0):
+        return np.inf
     return T
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _coefficient_rows(x, mu, g, H0):
+    """The rows x_i > 0 (every B-spline coefficient of b positive, so b > 0 on the
+    whole of (0, 1) by the convex hull, :mod:`.profile`) into the gradient and the
+    diagonal of the Hessian; False if one is not met.  Without them b can dip to 0
+    between the points of an interval where every row is slack (b ~ 0 makes the jerk
+    rows loose, and the time proxy only sees rho = 0, 1/2, 1): a dip below 0 makes the
+    timing law infinite, a dip onto a point makes the iterate leave the rows."""
+    for i in range(x.size):
+        xi = x[i]
+        if not xi > 0.0:
+            return False
+        ix = 1.0 / xi
+        g[i] -= mu * ix
+        H0[i] += mu * ix * ix
+    return True
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def line_rows(x, dx, base, B, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, roff, store):
     """Along dx from x, with every jerk row linearised at x: the slack s0[r] and its
     rate de[r] of every row (slack(alpha) = s0 - alpha de; written only if
-    ``store``; point p's rows are roff[p] .. roff[p + 1] - 1), b_p = c[p] and its
+    ``store``; point p's rows are roff[p] .. roff[p + 1] - 1, the coefficient rows
+    x_i > 0 follow from roff[P]), b_p = c[p] and its
     rate dc[p] at every point; returns the number of rows and alpha_max, the first
     alpha at which a slack or a b_p reaches zero."""
     n = x.size
@@ -275,6 +297,14 @@ def line_rows(x, dx, base, B, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, roff, stor
                 de[r] = e
             r += 1
     roff[base.size] = r
+    # the coefficient rows x_i > 0 (:func:`_coefficient_rows`)
+    for i in range(n):
+        if dx[i] < 0.0 and x[i] < -amax * dx[i]:
+            amax = -x[i] / dx[i]
+        if store:
+            s0[r] = x[i]
+            de[r] = -dx[i]
+        r += 1
     return r, amax
 
 

@@ -12,6 +12,7 @@ from jerkpost.planner.scurve import SCurve
 from jerkpost.planner.tolerances import LIMIT_RTOL
 
 from tests.helpers.plans import T_PAPER, assert_holds, circle_path, spline_path
+from tests.helpers.repo import FIXTURES
 
 # -- straight lines: the closed-form S-curve ---------------------------------------
 @pytest.mark.parametrize("V,A,J,phases", [(5.0, 2.0, 1.0, 7), (5.0, 100.0, 1.0, 5), (1e6, 2.0, 1.0, 5),
@@ -236,3 +237,28 @@ def test_interval_time_past_a_sharp_fall_of_b(h, b0, b1, d0, d1):
     assert np.isfinite(tm.duration)
     assert tm.durations[1] == pytest.approx(ref, rel=1e-9)
 
+
+
+# -- regression: a long slow segment whose start the time proxy hardly sees ---------
+SLOW_SEGMENT = FIXTURES / "regression" / "slow_surface_segment.npz"
+
+
+def test_long_slow_segment_keeps_b_positive_between_the_points():
+    """One blended segment (346 pieces, 708 mm at F105.5, J 1e4, A 1e3) of the
+    50,000-block surfacing program (benchmarks/gen_surface_program.py --blocks 50000
+    with F1500 replaced by F105.5), linuxcnc_scurve limits.  Its start and end take a
+    few ms of a 400 s plan, below the solver's gap, and b ~ 1e-12 there makes every
+    jerk row slack: the B-spline coefficients drifted below 0 and b with them, between
+    the rows' points (the solve stopped with "an iterate left the rows"; on the
+    fitting of main at 8b498e9 the same drift gave "the timing law is not finite").
+    Fixed by the coefficient rows x_i > 0 of the interior point."""
+    data = np.load(SLOW_SEGMENT)
+    path = PiecewisePolyPath(data["breaks"], data["coeffs"])
+    limits = AxisLimits(jerk=data["jerk"], acceleration=data["acceleration"], velocity=data["velocity"])
+    pc = PathConstraints(feed_breaks=data["feed_breaks"], feed=data["feed"])
+    plan = plan_robust(path, limits, pc)
+    assert np.isfinite(plan.duration)
+    assert np.all(plan.timing.b[1:-1] > 0)
+    assert_holds(plan, limits, pc)
+    # the programmed feed bounds the time from below (708 mm at 1.758 mm/s)
+    assert plan.duration >= path.length() / float(np.max(data["feed"]))
