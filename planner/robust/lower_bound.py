@@ -39,6 +39,7 @@ from math import factorial
 import numpy as np
 
 from ..scurve import SCurve, line_limits
+from .grid import even_points
 
 #: max of integral x' over [0, 1] with x'(0) = x''(0) = 0, x'(1) = 0, |x'''| <= 1:
 #: jerk +1 until t1 = 1 - 1/sqrt(2), then -1 (checked against an LP: 0.0488155)
@@ -66,15 +67,21 @@ class LowerBound:
 EVEN_INTERVALS = 4096
 END_LADDER = 400
 END_REACH = 0.05
+#: each span between two given nodes is split in this many parts (the interval
+#: bounds of r' and r'' tighten with the width; with the knots alone, the
+#: 100,000-block program's bound fell from 7,189 to 7,180 s)
+NODE_PARTS = 2
 
 
 def bound_grid(nodes=None) -> np.ndarray:
-    """The grid of :func:`lower_bound`: ``nodes`` (e.g. the knots), even intervals and
-    the end ladders."""
+    """The grid of :func:`lower_bound`: ``nodes`` (e.g. the knots) and the midpoint
+    between each two of them (NODE_PARTS), even intervals and the end ladders."""
     e = np.geomspace(1e-10, END_REACH, END_LADDER)
     parts = [np.linspace(0.0, 1.0, EVEN_INTERVALS + 1), e, 1.0 - e]
     if nodes is not None:
-        parts.append(np.asarray(nodes, dtype=float))
+        n = np.unique(np.asarray(nodes, dtype=float))
+        parts.append(n)
+        parts.append(even_points(n[:-1], n[1:], np.full(n.size - 1, NODE_PARTS)))
     return np.unique(np.clip(np.concatenate(parts), 0.0, 1.0))
 
 
