@@ -47,6 +47,10 @@ EPS = 1e-3
 UTIL_POINTS = 5
 #: an interval is split into at most this many parts per round
 MAX_PARTS = 8
+#: a round expected to gain less than this share of T is not done (a round near the
+#: budget can add a few dozen intervals: on blur_torus's segments 2,972 -> 3,000
+#: intervals, predicted 9e-5, gained 3e-5 of T for 18 Newton steps)
+MIN_GAIN = EPS / 2
 #: how each kind's ratio scales with b (jerk, acceleration, velocity, feed, chord)
 POWER = np.array([1.5, 1.0, 0.5, 0.5, 1.0])
 
@@ -81,8 +85,8 @@ def interval_losses(path, timing, limits, constraints) -> np.ndarray:
 def refined_grid(grid: np.ndarray, losses: np.ndarray, duration: float, budget: int,
                  eps: float = EPS) -> Refinement | None:
     """``grid`` with its lossy intervals split (module docstring), at most ``budget``
-    intervals in all; None when the estimate is within ``eps`` of the duration or
-    the budget is spent."""
+    intervals in all; None when the estimate is within ``eps`` of the duration, the
+    budget is spent or the round would gain less than MIN_GAIN of it."""
     N = grid.size - 1
     total = float(np.sum(losses))
     if not total > eps * duration or N >= budget:
@@ -94,6 +98,8 @@ def refined_grid(grid: np.ndarray, losses: np.ndarray, duration: float, budget: 
     if parts.sum() == N:
         return None
     gained = float(np.sum(losses * (1.0 - 1.0 / parts)))
+    if gained < MIN_GAIN * duration:
+        return None
     new = np.unique(np.concatenate([grid, even_points(grid[:-1], grid[1:], parts)]))
     return Refinement(new, gained / duration)
 
