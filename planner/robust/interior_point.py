@@ -89,6 +89,8 @@ def solve(rows: Rows, x0: np.ndarray, gap: float = GAP, max_steps: int = MAX_STE
         raise ValueError("interior point: the start is not strictly feasible")
     status, T, steps, mu = kernels.barrier_solve(x, *rows.args, m, mu_start * T0 / m, gap, max_steps, CENTRED,
                                                  MU_FACTOR, STEP_BACK)
+    if status == -2:
+        raise ValueError("interior point: no Newton direction (the Hessian is singular in rounding)")
     if status < 0:
         raise ValueError("interior point: an iterate left the rows")
     return IPResult(x, T, int(steps), mu, status == 1)

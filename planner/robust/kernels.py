@@ -386,6 +386,39 @@ def _penta(H0, H1, H2, rhs, out, d, a, bb):
 
 
 @njit(cache=True, error_model="numpy")
+def _newton_direction(g, H0, H1, H2, dx, d, a, bb):
+    """dx = -H^-1 g and the decrement -g.dx.  Near the end of a solve H can be
+    positive definite in exact arithmetic but not in the LDL^T's rounding (rows with
+    slacks ~1e-8 of their neighbours' put 1e15 between diagonal entries; measured on
+    a blur_torus segment at mu = 6e-10: 82 pivots at the floor and the solve overflowed
+    to NaN); then the step is taken with H + delta diag(H), delta = DAMPING_START
+    grown by DAMPING_GROWTH until the direction is finite (a positive definite
+    matrix: still a descent direction, the line search sizes it).  NaN if none is."""
+    n = g.size
+    delta = 0.0
+    for _ in range(DAMPING_TRIES):
+        if delta > 0.0:
+            for i in range(n):
+                H0[i] *= 1.0 + delta
+        for i in range(n):
+            dx[i] = -g[i]
+        _penta(H0, H1, H2, dx, dx, d, a, bb)
+        dec = 0.0
+        for i in range(n):
+            dec -= g[i] * dx[i]
+        if np.isfinite(dec) and dec >= 0.0:
+            return dec
+        delta = DAMPING_START if delta == 0.0 else delta * DAMPING_GROWTH
+    return np.nan
+
+
+#: the damping of :func:`_newton_direction`: first delta, its growth, tries at most
+DAMPING_START = 1e-10
+DAMPING_GROWTH = 100.0
+DAMPING_TRIES = 6
+
+
+@njit(cache=True, error_model="numpy")
 def _line_search(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, step_back, s0, de, c, dc, roff):
     """alpha in (0, 1]: the minimiser of phi along dx within step_back of the
     boundary (phi' is increasing: phi is convex along a line), by safeguarded Newton
@@ -418,7 +451,8 @@ def barrier_solve(x, base, B, w, L, Jl, A, Al, U, T_, Ut, m, mu0, gap, max_steps
     here (assemble, pentadiagonal solve, line search, barrier update, predictor);
     ``x`` (strictly feasible) is overwritten with the result.  ``mu0``: the initial
     barrier weight (absolute).  Returns (status, T, steps, mu): status 1 converged,
-    0 step limit reached, -1 the start is not strictly feasible."""
+    0 step limit reached, -1 an iterate is not strictly feasible, -2 no Newton
+    direction (:func:`_newton_direction`)."""
     n = x.size
     P = base.size
     g = np.empty(n)
@@ -443,12 +477,9 @@ def barrier_solve(x, base, B, w, L, Jl, A, Al, U, T_, Ut, m, mu0, gap, max_steps
         T = assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2)
         if not T < np.inf:
             return -1, T, steps, mu
-        for i in range(n):
-            dx[i] = -g[i]
-        _penta(H0, H1, H2, dx, dx, pd, pa, pb)
-        dec = 0.0
-        for i in range(n):
-            dec -= g[i] * dx[i]
+        dec = _newton_direction(g, H0, H1, H2, dx, pd, pa, pb)
+        if not dec >= 0.0:
+            return -2, T, steps, mu
         if dec / mu < centred:
             if mu * m <= gap * T:
                 return 1, T, steps, mu

@@ -122,3 +122,30 @@ def test_a_time_law_off_its_nodes_fails_the_dense_check():
     tm.t = np.concatenate([[0.0], np.cumsum(tm.durations)])
     ratio, _ = dense_check.measure(path, tm, lim, pc)
     assert not np.isfinite(ratio[k])
+
+
+def test_newton_direction_on_a_hessian_singular_in_rounding():
+    """Second-difference rows (1, -2, 1) with weights over 15 decades: positive
+    semi-definite with the null space {1, u}, a ridge of 1e-20 of the largest entry.
+    The plain LDL^T overflows to NaN on it (as on a blur_torus segment near the end of
+    a solve); the damped direction is finite and a descent direction."""
+    n = 2000
+    rng = np.random.default_rng(1)
+    H0, H1, H2 = np.zeros(n), np.zeros(n), np.zeros(n)
+    a = np.array([1.0, -2.0, 1.0])
+    for p in range(n - 2):
+        w = 10 ** rng.uniform(0, 15)
+        H0[p:p + 3] += w * a * a
+        H1[p] += w * a[0] * a[1]
+        H1[p + 1] += w * a[1] * a[2]
+        H2[p] += w * a[0] * a[2]
+    H0 += 1e-20 * H0.max()
+    g = rng.normal(size=n)
+    plain = np.empty(n)
+    kernels.solve_penta(H0, H1, H2, -g, plain)
+    assert not np.all(np.isfinite(plain))  # the case is a hard one
+    dx = np.empty(n)
+    dec = kernels._newton_direction(g, H0.copy(), H1, H2, dx, np.empty(n), np.empty(n), np.empty(n))
+    assert np.isfinite(dec) and dec > 0
+    assert np.all(np.isfinite(dx))
+    assert float(g @ dx) < 0
