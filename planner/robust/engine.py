@@ -67,6 +67,10 @@ BUDGET_GROWTH = 2
 #: (refinement from 260 to 600 intervals, T changing by 5-10 %): 24-34 Newton
 #: steps against 58-109 at a fixed 1e-3
 RESTART_MU_RANGE = (1e-3, 1e-1)
+#: the first solve and the refinement rounds stop at this gap (relative to T: the
+#: plan only has to tell where to refine), the last one is carried on to the
+#: solver's GAP (:func:`_finished`)
+ROUND_GAP = 1e-2
 
 
 @dataclass(frozen=True)
@@ -182,19 +186,44 @@ def measure(path, timing, limits, constraints, previous=None):
     return _core()[0].measure(path, timing, limits, constraints, previous)
 
 
-def _solve(path, limits, constraints, grid, factor, previous=None, change=0.0):
-    """One interior-point solve on ``grid``: (PhaseTiming, IPResult); from
+@dataclass(frozen=True)
+class _Solved:
+    """A solve: its timing law, the solver's answer, the rows and the gap it met."""
+
+    timing: PhaseTiming
+    res: object
+    rows: object
+    gap: float
+
+
+def _solve(path, limits, constraints, grid, factor, previous=None, change=0.0, gap=None) -> _Solved:
+    """One interior-point solve on ``grid`` to ``gap`` (default the solver's); from
     ``previous`` (a PhaseTiming) when given, whose T is expected to change by the
     relative amount ``change``."""
     _, interior_point, rows_mod, warm_start = _core()
+    gap = interior_point.GAP if gap is None else gap
     rows = rows_mod.build_rows(path, limits, constraints, grid, factor, PLAN_MARGIN)
     if previous is None:
-        res = interior_point.solve(rows, warm_start.start_point(path, limits, constraints, grid, factor, rows))
+        x0 = warm_start.start_point(path, limits, constraints, grid, factor, rows)
+        res = interior_point.solve(rows, x0, gap=gap)
     else:
         mu = float(np.clip(change, *RESTART_MU_RANGE))
-        res = interior_point.solve(rows, warm_start.from_timing(rows, previous), mu_start=mu)
+        res = interior_point.solve(rows, warm_start.from_timing(rows, previous), gap=gap, mu_start=mu)
     b, d = rows.profile.nodes(res.x)
-    return PhaseTiming(grid, b, d), res
+    return _Solved(PhaseTiming(grid, b, d), res, rows, gap)
+
+
+def _finished(solved: _Solved, progress) -> PhaseTiming:
+    """``solved`` carried on to the solver's gap (it is centred at its last barrier
+    weight, so the path following goes on from there)."""
+    _, interior_point, _, _ = _core()
+    if solved.gap <= interior_point.GAP:
+        return solved.timing
+    m = max(interior_point.n_rows(solved.rows), 1)
+    res = interior_point.solve(solved.rows, solved.res.x, mu_start=solved.res.mu * m / solved.res.T_proxy)
+    progress.add(res, solve=False)
+    b, d = solved.rows.profile.nodes(res.x)
+    return PhaseTiming(solved.timing.u, b, d)
 
 
 @dataclass
@@ -205,33 +234,35 @@ class _Progress:
     solves: int = 0
     converged: bool = True
 
-    def add(self, res):
+    def add(self, res, solve=True):
         self.steps += res.steps
-        self.solves += 1
+        self.solves += int(solve)
         self.converged = self.converged and res.converged
 
 
-def _refined(path, limits, constraints, grid, timing, progress):
-    """Refinement rounds (:mod:`.refinement`) from the plan ``timing`` on ``grid``;
-    a round whose solve fails keeps the plan before it."""
+def _refined(path, limits, constraints, solved: _Solved, progress) -> _Solved:
+    """Refinement rounds (:mod:`.refinement`) from ``solved``, each solved to
+    ROUND_GAP; a round whose solve fails keeps the plan before it."""
     from . import refinement
 
+    grid = solved.timing.u
     budget = max(BUDGET_FLOOR, BUDGET_GROWTH * (grid.size - 1))
     for _ in range(REFINE_ROUNDS):
+        timing = solved.timing
         losses = refinement.interval_losses(path, timing, limits, constraints)
-        step = refinement.refined_grid(grid, losses, timing.duration, budget)
+        step = refinement.refined_grid(timing.u, losses, timing.duration, budget)
         if step is None:
             break
         try:
-            new, res = _solve(path, limits, constraints, step.grid, np.ones(step.grid.size - 1), timing,
-                              step.predicted)
+            new = _solve(path, limits, constraints, step.grid, np.ones(step.grid.size - 1), timing,
+                         step.predicted, ROUND_GAP)
         except ValueError:
             break
-        if not np.isfinite(new.duration):
+        if not np.isfinite(new.timing.duration):
             break
-        grid, timing = step.grid, new
-        progress.add(res)
-    return grid, timing
+        solved = new
+        progress.add(new.res)
+    return solved
 
 
 def _plan_curve(path, limits, constraints):
@@ -239,11 +270,13 @@ def _plan_curve(path, limits, constraints):
     us = end_piece_estimate(path, limits, constraints, False)
     ue = end_piece_estimate(path, limits, constraints, True)
     grid = build_grid(mandatory_nodes(path, constraints), HMAX, us, ue)
-    timing, res = _solve(path, limits, constraints, grid, np.ones(grid.size - 1))
     progress = _Progress()
-    progress.add(res)
-    if np.isfinite(timing.duration):
-        grid, timing = _refined(path, limits, constraints, grid, timing, progress)
+    solved = _solve(path, limits, constraints, grid, np.ones(grid.size - 1), gap=ROUND_GAP)
+    progress.add(solved.res)
+    if np.isfinite(solved.timing.duration):
+        solved = _refined(path, limits, constraints, solved, progress)
+    timing = _finished(solved, progress)
+    grid = timing.u
     factor = np.ones(grid.size - 1)
     rounds, notes = [], []
     measured = checked = None
@@ -257,8 +290,9 @@ def _plan_curve(path, limits, constraints):
             break
         measured = None
         grid, factor = _split(grid, dense_check.tightened(factor, checked[1], PLAN_MARGIN), bad)
-        timing, res = _solve(path, limits, constraints, grid, factor, previous=timing)
-        progress.add(res)
+        again = _solve(path, limits, constraints, grid, factor, previous=timing)
+        timing = again.timing
+        progress.add(again.res)
         rounds.append(int(bad.sum()))
     timing = dense_check.scaled_to_limits(path, timing, limits, constraints, measured, checked, notes,
                                           "interior point")
