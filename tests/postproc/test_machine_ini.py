@@ -347,7 +347,10 @@ def test_every_sample_configuration_with_three_linear_axes_parses_as_linuxcnc_re
         assert prof.mm_per_unit == pytest.approx(scale, rel=1e-12), path
         for q, vals in want.items():
             got = [prof.value(q, k) for k in range(3)]
-            assert got == pytest.approx(vals, rel=1e-12), (path, q, got, vals)
+            # absent on the same axes (pytest.approx takes no None since pytest 9.2), equal where given
+            assert [g is None for g in got] == [v is None for v in vals], (path, q, got, vals)
+            assert [g for g in got if g is not None] == pytest.approx([v for v in vals if v is not None],
+                                                                      rel=1e-12), (path, q, got, vals)
         for q, key in (("velocity", "MAX_LINEAR_VELOCITY"), ("acceleration", "MAX_LINEAR_ACCELERATION")):
             v = keys.get(f"TRAJ {key}")
             assert getattr(prof.path_caps, q) == (None if v is None else pytest.approx(_leading_number(v) * scale)), path
