@@ -230,7 +230,7 @@ def summary(report: dict) -> str:
     lines = [
         f"{report['program']}: planned {ct['planned_s']:.4g} s; at programmed feeds {ct['programmed_s']:.4g} s"
         + (f"; lower bound {ct['T_lower_s']:.4g} s (gap {ct['gap']:.4f})" if ct.get("gap") else ""),
-        f"  {seg['feed']} feed + {seg['rapid']} rapid segments ({eng}), {seg['stops']} stop{'' if seg['stops'] == 1 else 's'}; "
+        f"  {seg['feed']} feed + {seg['rapid']} rapid segments ({eng}), {seg['stops']} pause{'' if seg['stops'] == 1 else 's'} (dwells, program stops, blocks run at rest); "
         f"max deviation {report['max_deviation']['mm']:.3g} mm",
         f"  peak / limit of the {chk['output']} sampled every {1e3 * chk['period_s']:g} ms: "
         f"{'; '.join(peaks) or '-'}",
