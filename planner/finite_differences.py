@@ -16,7 +16,7 @@ derivative) by least squares and take its d-th derivative at j = 0:
 
     x^(d)(t_i) ~ (1 / T^d) sum_j c^(d)_j x_{i+j}                                    (1)
 
-``c^(d)`` are the Savitzky-Golay coefficients (``scipy.signal.savgol_coeffs``).  With a
+``c^(d)`` are the Savitzky-Golay coefficients (:func:`sg_coefficients`).  With a
 symmetric window, degree d and degree d + 1 give the same coefficients, so (1) is exact
 for polynomials of degree d + 1.
 
@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import lru_cache
 
 import numpy as np
@@ -76,9 +77,35 @@ DERIVATIVES = {1: "velocity", 2: "acceleration", 3: "jerk"}
 
 @lru_cache(maxsize=4096)
 def _coefficients(half_width: int, derivative: int) -> np.ndarray:
-    from scipy.signal import savgol_coeffs
+    """c^(d) of eq. (1), in exact rational arithmetic, then rounded once.
 
-    c = savgol_coeffs(2 * half_width + 1, derivative, deriv=derivative, use="dot")
+    The least-squares polynomial of degree d on j = -m..m has coefficients
+    p = G^-1 V^T x, with V the Vandermonde matrix of j (increasing powers) and G = V^T V
+    (G_ab = sum_j j^(a+b), integers); its d-th derivative at j = 0 is d! p_d, so
+    c^(d)_j = d! sum_k (G^-1)_dk j^k.  These are the weights of
+    ``scipy.signal.savgol_coeffs(2m + 1, d, deriv=d, use="dot")`` (tests compare them),
+    computed without importing scipy.signal (0.5 s of start-up) and rounded once, so the
+    moment conditions sum_j c_j j^k = d! [k = d] hold to the rounding of each weight:
+    positions of hundreds of mm times a weight error would otherwise show in a jerk
+    estimate (the factor 1 / T^3 = 1e9 at 1 ms)."""
+    m, d = half_width, derivative
+    n = d + 1
+    js = range(-m, m + 1)
+    power_sums = [sum(Fraction(j) ** k for j in js) for k in range(2 * n - 1)]
+    # solve G y = e_d by Gauss-Jordan (G is symmetric, so y is row d of G^-1)
+    rows = [[power_sums[a + b] for b in range(n)] + [Fraction(int(a == d))] for a in range(n)]
+    for col in range(n):
+        piv = next(r for r in range(col, n) if rows[r][col] != 0)
+        rows[col], rows[piv] = rows[piv], rows[col]
+        top = rows[col][col]
+        rows[col] = [v / top for v in rows[col]]
+        for r in range(n):
+            if r != col and rows[r][col] != 0:
+                f = rows[r][col]
+                rows[r] = [v - f * w for v, w in zip(rows[r], rows[col])]
+    y = [rows[k][n] for k in range(n)]
+    fact = math.factorial(d)
+    c = np.array([float(fact * sum(y[k] * Fraction(j) ** k for k in range(n))) for j in js])
     c.setflags(write=False)
     return c
 

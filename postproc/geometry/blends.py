@@ -38,7 +38,13 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.special import fresnel
+
+def _fresnel(x):
+    """scipy.special.fresnel, imported on first use (0.2 s of start-up otherwise)."""
+    from scipy.special import fresnel
+
+    return fresnel(x)
+
 
 SHAPES = ("bezier", "quintic", "clothoid", "bspline")
 
@@ -72,7 +78,7 @@ def _quintic_points(theta: float, s: np.ndarray) -> np.ndarray:
 def _clothoid_unit(theta: float):
     """Middle (X, Y) of the clothoid half turning theta / 2 over arc length 1."""
     c = np.sqrt(theta / np.pi)  # phi = theta s^2 / 2 = (pi / 2) (c s)^2
-    fs, fc = fresnel(c)
+    fs, fc = _fresnel(c)
     return fc / c, fs / c
 
 
@@ -82,7 +88,7 @@ def _clothoid_points(theta: float, s: np.ndarray) -> np.ndarray:
     X, Y = _clothoid_unit(theta)
     scale = 1.0 / (X + Y * np.tan(0.5 * theta))
     w = 2.0 * np.minimum(s, 1.0 - s)  # arc length from the nearer end, S = 1
-    fs, fc = fresnel(c * w)
+    fs, fc = _fresnel(c * w)
     first = np.stack([fc / c, fs / c], axis=1)
     # second half: mirror of the first about the bisector through the middle
     mid = np.array([X, Y])
@@ -111,7 +117,7 @@ def _bspline_points(theta: float, s: np.ndarray) -> np.ndarray:
 def _clothoid_ratio(theta):
     theta = np.asarray(theta, dtype=float)
     c = np.sqrt(theta / np.pi)
-    fs, fc = fresnel(c)
+    fs, fc = _fresnel(c)
     X, Y = fc / c, fs / c
     return (Y / np.cos(0.5 * theta)) / (X + Y * np.tan(0.5 * theta))
 

@@ -60,13 +60,17 @@ geomdl's pure-Python fitting took 390 s for 2,000 points (docs/design/dependenci
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import BSpline
-from scipy.linalg import solveh_banded
 
 from jerkpost.planner.quadrature import gauss_legendre
 from .exact import control_points, gap_knots, inside_pieces
+
+# scipy.interpolate and scipy.linalg are imported where they are used: a program of straight
+# lines never fits, and importing them costs 0.2-0.3 s of every run's start-up (measured)
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 K = 3  # cubic
 #: First knot spacing, in tolerances of length.
@@ -112,6 +116,8 @@ class FitResult:
 
     @property
     def spline(self) -> BSpline:
+        from scipy.interpolate import BSpline
+
         return BSpline(self.t, self.c, K, extrapolate=False)
 
     @property
@@ -225,6 +231,8 @@ def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None
         idx, first = np.unique(idx[::-1], return_index=True)
         vals = vals[::-1][first]
     _hold(ab, rhs, idx, vals)
+    from scipy.linalg import solveh_banded
+
     return solveh_banded(ab, rhs, check_finite=False)
 
 
@@ -470,6 +478,8 @@ def fit_curve(
     span); spans where it does not are split like spans that miss the tolerance (a
     fit to data whose parameter is their arc length then follows that parameter too).
     """
+    from scipy.interpolate import BSpline
+
     if data.shape[0] < 2:
         raise ValueError("a curve fit needs at least 2 points")
     interior = initial_knots(length, bound, data.shape[0]) if uniform else np.zeros(0)

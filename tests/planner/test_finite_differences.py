@@ -1,6 +1,8 @@
 """The derivative estimator: exactness, the weighted-mean property, and the rounding
 noise bound it chooses its window from (planner/finite_differences.py)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -182,3 +184,24 @@ def test_vectorised_over_columns():
     assert est.shape == X.shape
     for k in range(3):
         np.testing.assert_array_equal(est[:, k], fd.estimate(X[:, k], T, 2, 10, ends="trim"))
+
+
+def test_coefficients_are_scipys_savitzky_golay():
+    """sg_coefficients computes eq. (1)'s weights itself (scipy.signal costs 0.5 s of
+    start-up); they are scipy.signal.savgol_coeffs's to rounding."""
+    from scipy.signal import savgol_coeffs
+
+    from jerkpost.planner.finite_differences import sg_coefficients
+
+    for d in (1, 2, 3):
+        for m in range(max(1, d - 1), 129):
+            if 2 * m + 1 <= d:
+                continue
+            want = savgol_coeffs(2 * m + 1, d, deriv=d, use="dot")
+            c = sg_coefficients(m, d)
+            np.testing.assert_allclose(c, want, rtol=0, atol=1e-10 * np.max(np.abs(want)))
+            # exact moments, to the rounding of each weight: sum_j c_j j^k = d! [k == d]
+            j = np.arange(-m, m + 1.0)
+            for k in range(d + 2):
+                scale = np.sum(np.abs(c) * np.abs(j) ** k)
+                assert abs(np.sum(c * j ** k) - math.factorial(d) * (k == d)) <= 1e-14 * scale, (m, d, k)
