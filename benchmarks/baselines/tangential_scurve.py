@@ -402,7 +402,7 @@ def plan_program(program, limits: AxisLimits, tolerance: float | None = None, pe
                  segments=None, split_blocks: bool = True) -> BaselineJob:
     """Plan a read Program (or reuse ``segments`` from ``toolpath.build_segments``)."""
     from jerkpost.postproc.geometry import toolpath
-    from jerkpost.postproc.output.timeline import build_timeline
+    from jerkpost.postproc.output.timeline import MoveItem, RestItem, build_timeline
 
     if segments is None:
         segments = tuple(toolpath.build_segments(program, toolpath.DEFAULT_TOLERANCE if tolerance is None else tolerance))
@@ -411,11 +411,11 @@ def plan_program(program, limits: AxisLimits, tolerance: float | None = None, pe
         if isinstance(seg, toolpath.Segment):
             plan = plan_segment(seg.path, limits, seg.block_u, seg.feed, split_blocks=split_blocks)
             plans.append(plan)
-            items.append(("move", plan, np.asarray(seg.block_u), [b.source.line for b in seg.blocks], seg.kind))
+            items.append(MoveItem(plan, np.asarray(seg.block_u), [b.source.line for b in seg.blocks], seg.kind))
         else:
             plans.append(None)
             line = seg.blocks[0].source.line if seg.blocks else 0
-            items.append(("rest", float(seg.dwell or 0.0), line, tuple(seg.blocks)))
+            items.append(RestItem(float(seg.dwell or 0.0), line, tuple(seg.blocks)))
     return BaselineJob(program, tuple(segments), tuple(plans), build_timeline(items), _Options(period, tolerance), limits)
 
 

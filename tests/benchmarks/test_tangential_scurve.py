@@ -61,3 +61,19 @@ def test_arc_length_inverse():
     assert arc.length == pytest.approx(exact, rel=1e-12)
     s = np.linspace(0.0, arc.length, 101)
     np.testing.assert_allclose(arc.s_at(arc.u_at(s)), s, atol=1e-10)
+
+
+def test_a_whole_program_is_laid_out_on_one_clock():
+    """plan_program builds the same timeline items as jerkpost's own jobs (it broke once
+    when the timeline's items became dataclasses)."""
+    from tangential_scurve import plan_program
+
+    from jerkpost.postproc.gcode.reader import read_program
+
+    prog = read_program("G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600\nG4 P0.5\nG1 Y10\nM2\n", "p.ngc")
+    lim = AxisLimits(jerk=[500.0] * 3, acceleration=[200.0] * 3, velocity=[50.0] * 3)
+    job = plan_program(prog, lim)
+    moves = [p for p in job.plans if p is not None]
+    assert len(moves) == 2 and job.timeline.duration == pytest.approx(sum(p.duration for p in moves) + 0.5)
+    end = job.timeline.sample(np.array([job.timeline.duration])).position[0]
+    np.testing.assert_allclose(end, [10.0, 10.0, 0.0], atol=1e-9)
