@@ -6,7 +6,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jerkpost.planner import AxisLimits, PathConstraints
 from jerkpost.planner.robust import dense_check, engine, interior_point, kernels, warm_start
 from jerkpost.planner.robust.grid import build_grid
 from jerkpost.planner.robust.phase_timing import PhaseTiming

@@ -50,7 +50,6 @@ def _chain(h, b0, b1, d0):
     concave take-off interval from b = 10 b0 + 1e-3); after it, if d1 >= 0, a concave
     landing interval, then the end piece."""
     d1 = 2.0 * (b1 - b0) / h - d0
-    us_b, us_d, hs = [], [], []
     if d0 > 0:
         us = 4.0 * b0 / (3.0 * d0)
         lens, bs, ds = [us, h], [0.0, b0, b1], [0.0, d0, d1]

@@ -9,7 +9,6 @@ of both engines).  A plan may not be faster than the reference beyond its error.
 
 from tests.helpers.repo import BENCHMARKS
 import sys
-from pathlib import Path
 
 import pytest
 

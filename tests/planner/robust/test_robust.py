@@ -8,7 +8,6 @@ from hypothesis import strategies as st
 from jerkpost.planner import AxisLimits, PathConstraints, PiecewisePolyPath
 from jerkpost.planner.robust.phase_timing import PhaseTiming
 from jerkpost.planner.robust.engine import plan_robust
-from jerkpost.planner.scurve import SCurve
 from jerkpost.planner.tolerances import LIMIT_RTOL
 
 from tests.helpers.plans import T_PAPER, assert_holds, circle_path, spline_path
