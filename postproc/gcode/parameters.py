@@ -119,15 +119,20 @@ class Parameters(Context):
         return len(self.frames) - 1
 
 
+def _machine_file(path, what: str) -> tuple[str, str]:
+    """(name, text) of a machine file; one that cannot be read is an InputError naming it."""
+    name = str(path)
+    try:
+        return name, Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise InputError(name, None, f"cannot read the {what}: {exc.strerror or exc}") from None
+
+
 def read_var_file(path) -> dict[int, float]:
     """A LinuxCNC ``.var`` file -> {number: value}; blank lines and lines starting with
     a non-digit are skipped, as LinuxCNC's reader does; a bad number line is an error
     naming the line."""
-    name = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise InputError(name, None, f"cannot read the parameter file: {exc.strerror or exc}") from None
+    name, text = _machine_file(path, "parameter file")
     out: dict[int, float] = {}
     for number, line in enumerate(text.splitlines(), start=1):
         parts = line.split()
@@ -148,11 +153,7 @@ def read_tool_table(path) -> dict[int, float]:
     """A LinuxCNC tool table (``.tbl``: ``T<n> P<pocket> [D..] [Z<length>] ... ;comment``
     a line) -> {tool number: Z length offset}, in the file's units; a bad line is an
     error naming it."""
-    name = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise InputError(name, None, f"cannot read the tool table: {exc.strerror or exc}") from None
+    name, text = _machine_file(path, "tool table")
     out: dict[int, float] = {}
     for number, line in enumerate(text.splitlines(), start=1):
         words = line.split(";", 1)[0].split()

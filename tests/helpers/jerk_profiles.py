@@ -59,3 +59,20 @@ def jerk_only_phases(distance, J):
     T/2, T/4 with T = (32 D / J)^(1/3) (docs/design/exact-engine.md)."""
     T = (32 * distance / J) ** (1 / 3)
     return [T / 4, T / 2, T / 4], [J, -J, J]
+
+
+# The straight test line of the verify and self-check tests: every axis moves, in
+# irrational-looking proportion, from an offset start, as a rest-to-rest S-curve.
+LINE_PERIOD = 1e-3
+LINE_DIRECTION = np.array([0.48, 0.6, 0.64])
+LINE_START = np.array([12.3456789, -7.654321, 3.1415926])
+LINE_J, LINE_A, LINE_V, LINE_D = 500.0, 150.0, 100.0, 150.0
+
+
+def line_scurve_samples(extra=0.3):
+    """(t, positions (n, 3), phase durations) of the test line's S-curve sampled every
+    LINE_PERIOD, with ``extra`` s at rest after it."""
+    dur, jerks = scurve_phases(LINE_D, LINE_V, LINE_A, LINE_J)
+    t = np.arange(0.0, sum(dur) + extra, LINE_PERIOD)
+    s, *_ = piecewise_jerk(dur, jerks, t)
+    return t, LINE_START + np.outer(s, LINE_DIRECTION), dur

@@ -12,20 +12,19 @@ from jerkpost.postproc.verify.check import ORDER, Stream, verify_stream
 from jerkpost.postproc.verify.self_check import (
     SELF_CHECK_ALLOWANCE, ClockCheck, SelfCheckFailure, check_plan, gate, position_extent,
 )
-from tests.helpers.jerk_profiles import piecewise_jerk, scurve_phases
+from tests.helpers.jerk_profiles import (
+    LINE_A, LINE_DIRECTION, LINE_J, LINE_PERIOD, LINE_START, LINE_V, line_scurve_samples,
+)
 from tests.helpers.synthetic_job import _U, line_job
 
-T = 1e-3
-DIRECTION = np.array([0.48, 0.6, 0.64])
-START = np.array([12.3456789, -7.654321, 3.1415926])
-J, A, V, D = 500.0, 150.0, 100.0, 150.0
+T = LINE_PERIOD
+DIRECTION, START = LINE_DIRECTION, LINE_START
+J, A, V = LINE_J, LINE_A, LINE_V
 
 
 def _scurve(extra=0.3):
-    dur, jerks = scurve_phases(D, V, A, J)
-    t = np.arange(0.0, sum(dur) + extra, T)
-    s, *_ = piecewise_jerk(dur, jerks, t)
-    return t, START + np.outer(s, DIRECTION)
+    t, pos, _ = line_scurve_samples(extra)
+    return t, pos
 
 
 def _limits(scale=1.0):

@@ -11,20 +11,14 @@ from jerkpost.planner.limits import AxisLimits
 from jerkpost.postproc.gcode.program import Line, Modal, Motion, Program, Source
 from jerkpost.postproc.cli import verify_command
 from jerkpost.postproc.verify.check import DEFAULT_ALLOWANCE, read_stream, verify_stream
-from tests.helpers.jerk_profiles import piecewise_jerk, scurve_phases
+from tests.helpers.jerk_profiles import (
+    LINE_A, LINE_D, LINE_DIRECTION, LINE_J, LINE_PERIOD, LINE_START, LINE_V, line_scurve_samples,
+)
 
-T = 1e-3
-# unit direction of the test line: every axis moves, in irrational-looking proportion
-DIRECTION = np.array([0.48, 0.6, 0.64])
-START = np.array([12.3456789, -7.654321, 3.1415926])
-J, A, V, D = 500.0, 150.0, 100.0, 150.0
-
-
-def _scurve_samples(extra=0.3):
-    dur, jerks = scurve_phases(D, V, A, J)
-    t = np.arange(0.0, sum(dur) + extra, T)
-    s, v, a, j = piecewise_jerk(dur, jerks, t)
-    return t, START + np.outer(s, DIRECTION), dur
+T = LINE_PERIOD
+DIRECTION, START = LINE_DIRECTION, LINE_START
+J, A, V, D = LINE_J, LINE_A, LINE_V, LINE_D
+_scurve_samples = line_scurve_samples
 
 
 def _write_csv(path, t, pos, fmt, header="t,x,y,z", extra_cols=None):
