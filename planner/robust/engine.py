@@ -49,12 +49,16 @@ MIN_SPLIT_SPAN = 1e-9
 START_FRACTION = 0.02
 #: re-solves with locally tightened limits before the uniform fallback
 MAX_TIGHTEN = 4
-#: a dense check whose worst ratio is at most 1 + RESOLVE_FROM is answered by the
-#: uniform scaling alone (it costs at most 2/3 of this in T, for jerk); above it the
-#: offending intervals are tightened and the problem solved again.  Measured on
-#: benchmarks/bench_robust.py's 12,000-span case after the first solve: 2 of 24,313
-#: intervals at 1 + 1e-4 (jerk) and 13 at 1 + 1e-6 (feed)
-RESOLVE_FROM = 2e-4
+#: a dense check whose excess the uniform scaling (:func:`.dense_check.scaled_to_limits`)
+#: removes for at most this relative cost in T (b x lam: T x lam^(-1/2)) is answered
+#: by the scaling alone; above it the offending intervals are tightened and the
+#: problem solved again.  Measured on benchmarks/bench_robust.py's 12,000-span jerk
+#: case: the first check's worst ratio 1.000326 (jerk: the scaling costs 1.1e-4 of
+#: T); the re-solve after tightening its 307 intervals took 47 of the 103 Newton
+#: steps and gave T 3.4e-4 lower (it also carried the rest of the path on).  The
+#: rule before, a ratio of 1 + 2e-4 for every kind (at most 1.3e-4 of T for jerk,
+#: 2e-4 for velocity and feed), re-solved there
+RESOLVE_COST = 3e-4
 #: refinement rounds at most (:mod:`.refinement`), each solved again from the last
 REFINE_ROUNDS = 4
 #: the refined grid holds at most max(BUDGET_FLOOR, BUDGET_GROWTH x the first
@@ -163,6 +167,14 @@ def mandatory_nodes(path, constraints) -> np.ndarray:
     parts[np.diff(knots) < MIN_SPLIT_SPAN] = 1
     extra = even_points(knots[:-1], knots[1:], parts)
     return np.unique(np.concatenate([knots, constraints.feed_changes, extra]))
+
+
+def scaling_cost(ratio: np.ndarray, exponent: np.ndarray) -> float:
+    """Relative rise of T if b is scaled uniformly until every ratio is at most 1:
+    lam = min ratio^(-exponent) (:func:`.dense_check.scaled_to_limits`), T x
+    lam^(-1/2)."""
+    lam = float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0)))
+    return lam ** -0.5 - 1.0 if lam > 0 else np.inf
 
 
 def _split(grid, factor, mask):
@@ -286,7 +298,7 @@ def _plan_curve(path, limits, constraints):
         measured = measure(path, timing, limits, constraints, checked)
         checked = (timing,) + measured
         bad = measured[0] > 1.0
-        if not np.any(measured[0] > 1.0 + RESOLVE_FROM):
+        if scaling_cost(*measured) <= RESOLVE_COST:
             break
         measured = None
         # an offending interval's neighbours are tightened with it (they crossed next:

@@ -84,6 +84,8 @@ _F_WORD = re.compile(r"[Ff]\s*([-+]?(?:\d+\.?\d*|\.\d+))")
 
 def find_feed_words(text: str):
     """Matches of F words outside comments, in order."""
+    if "F" not in text and "f" not in text:
+        return []
     out = []
     for a, b in code_spans(text):
         for m in _F_WORD.finditer(text, a, b):
@@ -109,46 +111,43 @@ def set_feed(text: str, feed: str) -> str:
     return f"{code} F{feed}{sep}{rest}" if code else f"F{feed}{sep}{rest}"
 
 
-def _block_texts(block) -> list[str]:
-    texts = [block.source.text]
-    if isinstance(block, Motion):
-        texts.extend(s.text for s in block.extra_lines)
-    return texts
-
-
 def _units_scale(block) -> float:
     return LENGTH_SCALE[block.modal.units]
 
 
-def _block_length(job, block) -> float:
-    """Programmed length of a block in mm (``block_sampling.block_length``)."""
-    from ..geometry.sampling import block_length
+def planned_feeds(job) -> dict:
+    """The F each timed feed move gets (id(block) -> value in the program's units per
+    minute, or 1/min under G93): its programmed length L over the time dt the plan
+    spends on it, F = 60 L / dt (G93: F = 60 / dt).  Moves without a planned time or
+    without length get none.  All blocks at once (lengths as in
+    :func:`jerkpost.postproc.geometry.sampling.run_geometry`)."""
+    from ..geometry.sampling import run_geometry
 
-    return float(block_length(block))
-
-
-def _feed_value(job, block, t0: float, t1: float) -> float | None:
-    dt = t1 - t0
-    if not dt > 0:
-        return None
-    if block.modal.feed_mode == "inverse_time":
-        return 60.0 / dt
-    length = _block_length(job, block)
-    if not (length > 0):
-        return None
-    return length / _units_scale(block) / dt * 60.0
+    blocks = [b for b in job.program.blocks
+              if isinstance(b, Motion) and b.kind != "rapid" and job.block_timing(b) is not None]
+    if not blocks:
+        return {}
+    times = np.array([job.block_timing(b) for b in blocks], dtype=float).reshape(-1, 2)
+    dt = times[:, 1] - times[:, 0]
+    inverse = np.fromiter((b.modal.feed_mode == "inverse_time" for b in blocks), bool, count=len(blocks))
+    scale = np.fromiter((LENGTH_SCALE[b.modal.units] for b in blocks), float, count=len(blocks))
+    length = run_geometry(blocks).lengths
+    ok = (dt > 0) & (inverse | (length > 0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        feed = np.where(inverse, 60.0 / dt, length / scale / dt * 60.0)
+    return {id(b): float(f) for b, f, good in zip(blocks, feed, ok) if good}
 
 
 class _FeedState:
     """The F in force in the output, as printed text (or None before any)."""
 
     def __init__(self):
-        self.value: float | None = None
+        self.text: str | None = None
 
     def observe(self, text: str):
         words = find_feed_words(text)
         if words:
-            self.value = float(words[-1].group(1))
+            self.text = format_feed(float(words[-1].group(1)))
 
 
 def _line_groups(blocks):
@@ -167,15 +166,10 @@ def _line_groups(blocks):
     return groups
 
 
-def _new_feed_text(job, block, text: str, feed: "_FeedState") -> str:
-    """``text`` with the F the plan gives ``block`` (unchanged when the F in force
-    already is that value)."""
-    if not isinstance(block, Motion) or block.kind == "rapid":
-        return text
-    timing = job.block_timing(block)
-    if timing is None:
-        return text
-    f = _feed_value(job, block, *timing)
+def _new_feed_text(block, text: str, feeds: dict, feed: "_FeedState") -> str:
+    """``text`` with the F the plan gives ``block`` (``feeds``: :func:`planned_feeds`),
+    unchanged when the F in force already is that value."""
+    f = feeds.get(id(block))
     if f is None:
         return text
     f_text = format_feed(f)
@@ -183,20 +177,20 @@ def _new_feed_text(job, block, text: str, feed: "_FeedState") -> str:
     if own:
         change = format_feed(float(own[-1].group(1))) != f_text
     else:
-        inherited = feed.value is not None and format_feed(feed.value) == f_text
-        change = block.modal.feed_mode == "inverse_time" or not inherited
+        change = block.modal.feed_mode == "inverse_time" or feed.text != f_text
     return set_feed(text, f_text) if change else text
 
 
 def write_blocks(job, out: TextIO) -> None:
     """Mode ``blocks``: see the module docstring."""
     feed = _FeedState()
+    feeds = planned_feeds(job)
     blocks = job.program.blocks
     for i, j in _line_groups(blocks):
         text = blocks[i].source.text
         extra = []
         for b in blocks[i:j]:
-            text = _new_feed_text(job, b, text, feed)
+            text = _new_feed_text(b, text, feeds, feed)
             if isinstance(b, Motion):
                 extra.extend(s.text for s in b.extra_lines)
         feed.observe(text)

@@ -261,3 +261,15 @@ def test_long_slow_segment_keeps_b_positive_between_the_points():
     assert_holds(plan, limits, pc)
     # the programmed feed bounds the time from below (708 mm at 1.758 mm/s)
     assert plan.duration >= path.length() / float(np.max(data["feed"]))
+
+
+def test_scaling_cost_is_the_time_the_uniform_scaling_adds():
+    from jerkpost.planner.robust.engine import scaling_cost
+
+    # nothing over: no cost; jerk 1.001 (exponent 2/3): b x 1.001^(-2/3), T x 1.001^(1/3)
+    assert scaling_cost(np.array([0.5, 1.0]), np.array([1.0, 1.0])) == 0.0
+    r, e = np.array([0.9, 1.001, 1.0005]), np.array([2 / 3, 2 / 3, 2.0])
+    expected = max(1.001 ** (1 / 3), 1.0005 ** 1.0) - 1.0
+    assert scaling_cost(r, e) == pytest.approx(expected, rel=1e-9)
+    # a node mismatch (ratio inf) is never answered by scaling
+    assert scaling_cost(np.array([np.inf]), np.array([1.0])) == np.inf
