@@ -147,6 +147,21 @@ def _read_text(path: str) -> str:
 POOL_MIN_PIECES = 64
 #: ``retime(jobs=None)`` plans with this many worker processes (docs/results/planner.md)
 DEFAULT_JOBS = 1
+#: the command line's default --jobs: this many processes at most, never more than the
+#: CPUs this process may run on (:func:`auto_jobs`).  Measured on 2 cores
+#: (docs/results/planner.md): the fitting and the planning overlap, the 100,000-block
+#: program 8.5 -> 7.3 s, blur_torus 51 -> 36 s; programs without a segment of
+#: POOL_MIN_PIECES knot spans start no worker and run as with 1
+AUTO_JOBS = 2
+
+
+def auto_jobs() -> int:
+    """min(AUTO_JOBS, the CPUs available to this process)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(AUTO_JOBS, cpus))
 
 
 @dataclass(frozen=True)
@@ -184,42 +199,97 @@ def _plan_one(task: PlanTask) -> PlanOutcome:
 
 
 # --- worker processes: a pool that stops at once on an interruption, a dead worker named --
-def _plan_segments(tasks: list[PlanTask], jobs: int, progress) -> list[PlanOutcome]:
-    """The outcomes of :func:`_plan_one` for ``tasks``, in order, up to the first
-    failure.  With ``jobs`` > 1 the segments of at least POOL_MIN_PIECES knot spans go to
-    a pool of worker processes, largest first, while this process plans the small ones;
-    ``progress(done, total)`` is called after each segment, in order.  A worker that
-    died gives the outcome "worker" for the segment it was planning; an interruption
-    stops the workers at once."""
-    from .workers import new_pool, stop_pool, submit
+class _Planning:
+    """Plans the segments as they are fitted.  With ``jobs`` > 1, ``jobs`` - 1 worker
+    processes plan while this process reads and fits: each segment of at least
+    POOL_MIN_PIECES knot spans goes to the pool the moment it is fitted (the pool
+    starts with the first one); the others are planned here by :meth:`outcomes`,
+    which also takes back the pool's queued segments while it waits, so that
+    ``jobs`` processes plan at once to the end.  Use as a context manager: leaving it
+    stops the workers, at once if it is left by an exception (an interruption, bad
+    input) or after a failure."""
 
-    heavy = [k for k, t in enumerate(tasks) if t.path.n_pieces >= POOL_MIN_PIECES]
-    pool = None
-    futures = {}
-    out = []
-    finished = False
-    try:
-        if jobs > 1 and len(heavy) > 1:
-            pool = new_pool(min(jobs, len(heavy)))
-            for k in sorted(heavy, key=lambda k: -tasks[k].path.n_pieces):
-                futures[k] = submit(pool, _plan_one, tasks[k])
-        for k, task in enumerate(tasks):
-            out.append(_pooled_outcome(futures[k]) if k in futures else _plan_one(task))
+    def __init__(self, jobs: int):
+        self.jobs = jobs
+        self.tasks: list[PlanTask] = []
+        self.futures: dict = {}
+        self.pool = None
+        self.clean = False
+        #: a worker died: fitting the rest is of no use
+        self.broken = False
+
+    def add(self, task: PlanTask) -> None:
+        from .workers import BrokenProcessPool, new_pool, submit
+
+        k = len(self.tasks)
+        self.tasks.append(task)
+        if self.jobs > 1 and task.path.n_pieces >= POOL_MIN_PIECES:
+            if self.pool is None:
+                self.pool = new_pool(self.jobs - 1)
+            try:
+                self.futures[k] = submit(self.pool, _plan_one, task)
+            except BrokenProcessPool:  # a worker died: the earliest segment it held says so
+                self.futures[k] = None
+                self.broken = True
+
+    def _take_back(self, after: int, done: dict):
+        """A task after index ``after`` that this process can plan now: not planned
+        here yet and either never sent to the pool (the first such) or still queued
+        there (the last such, whose future is cancelled); None if there is none."""
+        for j in range(after + 1, len(self.tasks)):
+            if j not in done and j not in self.futures:
+                return j
+        for j in range(len(self.tasks) - 1, after, -1):
+            f = self.futures.get(j)
+            if j not in done and f is not None and f.cancel():
+                return j
+        return None
+
+    def outcomes(self, progress) -> list[PlanOutcome]:
+        """The outcomes of :func:`_plan_one` for the tasks, in order, up to the first
+        failure; ``progress(done, total)`` after each segment, in order.  A worker that
+        died gives the outcome "worker" for the segment it was planning."""
+        out = []
+        done: dict[int, PlanOutcome] = {}  # planned here ahead of their turn
+        for k, task in enumerate(self.tasks):
+            future = self.futures.get(k)
+            if k in done:
+                out.append(done.pop(k))
+            elif future is None and k not in self.futures:
+                out.append(_plan_one(task))
+            else:
+                while future is not None and not future.done():
+                    j = self._take_back(k, done)
+                    if j is None:
+                        break
+                    done[j] = _plan_one(self.tasks[j])
+                out.append(_pooled_outcome(future))
             if out[-1].failure is not None:
-                break
+                return out
             if progress is not None:
-                progress(k + 1, len(tasks))
-        finished = True
+                progress(k + 1, len(self.tasks))
+        self.clean = True
         return out
-    finally:
-        if pool is not None:
-            stop_pool(pool, now=not finished or bool(out) and out[-1].failure is not None)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        from .workers import stop_pool
+
+        if self.pool is not None:
+            stop_pool(self.pool, now=not self.clean)
+        return False
 
 
 def _pooled_outcome(future) -> PlanOutcome:
+    """The outcome of a worker's task; "worker" if the worker died (``future`` None: the
+    pool was already broken when the task came)."""
     from .workers import BrokenProcessPool
 
     try:
+        if future is None:
+            raise BrokenProcessPool
         return future.result()
     except BrokenProcessPool:
         return PlanOutcome(failure="worker", message="the worker process planning it died "
@@ -238,31 +308,24 @@ def _check_arguments(planner, period, tolerance, jobs) -> None:
         raise ValueError(f"jobs = {jobs!r} must be an integer >= 1")
 
 
-def _segment_tasks(segments, limits: AxisLimits, options: Options) -> list[PlanTask]:
-    """A :class:`PlanTask` per segment (pauses have none); a moving axis without a jerk
-    limit is bad input, named at the segment's first line."""
-    from .geometry.toolpath import Segment
-
-    tasks = []
-    for seg in segments:
-        if not isinstance(seg, Segment):
-            continue
-        first = seg.blocks[0].source
-        moving = seg.path.moving_axes()
-        for k in range(3):
-            if moving[k] and not np.isfinite(limits.jerk[k]):
-                raise InputError(first.file, first.line,
-                                 f"this move drives axis {AXES[k]} but no jerk limit is given for it "
-                                 f"(--j{AXES[k].lower()} or a --machine profile)")
-        if seg.kind == "rapid":
-            constraints = PathConstraints()
-        else:
-            chord = options.chord_error
-            constraints = seg.constraints(chord, options.period if chord is not None else None)
-        constraints = _capped(constraints, options.path_speed)
-        seg_limits = limits.within_path_caps(moving, options.path_acceleration, options.path_jerk)
-        tasks.append(PlanTask(seg.path, seg_limits, constraints, options.planner))
-    return tasks
+def _segment_task(seg, limits: AxisLimits, options: Options) -> PlanTask:
+    """The :class:`PlanTask` of a segment; a moving axis without a jerk limit is bad
+    input, named at the segment's first line."""
+    first = seg.blocks[0].source
+    moving = seg.path.moving_axes()
+    for k in range(3):
+        if moving[k] and not np.isfinite(limits.jerk[k]):
+            raise InputError(first.file, first.line,
+                             f"this move drives axis {AXES[k]} but no jerk limit is given for it "
+                             f"(--j{AXES[k].lower()} or a --machine profile)")
+    if seg.kind == "rapid":
+        constraints = PathConstraints()
+    else:
+        chord = options.chord_error
+        constraints = seg.constraints(chord, options.period if chord is not None else None)
+    constraints = _capped(constraints, options.path_speed)
+    seg_limits = limits.within_path_caps(moving, options.path_acceleration, options.path_jerk)
+    return PlanTask(seg.path, seg_limits, constraints, options.planner)
 
 
 # --- path speed cap (LinuxCNC [TRAJ] MAX_LINEAR_VELOCITY) ---------------------------
@@ -418,10 +481,18 @@ def retime(
     _capped(PathConstraints(), path_speed)  # checks path_speed
     limits.within_path_caps((True,) * 3, path_acceleration, path_jerk)  # checks the caps
     prog = read_program_input(program, name, reader_options)
-    segments = tuple(toolpath.build_segments(prog, tolerance))
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       path_speed=path_speed, path_acceleration=path_acceleration, path_jerk=path_jerk)
-    outcomes = iter(_plan_segments(_segment_tasks(segments, limits, options), jobs, progress))
+    segments = []
+    with _Planning(jobs) as planning:
+        for seg in toolpath.iter_segments(prog, tolerance):
+            segments.append(seg)
+            if isinstance(seg, toolpath.Segment):
+                planning.add(_segment_task(seg, limits, options))
+                if planning.broken:
+                    break
+        outcomes = iter(planning.outcomes(progress))
+    segments = tuple(segments)
     clock = _Clock(prog)
     plans = []
     for seg in segments:

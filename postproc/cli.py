@@ -360,8 +360,9 @@ def _limit_opts(f):
 @click.argument("inputs", nargs=-1, metavar="IN...")
 @click.option("-o", "--output", "output", metavar="OUT", help="output file ('-' = stdout)")
 @click.option("--out-dir", metavar="DIR", help="batch: write each input's outputs into DIR")
-@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
-              help="worker processes: one input's segments are planned in parallel; with several inputs, one file per worker")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="processes at work: one input's segments are planned in parallel with its fitting; with several "
+                   "inputs, one file per process  [default: 2, or 1 on a single CPU]")
 @_limit_opts
 @click.option("--machine", metavar="PROFILE", help="machine profile: TOML file, a bundled name, or a LinuxCNC machine INI file")
 @click.option("--tolerance", type=float, callback=_positive, help="path tolerance of the fitted curves (mm)")
@@ -397,6 +398,7 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
 
     if not inputs:
         raise click.UsageError("no input file given (IN, or - for stdin)")
+    jobs = _jobs(jobs)
     try:
         cols = parse_columns(columns)
     except ValueError as e:
@@ -599,7 +601,8 @@ class _FilterCommand(click.Command):
               help="G-code output mode")
 @click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
 @click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
-@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="worker processes")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="processes that plan at once  [default: 2, or 1 on a single CPU]")
 def filter_command(program, machine, tolerance, period, mode, planner, chord_error, jobs, **limit_values):
     """Re-time FILE for LinuxCNC: G-code on stdout, FILTER_PROGRESS=N on stderr.
 
@@ -617,9 +620,16 @@ def filter_command(program, machine, tolerance, period, mode, planner, chord_err
 
     settings = RunSettings(
         overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
-        chord_error=chord_error, fmt="gcode", mode=mode, columns=(), quiet=True, progress=False, jobs=jobs,
+        chord_error=chord_error, fmt="gcode", mode=mode, columns=(), quiet=True, progress=False, jobs=_jobs(jobs),
     )
     sys.exit(run_filter(program, settings))
+
+
+def _jobs(jobs: int | None) -> int:
+    """--jobs, or its default (:func:`jerkpost.postproc.api.auto_jobs`)."""
+    from .api import auto_jobs
+
+    return auto_jobs() if jobs is None else jobs
 # --- end filter ------------------------------------------------------------------------
 
 

@@ -133,6 +133,13 @@ class Pause:
 # ----------------------------------------------------------------------------------
 def build_segments(program: Program, tolerance: float | None = None) -> tuple[Segment | Pause, ...]:
     """Split ``program`` at every stop and fit each feed stretch (module docstring)."""
+    return tuple(iter_segments(program, tolerance))
+
+
+def iter_segments(program: Program, tolerance: float | None = None):
+    """The items of :func:`build_segments`, each given out as soon as it is final (a
+    Pause waits for the next item: consecutive stops merge into one), so that a caller
+    can plan a segment while the next ones are fitted."""
     if tolerance is not None and not (np.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
     items: list[Segment | Pause] = []
@@ -143,7 +150,7 @@ def build_segments(program: Program, tolerance: float | None = None) -> tuple[Se
             items.extend(_feed_segments(tuple(run), tolerance))
             run.clear()
 
-    for b in program.blocks:
+    def take(b):
         if isinstance(b, Verbatim):
             if b.needs_rest:
                 flush()
@@ -153,20 +160,27 @@ def build_segments(program: Program, tolerance: float | None = None) -> tuple[Se
                     items.append(Pause(last.blocks + (b,), last.dwell + dwell))
                 else:
                     items.append(Pause((b,), dwell))
-            continue
+            return
         if b.kind == "rapid":
             flush()
             seg = _rapid_segment(b, tolerance)
             if seg is not None:
                 items.append(seg)
-            continue
+            return
         if run and run[-1].modal.feed_mode != b.modal.feed_mode:
             flush()
         run.append(b)
         if b.modal.path_mode == "exact_stop":
             flush()
+
+    for b in program.blocks:
+        take(b)
+        ready = len(items) - int(bool(items) and isinstance(items[-1], Pause))
+        if ready:
+            yield from items[:ready]
+            del items[:ready]
     flush()
-    return tuple(items)
+    yield from items
 
 
 def _block_tolerance(m: Motion, override: float | None) -> float:
