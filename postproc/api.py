@@ -217,6 +217,9 @@ class _Planning:
         self.clean = False
         #: a worker died: fitting the rest is of no use
         self.broken = False
+        # where the scans of :meth:`_take_back` resume
+        self._light = 0
+        self._queued = None
 
     def add(self, task: PlanTask) -> None:
         from .workers import BrokenProcessPool, new_pool, submit
@@ -235,11 +238,20 @@ class _Planning:
     def _take_back(self, after: int, done: dict):
         """A task after index ``after`` that this process can plan now: not planned
         here yet and either never sent to the pool (the first such) or still queued
-        there (the last such, whose future is cancelled); None if there is none."""
-        for j in range(after + 1, len(self.tasks)):
+        there (the last such, whose future is cancelled); None if there is none.  Both
+        scans resume where they stopped (a future that could not be cancelled never
+        can be), so the calls of a whole run cost O(tasks)."""
+        self._light = max(self._light, after + 1)
+        while self._light < len(self.tasks):
+            j = self._light
+            self._light += 1
             if j not in done and j not in self.futures:
                 return j
-        for j in range(len(self.tasks) - 1, after, -1):
+        if self._queued is None:
+            self._queued = len(self.tasks) - 1
+        while self._queued > after:
+            j = self._queued
+            self._queued -= 1
             f = self.futures.get(j)
             if j not in done and f is not None and f.cancel():
                 return j

@@ -87,6 +87,12 @@ NEWTON_STEPS = 3
 MAX_SPLIT = 8
 #: Refinement rounds at most (each splits the failing spans).
 MAX_ROUNDS = 40
+#: Rounds that split spans for the speed band at most (``fit_curve``'s ``speed_band``).
+#: Measured over the corpus (benchmarks/corpus_run.py's programs and blur_torus): of
+#: 1,350 fits that met the band, 1,349 did within 10 such rounds (one, in
+#: test_12mmflat.ngc, after 27); 58 fits never met it and ran 13-16 rounds before no
+#: span could be split, on blur_torus re-fitting 35,000 points each round
+MAX_SPEED_ROUNDS = 10
 #: Knot spans shorter than this (in tolerances of length) are not bisected further:
 #: a deviation that persists at that scale is in the data, not in the fit.
 MIN_SPAN = 0.25
@@ -491,6 +497,7 @@ def fit_curve(
         interior = gap_knots(pieces, list(joined if joined is not None else [False] * (len(pieces) - 1)),
                              interior, min_gap)
     rounds = 0
+    speed_rounds = 0
     dev = None
     while True:
         rounds += 1
@@ -510,10 +517,12 @@ def fit_curve(
             bad_u = dev.bad_u
             if bad_u.size == 0 and speed_band is not None:
                 bad_u = _uneven(spl, t, length, speed_band)
+                speed_rounds += int(bad_u.size > 0)
             if bad_u.size == 0:
                 return FitResult(t, c, dev.to_program, dev.from_program, rounds, True, data_u)
             ratio = np.full(bad_u.size, 2.0)
-        new = _refine(t, bad_u, ratio, min_gap, fine) if rounds < MAX_ROUNDS else None
+        more = rounds < MAX_ROUNDS and speed_rounds < MAX_SPEED_ROUNDS
+        new = _refine(t, bad_u, ratio, min_gap, fine) if more else None
         if new is not None and pieces:
             new = new[~inside_pieces(new, pieces)]
             if new.size == interior.size:  # only exact spans missed: nothing left to split

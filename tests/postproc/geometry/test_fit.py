@@ -273,3 +273,16 @@ def test_fit_reports_its_deviation_and_converges_on_a_straight_polyline():
 def test_zero_length_between_segments_in_a_fit_run():
     seg = build_segments(program(line([0, 0, 0], [1, 0, 0]), line([1, 0, 0], [1, 0, 0]), line([1, 0, 0], [2, 0.1, 0])))
     assert len(seg) == 1
+
+
+def test_speed_band_rounds_are_bounded(monkeypatch):
+    """A fit whose speed never meets the band stops after MAX_SPEED_ROUNDS rounds that
+    split for it (not after MAX_ROUNDS), within the tolerance but not converged."""
+    p = np.c_[np.linspace(0, 10, 201), np.sin(np.linspace(0, 3, 201)), np.zeros(201)]
+    u, length = chord_parameters(p)
+    monkeypatch.setattr(curve_fit, "_uneven", lambda spl, t, length, band: np.array([0.5]))
+    res = fit_curve(p, u, np.full(p.shape[0], 0.01), p, u, 0.01, 0.01, length, speed_band=(0.6, 1.7))
+    assert not res.converged and max(res.to_program, res.from_program) <= 0.01
+    tolerance_rounds = fit_curve(p, u, np.full(p.shape[0], 0.01), p, u, 0.01, 0.01, length).rounds
+    # the round that meets the tolerance is the first that splits for the band
+    assert res.rounds == tolerance_rounds - 1 + curve_fit.MAX_SPEED_ROUNDS < curve_fit.MAX_ROUNDS
