@@ -137,50 +137,49 @@ def build_segments(program: Program, tolerance: float | None = None) -> tuple[Se
 
 
 def iter_segments(program: Program, tolerance: float | None = None):
-    """The items of :func:`build_segments`, each given out as soon as it is final (a
-    Pause waits for the next item: consecutive stops merge into one), so that a caller
-    can plan a segment while the next ones are fitted."""
+    """The items of :func:`build_segments`, each given out as soon as it is final: a
+    segment when it is fitted, a Pause when the next item comes (consecutive stops
+    merge into one), so that a caller can plan a segment while the next ones are
+    fitted."""
     if tolerance is not None and not (np.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
-    items: list[Segment | Pause] = []
     run: list[Motion] = []
+    pause: Pause | None = None  # not given out yet: the next stop may join it
 
-    def flush():
+    def fitted():
         if run:
-            items.extend(_feed_segments(tuple(run), tolerance))
+            blocks = tuple(run)
             run.clear()
+            yield from _feed_segments(blocks, tolerance)
 
-    def take(b):
-        if isinstance(b, Verbatim):
-            if b.needs_rest:
-                flush()
-                dwell = float(b.dwell or 0.0) if b.kind == "dwell" else 0.0
-                if items and isinstance(items[-1], Pause):
-                    last = items.pop()
-                    items.append(Pause(last.blocks + (b,), last.dwell + dwell))
-                else:
-                    items.append(Pause((b,), dwell))
-            return
-        if b.kind == "rapid":
-            flush()
-            seg = _rapid_segment(b, tolerance)
-            if seg is not None:
-                items.append(seg)
-            return
-        if run and run[-1].modal.feed_mode != b.modal.feed_mode:
-            flush()
-        run.append(b)
-        if b.modal.path_mode == "exact_stop":
-            flush()
+    def given(segments):
+        nonlocal pause
+        for seg in segments:
+            if pause is not None:
+                yield pause
+                pause = None
+            yield seg
 
     for b in program.blocks:
-        take(b)
-        ready = len(items) - int(bool(items) and isinstance(items[-1], Pause))
-        if ready:
-            yield from items[:ready]
-            del items[:ready]
-    flush()
-    yield from items
+        if isinstance(b, Verbatim):
+            if b.needs_rest:
+                yield from given(fitted())
+                dwell = float(b.dwell or 0.0) if b.kind == "dwell" else 0.0
+                pause = Pause((b,), dwell) if pause is None else Pause(pause.blocks + (b,), pause.dwell + dwell)
+            continue
+        if b.kind == "rapid":
+            yield from given(fitted())
+            seg = _rapid_segment(b, tolerance)
+            yield from given(() if seg is None else (seg,))
+            continue
+        if run and run[-1].modal.feed_mode != b.modal.feed_mode:
+            yield from given(fitted())
+        run.append(b)
+        if b.modal.path_mode == "exact_stop":
+            yield from given(fitted())
+    yield from given(fitted())
+    if pause is not None:
+        yield pause
 
 
 def _block_tolerance(m: Motion, override: float | None) -> float:
@@ -237,15 +236,15 @@ def _feeds(blocks, lengths) -> np.ndarray:
     return f
 
 
-def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
+def _feed_segments(blocks: tuple[Motion, ...], override):
     """Split a run of feed moves at sharp (or, under exact path, any) corners and fit
-    each piece."""
+    each piece; the segments are given out as they are fitted."""
     n = len(blocks)
     geo = run_geometry(blocks)
     lengths, t0, t1 = geo.lengths, geo.t0, geo.t1
     live = np.nonzero(lengths > ZERO_LENGTH)[0]
     if live.size == 0:
-        return []
+        return
     prev, nxt = live[:-1], live[1:]
     theta = corners.turn_angles(t1[prev], t0[nxt]) if prev.size else np.zeros(0)
     mode = np.fromiter((m.modal.path_mode == "exact_path" for m in blocks), bool, count=n)
@@ -255,13 +254,11 @@ def _feed_segments(blocks: tuple[Motion, ...], override) -> list[Segment]:
     limit = np.where(geo.is_line[prev] & geo.is_line[nxt], limit, np.minimum(limit, corners.CURVED_STOP_ANGLE))
     split = (theta > limit) | (exact & (theta > corners.TANGENT_ANGLE))
     starts = np.concatenate([[0], nxt[split], [n]])
-    out = []
     for a, b in zip(starts[:-1], starts[1:]):
         if not np.any(lengths[a:b] > ZERO_LENGTH):
             continue
         sel = (prev >= a) & (nxt < b)
-        out.extend(_fit_or_split(blocks, geo, a, b, prev[sel], nxt[sel], theta[sel], exact[sel], override))
-    return out
+        yield from _fit_or_split(blocks, geo, a, b, prev[sel], nxt[sel], theta[sel], exact[sel], override)
 
 
 #: a fitted curve's path speed |r'(u)| stays within these multiples of its mean (its
