@@ -30,9 +30,13 @@ def wavy_passes(passes: int = 10, blocks: int = 70, seed: int = 1) -> str:
     return "\n".join(out) + "\n"
 
 
-def long_dwell(seconds: float = 700.0) -> str:
+def long_dwell(seconds: float = 3000.0) -> str:
     """A short move then a long dwell: planned in a moment, but its stream has
-    1000 x ``seconds`` samples (a CSV of ~15 bytes per row: seconds of writing)."""
+    1000 x ``seconds`` samples (a CSV of ~15 bytes per row).  The tests that stop a
+    run while it writes need the writing to last: with 700 s of dwell (written in
+    about 0.6 s, 2026-12-21) the SIGINT test's run did not end with status 130 in two
+    of three full runs under load, most likely because the signal came after the
+    writing; 3,000 s takes about 2.5 s."""
     return f"G21 G90\nG0 X0 Y0\nG1 X10 Y5 F6000\nG4 P{seconds:g}\nG1 X0 Y0\nM2\n"
 
 
