@@ -30,23 +30,34 @@ def wavy_passes(passes: int = 10, blocks: int = 70, seed: int = 1) -> str:
     return "\n".join(out) + "\n"
 
 
-def long_dwell(seconds: float = 3000.0) -> str:
+def long_dwell(seconds: float = 700.0) -> str:
     """A short move then a long dwell: planned in a moment, but its stream has
-    1000 x ``seconds`` samples (a CSV of ~15 bytes per row).  The tests that stop a
-    run while it writes need the writing to last: with 700 s of dwell (written in
-    about 0.6 s, 2026-12-21) the SIGINT test's run did not end with status 130 in two
-    of three full runs under load, most likely because the signal came after the
-    writing; 3,000 s takes about 2.5 s."""
+    1000 x ``seconds`` samples (a CSV of ~15 bytes per row: seconds of writing)."""
     return f"G21 G90\nG0 X0 Y0\nG1 X10 Y5 F6000\nG4 P{seconds:g}\nG1 X0 Y0\nM2\n"
 
 
+def _default_signals(then=None):
+    """A preexec_fn: SIGINT back to its default in the child, then ``then()``.  A test
+    run started in the background by a non-interactive shell (``pytest ... &``)
+    inherits SIGINT ignored, and Python keeps an ignored SIGINT ignored: the SIGINT
+    test then saw its run finish with status 0 (2026-12-21, every such run)."""
+    import signal
+
+    def run():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if then is not None:
+            then()
+
+    return run
+
+
 def start_cli(args, cwd, preexec_fn=None) -> subprocess.Popen:
-    """``jerkpost ARGS`` in a child process (its own session: signals reach only it),
-    stdout and stderr captured."""
+    """``jerkpost ARGS`` in a child process (its own session: signals reach only it;
+    SIGINT at its default whatever this process inherited), stdout and stderr captured."""
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "PYTHONWARNINGS": "ignore"}
     return subprocess.Popen([sys.executable, "-m", "jerkpost.postproc.cli", *map(str, args)], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=preexec_fn, start_new_session=True)
+                            preexec_fn=_default_signals(preexec_fn), start_new_session=True)
 
 
 def wait_for(condition, timeout: float = 300.0, proc: subprocess.Popen | None = None, step: float = 0.005):
