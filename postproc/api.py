@@ -267,7 +267,7 @@ class _Planning:
             future = self.futures.get(k)
             if k in done:
                 out.append(done.pop(k))
-            elif future is None and k not in self.futures:
+            elif k not in self.futures:
                 out.append(_plan_one(task))
             else:
                 while future is not None and not future.done():

@@ -50,10 +50,17 @@ def scaled_to_limits(path, timing, limits, constraints, measured, checked, notes
             return timing
         if not np.isfinite(worst):
             raise PlanningError(f"robust planner ({name}): the time-domain law disagrees with the nodes")
-        lam = float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0))) * (1.0 - 1e-7)
+        lam = uniform_scale(ratio, exponent) * (1.0 - 1e-7)
         timing = timing.scaled(lam)
         notes.append(f"scaled b by {lam:.9f} to hold every limit (worst ratio {worst:.9f})")
     raise PlanningError("robust planner: a limit still fails after uniform scaling")
+
+
+def uniform_scale(ratio: np.ndarray, exponent: np.ndarray) -> float:
+    """The largest lam <= 1 for which b x lam brings every ratio to at most 1: each
+    ratio scales as lam^(1/exponent) (:func:`measure`), so lam = min ratio^(-exponent)
+    over the ratios above 1; 0 if one is infinite."""
+    return float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0)))
 
 
 def _ratios(path, timing, limits, constraints, rho, ivs=None):

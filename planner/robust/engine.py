@@ -170,10 +170,9 @@ def mandatory_nodes(path, constraints) -> np.ndarray:
 
 
 def scaling_cost(ratio: np.ndarray, exponent: np.ndarray) -> float:
-    """Relative rise of T if b is scaled uniformly until every ratio is at most 1:
-    lam = min ratio^(-exponent) (:func:`.dense_check.scaled_to_limits`), T x
-    lam^(-1/2)."""
-    lam = float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0)))
+    """Relative rise of T if b is scaled uniformly until every ratio is at most 1
+    (:func:`.dense_check.uniform_scale`): T x lam^(-1/2)."""
+    lam = _core()[0].uniform_scale(ratio, exponent)
     return lam ** -0.5 - 1.0 if lam > 0 else np.inf
 
 

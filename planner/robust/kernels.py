@@ -36,6 +36,14 @@ from numba import njit
 _FAST = {"contract", "arcp", "afn", "reassoc", "nsz"}
 
 
+@njit(inline="always", fastmath=_FAST)
+def _rank_one(q0, q1, q2, h00, h01, h02, h11, h12, h22, gv, hv, a0, a1, a2):
+    """A row's share of a point's gradient and Hessian: q += gv a, h += hv a a^T (the
+    upper triangle), for the row's coefficients a on the point's three unknowns."""
+    return (q0 + gv * a0, q1 + gv * a1, q2 + gv * a2, h00 + hv * a0 * a0, h01 + hv * a0 * a1,
+            h02 + hv * a0 * a2, h11 + hv * a1 * a1, h12 + hv * a1 * a2, h22 + hv * a2 * a2)
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
     """Time proxy T(x), and the gradient g and banded Hessian (H0 diagonal, H1 and H2
@@ -127,17 +135,9 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
                 inv = 1.0 / (sp * sm)
                 ip_ = sm * inv
                 im_ = sp * inv
-                gl = mu * (ip_ - im_)
-                ws = mu * (ip_ * ip_ + im_ * im_)
-                q0 += gl * a0
-                q1 += gl * a1
-                q2 += gl * a2
-                h00 += ws * a0 * a0
-                h01 += ws * a0 * a1
-                h02 += ws * a0 * a2
-                h11 += ws * a1 * a1
-                h12 += ws * a1 * a2
-                h22 += ws * a2 * a2
+                q0, q1, q2, h00, h01, h02, h11, h12, h22 = _rank_one(
+                    q0, q1, q2, h00, h01, h02, h11, h12, h22, mu * (ip_ - im_), mu * (ip_ * ip_ + im_ * im_),
+                    a0, a1, a2)
         if U[p] < np.inf:
             s = U[p] - c
             if not s > 0.0:
@@ -153,26 +153,10 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
             if not s > 0.0:
                 return np.inf
             i_s = 1.0 / s
-            gt = mub * i_s
-            ht = gt * i_s
-            q0 += gt * t0
-            q1 += gt * t1
-            q2 += gt * t2
-            h00 += ht * t0 * t0
-            h01 += ht * t0 * t1
-            h02 += ht * t0 * t2
-            h11 += ht * t1 * t1
-            h12 += ht * t1 * t2
-            h22 += ht * t2 * t2
-        q0 += gb * b0
-        q1 += gb * b1
-        q2 += gb * b2
-        h00 += hb * b0 * b0
-        h01 += hb * b0 * b1
-        h02 += hb * b0 * b2
-        h11 += hb * b1 * b1
-        h12 += hb * b1 * b2
-        h22 += hb * b2 * b2
+            q0, q1, q2, h00, h01, h02, h11, h12, h22 = _rank_one(
+                q0, q1, q2, h00, h01, h02, h11, h12, h22, mub * i_s, mub * i_s * i_s, t0, t1, t2)
+        q0, q1, q2, h00, h01, h02, h11, h12, h22 = _rank_one(
+            q0, q1, q2, h00, h01, h02, h11, h12, h22, gb, hb, b0, b1, b2)
         if 0 <= i0 < n:
             g[i0] += q0
             H0[i0] += h00

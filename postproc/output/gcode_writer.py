@@ -123,11 +123,12 @@ def planned_feeds(job) -> dict:
     :func:`jerkpost.postproc.geometry.sampling.run_geometry`)."""
     from ..geometry.sampling import run_geometry
 
-    blocks = [b for b in job.program.blocks
-              if isinstance(b, Motion) and b.kind != "rapid" and job.block_timing(b) is not None]
-    if not blocks:
+    timed = [(b, job.block_timing(b)) for b in job.program.blocks if isinstance(b, Motion) and b.kind != "rapid"]
+    timed = [(b, t) for b, t in timed if t is not None]
+    if not timed:
         return {}
-    times = np.array([job.block_timing(b) for b in blocks], dtype=float).reshape(-1, 2)
+    blocks = [b for b, _ in timed]
+    times = np.array([t for _, t in timed], dtype=float).reshape(-1, 2)
     dt = times[:, 1] - times[:, 0]
     inverse = np.fromiter((b.modal.feed_mode == "inverse_time" for b in blocks), bool, count=len(blocks))
     scale = np.fromiter((LENGTH_SCALE[b.modal.units] for b in blocks), float, count=len(blocks))
