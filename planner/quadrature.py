@@ -15,7 +15,8 @@ import numpy as np
 
 
 @lru_cache(maxsize=None)
-def _legendre(n: int):
+def legendre_rule(n: int):
+    """The n Legendre nodes and weights on [-1, 1] (read-only arrays)."""
     x, w = np.polynomial.legendre.leggauss(n)
     x.setflags(write=False)
     w.setflags(write=False)
@@ -27,7 +28,7 @@ def gauss_legendre(edges, n: int):
     arrays of shape (intervals, n), so that sum(w * f(x)) = int_{edges[0]}^{edges[-1]} f."""
     e = np.asarray(edges, dtype=float)
     a, b = e[:-1, None], e[1:, None]
-    xg, wg = _legendre(n)
+    xg, wg = legendre_rule(n)
     half = 0.5 * (b - a)
     return 0.5 * (a + b) + half * xg[None, :], half * wg[None, :]
 

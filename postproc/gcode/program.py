@@ -46,14 +46,8 @@ class Line:
 
     @classmethod
     def between(cls, start, end) -> "Line":
-        """The same Line as ``Line(start, end)``, built with one array (the reader's
-        hot path: one per G0/G1 block)."""
-        pts = np.array((start, end), dtype=float)
-        pts.setflags(write=False)
-        line = object.__new__(cls)
-        object.__setattr__(line, "start", pts[0])
-        object.__setattr__(line, "end", pts[1])
-        return line
+        """The same Line as ``Line(start, end)``, built with one array."""
+        return lines_between(np.array((start, end), dtype=float)[None])[0]
 
     def evaluate(self, s) -> np.ndarray:
         s = np.asarray(s, dtype=float)[..., None]
@@ -66,6 +60,21 @@ class Line:
     @cached_property
     def length(self) -> float:
         return float(np.linalg.norm(self.end - self.start))
+
+
+def lines_between(points: np.ndarray, lines: list | None = None) -> list:
+    """Lines from points (m, 2, 3) (start, end): the same as ``Line(p[0], p[1])`` for
+    each, their coordinates read-only views of one array (the reader's hot path, one per
+    G0/G1 block, fills ``lines``, made empty beforehand with ``object.__new__(Line)``)."""
+    pts = np.array(points, dtype=float)
+    pts.setflags(write=False)
+    if lines is None:
+        lines = [object.__new__(Line) for _ in range(pts.shape[0])]
+    for line, p in zip(lines, pts):
+        d = line.__dict__
+        d["start"] = p[0]
+        d["end"] = p[1]
+    return lines
 
 
 @dataclass(frozen=True, eq=False)
@@ -373,6 +382,15 @@ class Motion:
     inverse_time: float | None = None
     extra_lines: tuple[Source, ...] = ()
     unknown_axes: str = ""
+
+    @classmethod
+    def quick(cls, kind: str, geometry, feed, source, modal) -> "Motion":
+        """The same Motion as ``Motion(kind, geometry, feed, source, modal)``, without
+        the frozen dataclass's per-field ``__init__`` (the reader's hot path)."""
+        m = object.__new__(cls)
+        m.__dict__.update(kind=kind, geometry=geometry, feed=feed, source=source, modal=modal,
+                          inverse_time=None, extra_lines=(), unknown_axes="")
+        return m
 
     @property
     def start(self) -> np.ndarray:

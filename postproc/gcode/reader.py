@@ -115,10 +115,13 @@ Speed
 
 from __future__ import annotations
 
+import gc
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import GCodeError, InputError
 from . import codes as C
@@ -129,7 +132,7 @@ from .lexer import LexError, parse_oword, parse_statement, split_comments, squee
 from .machine import Offsets
 from .owords import Executor, FlowError, index_file
 from .parameters import Parameters, read_tool_table, read_var_file
-from .program import Line, Modal, Motion, Program, Source, Verbatim
+from .program import Line, Modal, Motion, Program, Source, Verbatim, lines_between
 from .splines import SplineBlocks, nurbs_knot_vector  # noqa: F401  (re-exported)
 from .arcs import ArcBlocks
 
@@ -184,6 +187,9 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.options = options or ReadOptions()
         self.path = Path(path) if path is not None else None
         self.blocks: list = []
+        # the fast path's Lines, empty until the end of the read, and their (start, end)
+        self._lines: list = []
+        self._line_points: list = []
         self.warnings: list = []
         self._warned: set = set()
         # modal state
@@ -396,6 +402,8 @@ class _Reader(SplineBlocks, ArcBlocks):
             self._g6_finish(None)
         if self.percent and not self.ended:
             raise GCodeError(self.name, len(lines), "program starts with '%' but has no closing '%'")
+        if self._lines:
+            lines_between(np.array(self._line_points, dtype=float).reshape(-1, 2, 3), self._lines)
         return Program(self.name, tuple(self.blocks), tuple(self.warnings))
 
     def _run_line(self, code, k, visit):
@@ -592,15 +600,20 @@ class _Reader(SplineBlocks, ArcBlocks):
         end = [start[0] if xs is None else float(xs) * scale,
                start[1] if ys is None else float(ys) * scale,
                start[2] if zs is None else float(zs) * scale]
-        self.pos = end
         if code == 0:
-            self.blocks.append(Motion("rapid", Line.between(start, end), None, src, self.modal))
-            return True
-        if self.feed_mode != "per_minute":
+            feed = None
+        elif self.feed_mode != "per_minute":
             raise _Fail("F word missing with inverse time (G93) G1 move")
-        if self.feed <= 0.0:
+        elif self.feed <= 0.0:
             raise _Fail("cannot do G1 with zero feed rate (no F given)")
-        self.blocks.append(Motion("line", Line.between(start, end), self.feed / 60.0, src, self.modal))
+        else:
+            feed = self.feed / 60.0
+        self.pos = end
+        # the Line gets its coordinates at the end of the read (lines_between: one array)
+        line = object.__new__(Line)
+        self._lines.append(line)
+        self._line_points.append((*start, *end))
+        self.blocks.append(Motion.quick("rapid" if code == 0 else "line", line, feed, src, self.modal))
         return True
 
     # -------------------------------------------------------------- general path
@@ -1068,8 +1081,20 @@ def _classify(words):
 def read_program(text: str, name: str = "<stdin>", options: ReadOptions | None = None,
                  path=None) -> Program:
     """Read G-code text; raises GCodeError("NAME:LINE: cause") on bad input.  ``path``
-    (the program's file) is where ``o<name> call`` looks for ``name.ngc`` first."""
-    return _Reader(name, options, path).run(text)
+    (the program's file) is where ``o<name> call`` looks for ``name.ngc`` first.
+
+    Python's cyclic garbage collector is paused while reading: every block the reader
+    makes lives on, and each collection would walk all of them again (measured on the
+    100,000-block benchmark: 10-25 % of the read, docs/results/planner.md); the only
+    cycles the reader makes are in its own state, collected once it is re-enabled.  It
+    is restored as it was, also on an error."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _Reader(name, options, path).run(text)
+    finally:
+        if paused:
+            gc.enable()
 
 
 def read_file(path, options: ReadOptions | None = None) -> Program:

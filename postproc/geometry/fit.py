@@ -64,7 +64,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from jerkpost.planner.quadrature import gauss_legendre
+from jerkpost.planner.quadrature import gauss_legendre, legendre_rule
 from .exact import control_points, gap_knots, inside_pieces
 
 # scipy.interpolate and scipy.linalg are imported where they are used: a program of straight
@@ -96,8 +96,30 @@ MAX_SPEED_ROUNDS = 10
 #: Knot spans shorter than this (in tolerances of length) are not bisected further:
 #: a deviation that persists at that scale is in the data, not in the fit.
 MIN_SPAN = 0.25
-#: Work in chunks of this many points (bounds the memory of the distance search).
-CHUNK = 1 << 17
+def _kernels():
+    """The compiled loops (imported on first use: a program of straight lines never
+    fits, and numba's import is part of every run's start-up otherwise)."""
+    from . import spline_kernels
+
+    return spline_kernels
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
+
+
+class Curve:
+    """A clamped cubic B-spline (t, c) evaluated by the compiled loops: ``curve(u, nu)``
+    is its nu-th derivative (nu <= 2) at the points u, shape (len(u), 3), like
+    ``scipy.interpolate.BSpline(t, c, 3)(u, nu)`` on [0, 1]."""
+
+    __slots__ = ("t", "c")
+
+    def __init__(self, t: np.ndarray, c: np.ndarray):
+        self.t, self.c = _f64(t), _f64(c)
+
+    def __call__(self, u, nu: int = 0) -> np.ndarray:
+        return _kernels().evaluate(self.t, self.c, _f64(np.atleast_1d(u)), nu)
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,9 +128,9 @@ class FitResult:
 
     t : knots (clamped: K + 1 copies of 0 and of 1); c : (n, 3) control points;
     to_program / from_program : largest distance measured curve -> program and
-    program -> curve (mm); rounds : fit rounds run; converged : both within bound;
-    data_u : the data points' parameters; bad_u : where the last fit missed (empty
-    when converged).
+    program -> curve (mm); rounds : fit rounds run; converged : both within bound
+    (and the speed within its band, if one was asked for); data_u : the data points'
+    parameters; bad_u : where the last fit missed (empty when converged).
     """
 
     t: np.ndarray
@@ -166,29 +188,6 @@ def polyline_quadrature(t: np.ndarray, data_u: np.ndarray, data: np.ndarray):
     return u, w, p
 
 
-def cubic_basis(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Span index i (t[i] <= x < t[i+1], i in [K, n-1]) and the K + 1 non-zero cubic
-    B-spline values B_{i-K..i}(x), shape (len(x), 4): the Cox-de Boor recurrence
-    (de Boor, A Practical Guide to Splines, ch. X, algorithm BSPLVB), vectorised."""
-    n = t.size - K - 1
-    i = np.clip(np.searchsorted(t, x, side="right") - 1, K, n - 1)
-    basis = [np.ones(x.size)]
-    left = [None] * (K + 1)
-    right = [None] * (K + 1)
-    for j in range(1, K + 1):
-        left[j] = x - t[i + 1 - j]
-        right[j] = t[i + j] - x
-        saved = np.zeros(x.size)
-        nxt = []
-        for r in range(j):
-            temp = basis[r] / (right[r + 1] + left[j - r])
-            nxt.append(saved + right[r + 1] * temp)
-            saved = left[j - r] * temp
-        nxt.append(saved)
-        basis = nxt
-    return i, np.stack(basis, axis=1)
-
-
 def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None = None, ends=None,
                fixed=None) -> np.ndarray:
     """Control points (n, 3) of the penalised weighted least squares of step 2 at
@@ -196,22 +195,24 @@ def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None
     ``fixed`` = (indices, values (m, 3)) if given (the exact pieces of
     ``jerkpost.postproc.geometry.exact``), and always the two end control points, at
     ``ends`` = (first, last), by default p[0] and p[-1]."""
-    n = t.size - K - 1
     if w is None:
         w = np.ones(u.size)
-    span, val = cubic_basis(t, u)
-    # A[i-K+a, i-K+b] += sum over the nodes in span i of w B_a B_b: one weighted
-    # bincount over the span index per (a, b), then a shifted slice into the band.
-    wv = val * w[:, None]
-    ab = np.zeros((K + 1, n))  # upper banded form: ab[K + r - c, c] = A[r, c]
-    rhs = np.zeros((n, p.shape[1]))
-    m = n - K  # spans K .. n-1
-    for a in range(K + 1):
-        for b in range(a, K + 1):
-            sums = np.bincount(span, weights=wv[:, a] * val[:, b], minlength=n)[K:]
-            ab[K - (b - a), b : b + m] += sums
-        for ax in range(p.shape[1]):
-            rhs[a : a + m, ax] += np.bincount(span, weights=wv[:, a] * p[:, ax], minlength=n)[K:]
+    ab, rhs = _kernels().normal_equations(t, _f64(u), _f64(w), _f64(p))
+    return _solve_normal(ab, rhs, (p[0], p[-1]) if ends is None else ends, fixed)
+
+
+def lsq_polyline(t: np.ndarray, data_u: np.ndarray, data: np.ndarray, ends=None, fixed=None) -> np.ndarray:
+    """The control points of step 2 for the polyline through ``data`` at ``data_u``:
+    the same as ``lsq_spline(t, *polyline_quadrature(t, data_u, data))`` with the nodes
+    never formed (spline_kernels.polyline_normal_equations)."""
+    xg, wg = legendre_rule(GAUSS_NODES)
+    ab, rhs = _kernels().polyline_normal_equations(t, _f64(data_u), _f64(data), xg, wg)
+    return _solve_normal(ab, rhs, (data[0], data[-1]) if ends is None else ends, fixed)
+
+
+def _solve_normal(ab: np.ndarray, rhs: np.ndarray, ends, fixed) -> np.ndarray:
+    """Penalise, hold the end (and ``fixed``) control points, solve (step 2)."""
+    n = ab.shape[1]
     lam = PENALTY * float(np.mean(ab[K]))
     if n >= 3:
         # D2^T D2 in the same banded form; row r of D2 is c_r - 2 c_{r+1} + c_{r+2}
@@ -224,7 +225,7 @@ def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None
             pen[K - 1, q + 1 : q + 1 + rows] += wd[q] * wd[q + 1]
         pen[K - 2, 2 : 2 + rows] += wd[0] * wd[2]
         ab += lam * pen
-    p0, p1 = (p[0], p[-1]) if ends is None else ends
+    p0, p1 = ends
     idx = [np.array([0, n - 1])]
     vals = [np.stack([p0, p1])]
     if fixed is not None and len(fixed[0]):
@@ -239,7 +240,7 @@ def lsq_spline(t: np.ndarray, u: np.ndarray, p: np.ndarray, w: np.ndarray | None
     _hold(ab, rhs, idx, vals)
     from scipy.linalg import solveh_banded
 
-    return solveh_banded(ab, rhs, check_finite=False)
+    return np.ascontiguousarray(solveh_banded(ab, rhs, check_finite=False))
 
 
 def _hold(ab: np.ndarray, rhs: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> None:
@@ -271,46 +272,12 @@ def _hold(ab: np.ndarray, rhs: np.ndarray, idx: np.ndarray, vals: np.ndarray) ->
 # ----------------------------------------------------------------------------------
 # projection and distances
 # ----------------------------------------------------------------------------------
-def project(spl: BSpline, p: np.ndarray, u0: np.ndarray, steps: int = NEWTON_STEPS) -> np.ndarray:
-    """Feet of the points p on the curve, by Newton's method on f(u) = (r - p) . r'
-    from u0 (f' = |r'|^2 + (r - p) . r''), clamped to [0, 1], in chunks."""
-    out = np.empty_like(u0)
-    for a in range(0, u0.size, CHUNK):
-        u = u0[a : a + CHUNK].copy()
-        q = p[a : a + CHUNK]
-        for _ in range(steps):
-            r = spl(u) - q
-            d1 = spl(u, 1)
-            d2 = spl(u, 2)
-            f = np.einsum("ij,ij->i", r, d1)
-            fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-            fp = np.where(fp > 0, fp, np.einsum("ij,ij->i", d1, d1))
-            u = np.clip(u - f / np.maximum(fp, 1e-300), 0.0, 1.0)
-        out[a : a + CHUNK] = u
-    return out
-
-
-def _point_to_chords(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from points x (n, 3) to chords [a, b] (n, w, 3), min over w."""
-    ab = b - a
-    xa = x[:, None, :] - a
-    den = np.maximum((ab * ab).sum(axis=-1), 1e-300)
-    w = np.clip((xa * ab).sum(axis=-1) / den, 0.0, 1.0)
-    off = xa - w[..., None] * ab
-    return np.sqrt((off * off).sum(axis=-1).min(axis=1))
-
-
-def _densify(ref: np.ndarray, u: np.ndarray, dense: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points between the polyline's vertices so that none are more than ``dense``
-    apart, with parameters interpolated linearly (starting guesses for the feet)."""
-    seg = np.linalg.norm(np.diff(ref, axis=0), axis=1)
-    n = np.maximum(1, np.ceil(seg / dense)).astype(np.int64)
-    owner = np.repeat(np.arange(seg.size), n)
-    j = np.arange(owner.size) - np.repeat(np.cumsum(n) - n, n)
-    f = j / n[owner]
-    pts = ref[owner] + f[:, None] * (ref[owner + 1] - ref[owner])
-    uu = u[owner] + f * (u[owner + 1] - u[owner])
-    return np.concatenate([pts, ref[-1:]]), np.concatenate([uu, u[-1:]])
+def project(spl, p: np.ndarray, u0: np.ndarray, steps: int = NEWTON_STEPS) -> np.ndarray:
+    """Feet of the points p on the curve ``spl`` (a :class:`Curve` or a BSpline: its t
+    and c), by Newton's method on f(u) = (r - p) . r' from u0
+    (f' = |r'|^2 + (r - p) . r'', |r'|^2 where that is not positive), clamped to [0, 1]
+    (spline_kernels.project)."""
+    return _kernels().project(_f64(spl.t), _f64(spl.c), _f64(p), _f64(u0), steps)
 
 
 @dataclass(frozen=True, eq=False)
@@ -335,40 +302,18 @@ def curve_samples(t: np.ndarray, length: float, dense: float) -> np.ndarray:
     return np.concatenate([u, [1.0]])
 
 
-def deviation(spl: BSpline, ref: np.ndarray, ref_u: np.ndarray, length: float, dense: float, bound: float) -> Deviation:
+def deviation(spl: Curve, ref: np.ndarray, ref_u: np.ndarray, length: float, dense: float, bound: float) -> Deviation:
     """Both one-sided distances between the curve and the polyline ``ref`` (whose
     points have starting parameters ``ref_u``), sampled densely (module docstring)."""
+    k = _kernels()
     # program -> curve
-    feet = project(spl, ref, ref_u)
-    feet = np.maximum.accumulate(feet)
-    dref, dref_u = _densify(ref, feet, dense)
-    dfeet = project(spl, dref, dref_u, steps=1)  # started between two converged feet
-    d_in = np.linalg.norm(spl(dfeet) - dref, axis=1)
-    bad = [dfeet[d_in > bound]]
+    feet = np.maximum.accumulate(project(spl, ref, ref_u))
+    from_program, bad_in = k.program_to_curve(_f64(spl.t), _f64(spl.c), _f64(ref), feet, float(dense), float(bound))
     # curve -> program
     us = curve_samples(spl.t, length, dense)
-    m = ref.shape[0]
-    best = 0.0
-    offs = np.arange(-WINDOW, WINDOW + 1)
-    for a in range(0, us.size, CHUNK):
-        u = us[a : a + CHUNK]
-        x = spl(u)
-        i0 = np.clip(np.searchsorted(feet, u, side="right") - 1, 0, max(m - 2, 0))
-        # the chord whose feet bracket the sample first; the neighbours only where
-        # that one is too far (any chord gives an upper bound)
-        dist = _point_to_chords(x, ref[i0][:, None], ref[np.minimum(i0 + 1, m - 1)][:, None])
-        far = np.nonzero(dist > bound)[0]
-        if far.size:
-            cand = np.clip(i0[far, None] + offs[None, :], 0, max(m - 2, 0))
-            dist[far] = _point_to_chords(x[far], ref[cand], ref[np.minimum(cand + 1, m - 1)])
-        best = max(best, float(dist.max(initial=0.0)))
-        bad.append(u[dist > bound])
-    return Deviation(
-        to_program=best,
-        from_program=float(d_in.max(initial=0.0)),
-        bad_u=np.concatenate(bad),
-        ref_feet=feet,
-    )
+    to_program, bad_out = k.curve_to_program(_f64(spl.t), _f64(spl.c), us, feet, _f64(ref), float(bound), WINDOW)
+    return Deviation(to_program=to_program, from_program=from_program, bad_u=np.concatenate([bad_in, bad_out]),
+                     ref_feet=feet)
 
 
 def _refine(t: np.ndarray, bad_u: np.ndarray, ratio: np.ndarray, min_span_u, fine=None) -> np.ndarray | None:
@@ -417,7 +362,7 @@ def _refine(t: np.ndarray, bad_u: np.ndarray, ratio: np.ndarray, min_span_u, fin
 SPEED_SAMPLES = 16
 
 
-def _uneven(spl: BSpline, t: np.ndarray, length: float, band) -> np.ndarray:
+def _uneven(spl: Curve, t: np.ndarray, length: float, band) -> np.ndarray:
     """Parameters where |r'(u)| leaves band x length (SPEED_SAMPLES per knot span)."""
     br = np.unique(t)
     f = np.arange(SPEED_SAMPLES) / SPEED_SAMPLES
@@ -484,8 +429,6 @@ def fit_curve(
     span); spans where it does not are split like spans that miss the tolerance (a
     fit to data whose parameter is their arc length then follows that parameter too).
     """
-    from scipy.interpolate import BSpline
-
     if data.shape[0] < 2:
         raise ValueError("a curve fit needs at least 2 points")
     interior = initial_knots(length, bound, data.shape[0]) if uniform else np.zeros(0)
@@ -498,14 +441,13 @@ def fit_curve(
                              interior, min_gap)
     rounds = 0
     speed_rounds = 0
-    dev = None
     while True:
         rounds += 1
         t = clamped_knots(interior)
-        qu, qw, qp = polyline_quadrature(t, data_u, data)
         fixed = control_points(t, pieces) if pieces else None
-        c = lsq_spline(t, qu, qp, qw, ends=(data[0], data[-1]), fixed=fixed)
-        spl = BSpline(t, c, K, extrapolate=False)
+        c = lsq_polyline(t, data_u, data, ends=(data[0], data[-1]), fixed=fixed)
+        spl = Curve(t, c)
+        dev = None  # this round's
         feet = project(spl, data, data_u)
         d = np.linalg.norm(spl(feet) - data, axis=1)
         miss = d > targets

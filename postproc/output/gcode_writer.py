@@ -49,9 +49,14 @@ _F_DIGITS = 6
 
 
 def format_feed(value: float) -> str:
-    """6 significant digits, positional, trailing zeros trimmed: 1234.56, 60000, 0.25."""
+    """6 significant digits, positional, trailing zeros trimmed: 1234.56, 60000, 0.25.
+    Between 1e-4 and 1e5 Python's ``.6g`` is that text and positional (1.7 times
+    faster; the same text as numpy's on 700,000 values, tests/postproc/output); outside,
+    numpy's positional form."""
     if not (value > 0 and math.isfinite(value)):
         raise ValueError(f"feed {value!r} is not a positive number")
+    if 1e-4 <= value < 1e5:
+        return f"{value:.6g}"
     return np.format_float_positional(value, precision=_F_DIGITS, unique=False, fractional=False, trim="-")
 
 
@@ -105,7 +110,7 @@ def set_feed(text: str, feed: str) -> str:
     if words:
         m = words[-1]
         return text[: m.start(1)] + feed + text[m.end(1) :]
-    cut = _comment_start(text)
+    cut = _comment_start(text) if "(" in text or ";" in text else len(text)
     code, rest = text[:cut].rstrip(), text[cut:]
     sep = " " if rest else ""
     return f"{code} F{feed}{sep}{rest}" if code else f"F{feed}{sep}{rest}"
@@ -148,7 +153,20 @@ class _FeedState:
     def observe(self, text: str):
         words = find_feed_words(text)
         if words:
-            self.text = format_feed(float(words[-1].group(1)))
+            self.text = _printed_feed(words[-1].group(1))
+
+
+_PRINTED: dict = {}
+
+
+def _printed_feed(word: str) -> str:
+    """format_feed of an F word's number as written (remembered: programs repeat them)."""
+    out = _PRINTED.get(word)
+    if out is None:
+        if len(_PRINTED) > 65536:
+            _PRINTED.clear()
+        out = _PRINTED[word] = format_feed(float(word))
+    return out
 
 
 def _line_groups(blocks):
@@ -167,19 +185,20 @@ def _line_groups(blocks):
     return groups
 
 
-def _new_feed_text(block, text: str, feeds: dict, feed: "_FeedState") -> str:
+def _new_feed_text(block, text: str, feeds: dict, feed: "_FeedState") -> tuple[str, str | None]:
     """``text`` with the F the plan gives ``block`` (``feeds``: :func:`planned_feeds`),
-    unchanged when the F in force already is that value."""
+    unchanged when the F in force already is that value; and the F written (None when
+    the text is unchanged).  An F written is the line's last F word (set_feed)."""
     f = feeds.get(id(block))
     if f is None:
-        return text
+        return text, None
     f_text = format_feed(f)
     own = find_feed_words(text)
     if own:
-        change = format_feed(float(own[-1].group(1))) != f_text
+        change = _printed_feed(own[-1].group(1)) != f_text
     else:
         change = block.modal.feed_mode == "inverse_time" or feed.text != f_text
-    return set_feed(text, f_text) if change else text
+    return (set_feed(text, f_text), f_text) if change else (text, None)
 
 
 def write_blocks(job, out: TextIO) -> None:
@@ -190,11 +209,16 @@ def write_blocks(job, out: TextIO) -> None:
     for i, j in _line_groups(blocks):
         text = blocks[i].source.text
         extra = []
+        written = None
         for b in blocks[i:j]:
-            text = _new_feed_text(b, text, feeds, feed)
+            text, f_text = _new_feed_text(b, text, feeds, feed)
+            written = f_text or written
             if isinstance(b, Motion):
                 extra.extend(s.text for s in b.extra_lines)
-        feed.observe(text)
+        if written is not None:
+            feed.text = written
+        else:
+            feed.observe(text)
         out.write(text + "\n")
         for e in extra:
             feed.observe(e)

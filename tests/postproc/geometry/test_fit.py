@@ -14,7 +14,6 @@ from jerkpost.postproc.geometry import fit as curve_fit
 from jerkpost.postproc.geometry.fit import (
     chord_parameters,
     clamped_knots,
-    cubic_basis,
     fit_curve,
     lsq_spline,
     polyline_quadrature,
@@ -30,17 +29,6 @@ def random_knots(rng, n_interior=15):
 # ----------------------------------------------------------------------------------
 # building blocks against naive references
 # ----------------------------------------------------------------------------------
-def test_cubic_basis_matches_scipy_design_matrix():
-    rng = np.random.default_rng(1)
-    t = random_knots(rng)
-    x = np.concatenate([[0.0], np.sort(rng.uniform(0, 1, 400)), [1.0]])
-    span, val = cubic_basis(t, x)
-    dense = BSpline.design_matrix(x, t, 3).toarray()
-    cols = span[:, None] - 3 + np.arange(4)
-    np.testing.assert_allclose(val, dense[np.arange(x.size)[:, None], cols], atol=1e-14)
-    np.testing.assert_allclose(val.sum(axis=1), 1.0, atol=1e-14)  # partition of unity
-
-
 def test_lsq_spline_equals_dense_constrained_least_squares(monkeypatch):
     monkeypatch.setattr(curve_fit, "PENALTY", 0.0)
     rng = np.random.default_rng(2)

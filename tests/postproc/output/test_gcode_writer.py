@@ -46,6 +46,17 @@ def test_number_formats_are_deterministic_and_plain():
         format_feed(0.0)
 
 
+def test_feed_text_is_numpys_positional_six_digits_everywhere():
+    # format_feed's fast path (Python's .6g between 1e-4 and 1e5) against numpy's
+    # positional form, on random values, values at two decimals, halves and the edges
+    rng = np.random.default_rng(7)
+    values = np.concatenate([10 ** rng.uniform(-5, 8, 20000), np.round(rng.uniform(0, 60000, 5000), 2),
+                             np.arange(1, 5001) * 0.5 + 0.05, [1e-4, 9.99995e-5, 99999.95, 99999.949, 1e5, 999999.5]])
+    for v in values[values > 0]:
+        want = np.format_float_positional(v, precision=6, unique=False, fractional=False, trim="-")
+        assert format_feed(float(v)) == want, v
+
+
 def test_blocks_mode_feed_is_mean_speed_and_nothing_else_changes(job):
     out = _out(job).splitlines()
     src = [b.source.text for b in job.program.blocks]

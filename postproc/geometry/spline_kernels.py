@@ -1,0 +1,352 @@
+"""The curve fit's hot loops, compiled with numba (``@njit(cache=True)``).
+
+The mathematics is the fit's (:mod:`jerkpost.postproc.geometry.fit`, steps 2 and 3);
+here it is written as one scalar loop per point so that a point's span is found once,
+its basis functions and their derivatives computed once, and nothing of size
+(points, 4, 3) is materialised.  Every function works on a clamped cubic B-spline given
+by its knots ``t`` (n + 4) and control points ``c`` (n, 3), like
+``scipy.interpolate.BSpline(t, c, 3)``.
+
+Measured against the numpy/scipy version they replace (``benchmarks/bench_toolpath.py``,
+docs/results/toolpath.md): the same curves to round-off, the fit of blur_torus's dense
+rasters and of the 100,000-block program several times faster.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+K = 3  # cubic
+
+
+@njit(cache=True)
+def _span(t, n, x, hint):
+    """i in [K, n - 1] with t[i] <= x < t[i + 1] (the last span for x >= t[n]), like
+    ``clip(searchsorted(t, x, 'right') - 1, K, n - 1)``: ``hint`` (the previous point's
+    span) first, then bisection (the points come nearly sorted)."""
+    if x >= t[n]:
+        return n - 1
+    if t[hint] <= x < t[hint + 1]:
+        return hint
+    if hint + 2 <= n and t[hint + 1] <= x < t[hint + 2]:
+        return hint + 1
+    lo = K
+    hi = n
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if t[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _triangle(t, i, x, ndu, left, right):
+    """ndu[r, j] = B_{i-j+r, j}(x), the non-zero B-splines of every degree j <= K on the
+    knots t at x in span i, r = 0..j: the Cox-de Boor triangle (The NURBS Book, Piegl
+    and Tiller, 2nd ed., algorithm A2.3, its first part; de Boor's BSPLVB).  The knot
+    differences it divides by are those around the non-empty span i, never zero."""
+    ndu[0, 0] = 1.0
+    for j in range(1, K + 1):
+        left[j] = x - t[i + 1 - j]
+        right[j] = t[i + j] - x
+        saved = 0.0
+        for r in range(j):
+            temp = ndu[r, j - 1] / (right[r + 1] + left[j - r])
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+
+
+@njit(cache=True)
+def derivative_points(t, c):
+    """Control points of r' and r'': r' is the quadratic spline on t[1:-1] with
+    Q_j = K (c_{j+1} - c_j) / (t_{j+K+1} - t_{j+1}), r'' the linear one on t[2:-2] with
+    R_j = (K - 1) (Q_{j+1} - Q_j) / (t_{j+K+1} - t_{j+2}) (de Boor, A Practical Guide to
+    Splines, ch. X (12)).  In span i of t, with ndu from :func:`_triangle`:
+    r = sum_r ndu[r, 3] c_{i-3+r}, r' = sum_r ndu[r, 2] Q_{i-3+r}, r'' = sum_r ndu[r, 1] R_{i-3+r}."""
+    n = c.shape[0]
+    dim = c.shape[1]
+    q = np.zeros((max(n - 1, 1), dim))
+    r = np.zeros((max(n - 2, 1), dim))
+    for j in range(n - 1):
+        h = K / (t[j + K + 1] - t[j + 1])
+        for d in range(dim):
+            q[j, d] = h * (c[j + 1, d] - c[j, d])
+    for j in range(n - 2):
+        h = (K - 1) / (t[j + K + 1] - t[j + 2])
+        for d in range(dim):
+            r[j, d] = h * (q[j + 1, d] - q[j, d])
+    return q, r
+
+
+@njit(cache=True)
+def evaluate(t, c, u, nu):
+    """The nu-th derivative (0, 1 or 2) of the curve at every u: (m, 3)."""
+    n = c.shape[0]
+    q, r = derivative_points(t, c)
+    cc = c if nu == 0 else (q if nu == 1 else r)
+    deg = K - nu
+    dim = c.shape[1]
+    out = np.empty((u.size, dim))
+    ndu = np.empty((K + 1, K + 1))
+    left = np.empty(K + 1)
+    right = np.empty(K + 1)
+    i = K
+    for m in range(u.size):
+        x = u[m]
+        i = _span(t, n, x, i)
+        _triangle(t, i, x, ndu, left, right)
+        for d in range(dim):
+            s = 0.0
+            for j in range(deg + 1):
+                s += ndu[j, deg] * cc[i - K + j, d]
+            out[m, d] = s
+    return out
+
+
+@njit(cache=True)
+def _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right):
+    """One Newton step towards the foot of the point p on the curve, from u = x in span
+    i: on f(u) = (r(u) - p) . r'(u), f' = |r'|^2 + (r - p) . r'' (|r'|^2 where that is
+    not positive), clamped to [0, 1] (fit.project); q, r from :func:`derivative_points`.
+    Returns (u, its span)."""
+    i = _span(t, n, x, i)
+    _triangle(t, i, x, ndu, left, right)
+    f = 0.0
+    dd = 0.0
+    rd2 = 0.0
+    for d in range(3):
+        e0 = -(p0 if d == 0 else (p1 if d == 1 else p2))
+        for j in range(K + 1):
+            e0 += ndu[j, 3] * c[i - K + j, d]
+        e1 = ndu[0, 2] * q[i - K, d] + ndu[1, 2] * q[i - K + 1, d] + ndu[2, 2] * q[i - K + 2, d]
+        e2 = ndu[0, 1] * r[i - K, d] + ndu[1, 1] * r[i - K + 1, d]
+        f += e0 * e1
+        dd += e1 * e1
+        rd2 += e0 * e2
+    fp = dd + rd2
+    if not fp > 0.0:
+        fp = dd
+    x = x - f / max(fp, 1e-300)
+    return min(max(x, 0.0), 1.0), i
+
+
+@njit(cache=True)
+def _distance_at(t, c, n, x, i, p0, p1, p2, ndu, left, right):
+    """|r(x) - p| and x's span."""
+    i = _span(t, n, x, i)
+    _triangle(t, i, x, ndu, left, right)
+    s = 0.0
+    for d in range(3):
+        e = -(p0 if d == 0 else (p1 if d == 1 else p2))
+        for j in range(K + 1):
+            e += ndu[j, 3] * c[i - K + j, d]
+        s += e * e
+    return np.sqrt(s), i
+
+
+@njit(cache=True)
+def project(t, c, p, u0, steps):
+    """Feet of the points p on the curve: ``steps`` Newton steps (_newton_step) from u0."""
+    n = c.shape[0]
+    q, r = derivative_points(t, c)
+    out = np.empty(u0.size)
+    ndu = np.empty((K + 1, K + 1))
+    left = np.empty(K + 1)
+    right = np.empty(K + 1)
+    i = K
+    for m in range(u0.size):
+        x = u0[m]
+        for _ in range(steps):
+            x, i = _newton_step(t, c, q, r, n, x, i, p[m, 0], p[m, 1], p[m, 2], ndu, left, right)
+        out[m] = x
+    return out
+
+
+@njit(cache=True)
+def program_to_curve(t, c, ref, feet, dense, bound):
+    """The program -> curve half of fit.deviation: every chord ref[k]..ref[k + 1] cut
+    into max(1, ceil(length / dense)) equal pieces, each point started at the linear
+    interpolation of its chord's feet, one Newton step, and its distance to that point
+    of the curve (an upper bound of its distance to the curve); the last point of ref
+    at its own foot.  Returns (largest distance, the curve parameters where it exceeds
+    ``bound``)."""
+    n = c.shape[0]
+    q, r = derivative_points(t, c)
+    ndu = np.empty((K + 1, K + 1))
+    left = np.empty(K + 1)
+    right = np.empty(K + 1)
+    bad = []
+    best = 0.0
+    i = K
+    m = ref.shape[0]
+    for k in range(m):
+        if k == m - 1:
+            pieces = 1
+        else:
+            dx = ref[k + 1, 0] - ref[k, 0]
+            dy = ref[k + 1, 1] - ref[k, 1]
+            dz = ref[k + 1, 2] - ref[k, 2]
+            pieces = max(1, int(np.ceil(np.sqrt(dx * dx + dy * dy + dz * dz) / dense)))
+        for j in range(pieces):
+            if k == m - 1:
+                p0, p1, p2, x = ref[k, 0], ref[k, 1], ref[k, 2], feet[k]
+            else:
+                f = j / pieces
+                p0 = ref[k, 0] + f * (ref[k + 1, 0] - ref[k, 0])
+                p1 = ref[k, 1] + f * (ref[k + 1, 1] - ref[k, 1])
+                p2 = ref[k, 2] + f * (ref[k + 1, 2] - ref[k, 2])
+                x = feet[k] + f * (feet[k + 1] - feet[k])
+            x, i = _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right)
+            d, i = _distance_at(t, c, n, x, i, p0, p1, p2, ndu, left, right)
+            if d > best:
+                best = d
+            if d > bound:
+                bad.append(x)
+    return best, np.array(bad, dtype=np.float64)
+
+
+@njit(cache=True)
+def _to_chord(x0, x1, x2, ref, k):
+    """Distance from the point x to the chord ref[k]..ref[k + 1] (ref[k] alone for the
+    last point)."""
+    k1 = min(k + 1, ref.shape[0] - 1)
+    a0 = ref[k1, 0] - ref[k, 0]
+    a1 = ref[k1, 1] - ref[k, 1]
+    a2 = ref[k1, 2] - ref[k, 2]
+    b0 = x0 - ref[k, 0]
+    b1 = x1 - ref[k, 1]
+    b2 = x2 - ref[k, 2]
+    den = max(a0 * a0 + a1 * a1 + a2 * a2, 1e-300)
+    w = min(max((b0 * a0 + b1 * a1 + b2 * a2) / den, 0.0), 1.0)
+    o0 = b0 - w * a0
+    o1 = b1 - w * a1
+    o2 = b2 - w * a2
+    return np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+
+
+@njit(cache=True)
+def curve_to_program(t, c, us, feet, ref, bound, window):
+    """The curve -> program half of fit.deviation: each curve sample's distance to the
+    chord of ref whose end points' feet (non-decreasing) bracket it, and where that is
+    beyond ``bound``, the least over ``window`` chords either side too (each an upper
+    bound of the distance to the program).  Returns (largest distance, the samples
+    where it exceeds ``bound``)."""
+    n = c.shape[0]
+    ndu = np.empty((K + 1, K + 1))
+    left = np.empty(K + 1)
+    right = np.empty(K + 1)
+    last = max(ref.shape[0] - 2, 0)
+    chord = np.clip(np.searchsorted(feet, us, side="right") - 1, 0, last)
+    bad = []
+    best = 0.0
+    i = K
+    for m in range(us.size):
+        x = us[m]
+        i = _span(t, n, x, i)
+        _triangle(t, i, x, ndu, left, right)
+        x0 = 0.0
+        x1 = 0.0
+        x2 = 0.0
+        for j in range(K + 1):
+            x0 += ndu[j, 3] * c[i - K + j, 0]
+            x1 += ndu[j, 3] * c[i - K + j, 1]
+            x2 += ndu[j, 3] * c[i - K + j, 2]
+        k = chord[m]
+        d = _to_chord(x0, x1, x2, ref, k)
+        if d > bound:
+            for o in range(-window, window + 1):
+                kk = min(max(k + o, 0), last)
+                d = min(d, _to_chord(x0, x1, x2, ref, kk))
+        if d > best:
+            best = d
+        if d > bound:
+            bad.append(x)
+    return best, np.array(bad, dtype=np.float64)
+
+
+@njit(cache=True)
+def _accumulate(ab, rhs, i, ndu, w, p0, p1, p2):
+    """One node's share of the banded normal equations B^T W B c = B^T W p (fit step 2):
+    ab[K + r - c, c] += w B_r B_c (upper band), rhs[r] += w B_r p, rows r, c in
+    i - K .. i, the B_r = ndu[r, K] of :func:`_triangle`."""
+    for a_ in range(K + 1):
+        wa = w * ndu[a_, K]
+        r = i - K + a_
+        rhs[r, 0] += wa * p0
+        rhs[r, 1] += wa * p1
+        rhs[r, 2] += wa * p2
+        for b_ in range(a_, K + 1):
+            ab[K - (b_ - a_), i - K + b_] += wa * ndu[b_, K]
+
+
+@njit(cache=True)
+def normal_equations(t, u, w, p):
+    """The banded normal equations of the weighted least squares at nodes u (any order),
+    weights w, values p (m, 3): (ab (K + 1, n), rhs (n, 3)) as fit.lsq_spline solves them."""
+    n = t.size - K - 1
+    ab = np.zeros((K + 1, n))
+    rhs = np.zeros((n, 3))
+    ndu = np.empty((K + 1, K + 1))
+    left = np.empty(K + 1)
+    right = np.empty(K + 1)
+    i = K
+    for m in range(u.size):
+        x = u[m]
+        i = _span(t, n, x, i)
+        _triangle(t, i, x, ndu, left, right)
+        _accumulate(ab, rhs, i, ndu, w[m], p[m, 0], p[m, 1], p[m, 2])
+    return ab, rhs
+
+
+@njit(cache=True)
+def polyline_normal_equations(t, data_u, data, xg, wg):
+    """The normal equations of the continuous least squares of fit step 2, integrated
+    by the Gauss-Legendre rule (xg, wg on [-1, 1]) on every interval between the sorted,
+    distinct union of data_u and t (fit.polyline_quadrature: on each the polyline is
+    linear and the spline a cubic), without forming the nodes."""
+    n = t.size - K - 1
+    N = data_u.size
+    ab = np.zeros((K + 1, n))
+    rhs = np.zeros((n, 3))
+    ndu = np.empty((K + 1, K + 1))
+    left = np.empty(K + 1)
+    right = np.empty(K + 1)
+    # walk the union: ia into data_u, it into t; lo the last breakpoint
+    ia = 0
+    it = 0
+    lo = min(data_u[0], t[0])
+    while ia < N and data_u[ia] <= lo:
+        ia += 1
+    while it < t.size and t[it] <= lo:
+        it += 1
+    k = 0  # polyline interval: data_u[k] <= node < data_u[k + 1]
+    i = K
+    while ia < N or it < t.size:
+        if it >= t.size or (ia < N and data_u[ia] <= t[it]):
+            hi = data_u[ia]
+        else:
+            hi = t[it]
+        while ia < N and data_u[ia] <= hi:
+            ia += 1
+        while it < t.size and t[it] <= hi:
+            it += 1
+        half = 0.5 * (hi - lo)
+        mid = 0.5 * (lo + hi)
+        while k < N - 2 and data_u[k + 1] <= mid:
+            k += 1
+        i = _span(t, n, mid, i)
+        du = data_u[k + 1] - data_u[k]
+        for q in range(xg.size):
+            x = mid + half * xg[q]
+            f = (x - data_u[k]) / du
+            p0 = data[k, 0] + f * (data[k + 1, 0] - data[k, 0])
+            p1 = data[k, 1] + f * (data[k + 1, 1] - data[k, 1])
+            p2 = data[k, 2] + f * (data[k + 1, 2] - data[k, 2])
+            _triangle(t, i, x, ndu, left, right)
+            _accumulate(ab, rhs, i, ndu, half * wg[q], p0, p1, p2)
+        lo = hi
+    return ab, rhs
