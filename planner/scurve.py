@@ -162,17 +162,44 @@ class SCurve:
         return s, v, a, j
 
     def time_at(self, s):
-        """Time at which the motion has covered distance s (vectorised bisection on
-        the monotone s(t); exact to rounding)."""
+        """Time at which the motion has covered distance s, vectorised.  By symmetry,
+        a distance q = min(s, D - s) from the nearer rest, covered in the acceleration
+        half at tau (t = tau, or T - tau): in phase 1, q = J tau^3 / 6 exactly
+        (tau = (6 q / J)^(1/3)); later, where v >= J Tj^2 / 2 > 0, Newton's method on
+        s(tau) = q (ds/dtau = v) inside the bracket [Tj, T/2] that every evaluation
+        narrows, a step that leaves it bisecting instead, until the step is a few ulps of
+        T.  D - s is exact for s >= D/2 (Sterbenz).  Measured: 6-8 evaluations where
+        bisection on s(t) took 60, whose block times of 2,808 line segments took 13 s of
+        tiny_cat_outline.ngc's 18 s plan (docs/results/planner.md)."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.distance)
-        lo = np.zeros_like(s)
-        hi = np.full_like(s, self.duration)
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            below = self.at(mid)[0] < s
-            lo = np.where(below, mid, lo)
-            hi = np.where(below, hi, mid)
-        return 0.5 * (lo + hi)
+        T, D, J = self.duration, self.distance, self.jerk
+        if T == 0.0 or s.size == 0:
+            return np.zeros_like(s)
+        first = s <= 0.5 * D
+        q = np.where(first, s, D - s)
+        tj = self.phases[0]
+        s1 = J * tj**3 / 6.0
+        tau = np.cbrt(6.0 * q / J)
+        later = q > s1
+        if later.any():
+            x = q[later]
+            lo = np.full_like(x, tj)
+            hi = np.full_like(x, 0.5 * T)
+            t = tj + (0.5 * T - tj) * (x - s1) / max(0.5 * D - s1, 1e-300)
+            step = 4.0 * np.finfo(float).eps * T
+            for _ in range(100):
+                st, vt = self._accel_half(t)[:2]
+                f = st - x
+                lo = np.where(f < 0, t, lo)
+                hi = np.where(f > 0, t, hi)
+                new = t - f / vt
+                new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
+                moved = np.abs(new - t)
+                t = new
+                if np.all((moved <= step) | (hi - lo <= step)):
+                    break
+            tau[later] = t
+        return np.where(first, tau, T - tau)
 
 
 def line_limits(direction, velocity, acceleration, jerk, feed: float = np.inf):

@@ -404,7 +404,8 @@ class _Clock:
     def move(self, seg, plan: Plan) -> None:
         self.starts.append(self.t)
         u_blocks = np.asarray(seg.block_u, dtype=float)
-        span_t = np.array(plan.time_at(u_blocks), dtype=float)
+        span_t = np.empty(u_blocks.size)
+        span_t[1:-1] = plan.time_at(u_blocks[1:-1]) if u_blocks.size > 2 else ()
         span_t[0], span_t[-1] = 0.0, plan.duration
         span_t = np.minimum(np.maximum.accumulate(span_t), plan.duration)
         for j, b in enumerate(seg.blocks):

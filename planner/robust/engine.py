@@ -128,17 +128,18 @@ def _plan_line(path, direction, limits, constraints):
     V, A, J = line_limits(direction, limits.velocity, limits.acceleration, limits.jerk, feed)
     L = float(np.linalg.norm(direction))
     curve = SCurve.plan(L, V, A, J)
-    out, t = [], 0.0
+    out = []
     names = (("jerk", 1), ("acceleration", 1), ("jerk", -1), ("velocity", 0),
              ("jerk", -1), ("acceleration", -1), ("jerk", 1))
     timing = LineTiming(curve)
     with np.errstate(divide="ignore"):
         axis = int(np.argmin(np.where(np.abs(direction) > 0, limits.jerk / np.abs(direction), np.inf)))
-    for dt, (kind, sgn) in zip(curve.phases, names):
+    bounds = np.concatenate([[0.0], np.cumsum(curve.phases)])  # the phases' ends, t += dt
+    u = timing.state(bounds).u  # all at once: a line segment is planned in microseconds
+    for k, (dt, (kind, sgn)) in enumerate(zip(curve.phases, names)):
         if dt > 0:
-            u0, u1 = (float(x) for x in timing.state(np.array([t, t + dt])).u)
-            out.append(PlanPiece(t, t + dt, u0, u1, axis, sgn, kind))
-            t += dt
+            out.append(PlanPiece(float(bounds[k]), float(bounds[k + 1]), float(u[k]), float(u[k + 1]), axis, sgn,
+                                 kind))
     reached = ", ".join(sorted(curve.limits_reached)) or "none"
     note = f"closed-form S-curve (straight line, {curve.n_phases} phases, limits reached: {reached})"
     return Plan(path, timing, "robust", tuple(out), (note,))

@@ -115,7 +115,6 @@ Speed
 
 from __future__ import annotations
 
-import gc
 import math
 import re
 from dataclasses import dataclass
@@ -123,6 +122,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import collector
 from ..errors import GCodeError, InputError
 from . import codes as C
 from .codes import AXES, MM_PER_INCH, LineError as _Fail, gname as _gname
@@ -1081,20 +1081,10 @@ def _classify(words):
 def read_program(text: str, name: str = "<stdin>", options: ReadOptions | None = None,
                  path=None) -> Program:
     """Read G-code text; raises GCodeError("NAME:LINE: cause") on bad input.  ``path``
-    (the program's file) is where ``o<name> call`` looks for ``name.ngc`` first.
-
-    Python's cyclic garbage collector is paused while reading: every block the reader
-    makes lives on, and each collection would walk all of them again (measured on the
-    100,000-block benchmark: 10-25 % of the read, docs/results/planner.md); the only
-    cycles the reader makes are in its own state, collected once it is re-enabled.  It
-    is restored as it was, also on an error."""
-    paused = gc.isenabled()
-    gc.disable()
-    try:
+    (the program's file) is where ``o<name> call`` looks for ``name.ngc`` first.  The
+    garbage collector is paused while reading (:mod:`jerkpost.postproc.collector`)."""
+    with collector.paused():
         return _Reader(name, options, path).run(text)
-    finally:
-        if paused:
-            gc.enable()
 
 
 def read_file(path, options: ReadOptions | None = None) -> Program:

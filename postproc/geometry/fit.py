@@ -52,9 +52,12 @@ and the fitted curve's speed |r'(u)| stays close to the path length everywhere).
    was tried and dropped: it did not bring the speed into [0.5, 1.5] of its mean on
    those cases and cost 70 % more time on the benchmark.
 
-Units: mm.  Pure numpy / scipy, vectorised and O(N) per round: fitting and checking the
-100,000-block benchmark program takes about 2.7 s of CPU (benchmarks/bench_toolpath.py);
-geomdl's pure-Python fitting took 390 s for 2,000 points (docs/design/dependencies.md).
+Units: mm.  O(N) per round.  The loops over points (evaluation, the Newton feet, both
+halves of the deviation, the normal equations of step 2) are compiled
+(:mod:`.spline_kernels`); the rest is numpy / scipy.  Fitting and checking the 100,000-block
+benchmark program takes 1.0 s of CPU (1.8 s with numpy and scipy's BSpline, measured
+alternately, benchmarks/compare_fits.py, docs/results/geometry.md); geomdl's pure-Python
+fitting took 390 s for 2,000 points (docs/design/dependencies.md).
 """
 
 from __future__ import annotations

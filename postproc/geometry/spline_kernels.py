@@ -7,9 +7,10 @@ its basis functions and their derivatives computed once, and nothing of size
 by its knots ``t`` (n + 4) and control points ``c`` (n, 3), like
 ``scipy.interpolate.BSpline(t, c, 3)``.
 
-Measured against the numpy/scipy version they replace (``benchmarks/bench_toolpath.py``,
-docs/results/toolpath.md): the same curves to round-off, the fit of blur_torus's dense
-rasters and of the 100,000-block program several times faster.
+Against the numpy/scipy version they replace (``benchmarks/compare_fits.py``,
+docs/results/geometry.md): the same knots on every program measured, control points equal
+to round-off, the fit of the 100,000-block program and of the corpus faster (figures
+there).
 """
 
 from __future__ import annotations
@@ -61,6 +62,13 @@ def _triangle(t, i, x, ndu, left, right):
 
 
 @njit(cache=True)
+def _scratch():
+    """Work arrays of :func:`_triangle`: the triangle, and the knot distances left and
+    right of x."""
+    return np.empty((K + 1, K + 1)), np.empty(K + 1), np.empty(K + 1)
+
+
+@njit(cache=True)
 def derivative_points(t, c):
     """Control points of r' and r'': r' is the quadratic spline on t[1:-1] with
     Q_j = K (c_{j+1} - c_j) / (t_{j+K+1} - t_{j+1}), r'' the linear one on t[2:-2] with
@@ -91,9 +99,7 @@ def evaluate(t, c, u, nu):
     deg = K - nu
     dim = c.shape[1]
     out = np.empty((u.size, dim))
-    ndu = np.empty((K + 1, K + 1))
-    left = np.empty(K + 1)
-    right = np.empty(K + 1)
+    ndu, left, right = _scratch()
     i = K
     for m in range(u.size):
         x = u[m]
@@ -154,9 +160,7 @@ def project(t, c, p, u0, steps):
     n = c.shape[0]
     q, r = derivative_points(t, c)
     out = np.empty(u0.size)
-    ndu = np.empty((K + 1, K + 1))
-    left = np.empty(K + 1)
-    right = np.empty(K + 1)
+    ndu, left, right = _scratch()
     i = K
     for m in range(u0.size):
         x = u0[m]
@@ -176,9 +180,7 @@ def program_to_curve(t, c, ref, feet, dense, bound):
     ``bound``)."""
     n = c.shape[0]
     q, r = derivative_points(t, c)
-    ndu = np.empty((K + 1, K + 1))
-    left = np.empty(K + 1)
-    right = np.empty(K + 1)
+    ndu, left, right = _scratch()
     bad = []
     best = 0.0
     i = K
@@ -236,9 +238,7 @@ def curve_to_program(t, c, us, feet, ref, bound, window):
     bound of the distance to the program).  Returns (largest distance, the samples
     where it exceeds ``bound``)."""
     n = c.shape[0]
-    ndu = np.empty((K + 1, K + 1))
-    left = np.empty(K + 1)
-    right = np.empty(K + 1)
+    ndu, left, right = _scratch()
     last = max(ref.shape[0] - 2, 0)
     chord = np.clip(np.searchsorted(feet, us, side="right") - 1, 0, last)
     bad = []
@@ -290,9 +290,7 @@ def normal_equations(t, u, w, p):
     n = t.size - K - 1
     ab = np.zeros((K + 1, n))
     rhs = np.zeros((n, 3))
-    ndu = np.empty((K + 1, K + 1))
-    left = np.empty(K + 1)
-    right = np.empty(K + 1)
+    ndu, left, right = _scratch()
     i = K
     for m in range(u.size):
         x = u[m]
@@ -312,9 +310,7 @@ def polyline_normal_equations(t, data_u, data, xg, wg):
     N = data_u.size
     ab = np.zeros((K + 1, n))
     rhs = np.zeros((n, 3))
-    ndu = np.empty((K + 1, K + 1))
-    left = np.empty(K + 1)
-    right = np.empty(K + 1)
+    ndu, left, right = _scratch()
     # walk the union: ia into data_u, it into t; lo the last breakpoint
     ia = 0
     it = 0

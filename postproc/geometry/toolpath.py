@@ -48,7 +48,7 @@ from jerkpost.planner.path import PiecewisePolyPath
 
 from . import corners
 from .sampling import ZERO_LENGTH, end_curvatures, run_geometry, sample_blocks
-from .fit import curve_samples, fit_curve, initial_knots
+from .fit import Curve, curve_samples, fit_curve, initial_knots
 from .pieces import Layout, RunJoints, arc_length_map, layout
 from ..errors import GCodeError
 from ..gcode.program import Motion, Program, Verbatim
@@ -276,9 +276,11 @@ SPLIT_BAND = (0.02, 4.0)
 EVEN_SAMPLES = 20_001
 
 
-def _speed_range(path) -> tuple[float, float]:
-    """(min, max) of |r'(u)| / length, sampled at EVEN_SAMPLES points."""
-    speed = np.linalg.norm(path(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
+def _speed_range(path, spline) -> tuple[float, float]:
+    """(min, max) of |r'(u)| / length, sampled at EVEN_SAMPLES points of the B-spline
+    ``spline`` = (t, c) that ``path`` was made from (the compiled evaluation, fit.Curve:
+    4.6 s of flowsnake.ngc's 1,030 segments with the piecewise polynomial)."""
+    speed = np.linalg.norm(Curve(*spline)(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
     length = path.length()
     return float(speed.min() / length), float(speed.max() / length)
 
@@ -299,7 +301,7 @@ def _fit_or_split(blocks, geo, a, b, prev, nxt, theta, exact, override) -> list[
     seg = fit(a, b, np.ones(prev.size, dtype=bool))
     blended = nxt[(theta > corners.BLEND_MIN_ANGLE) & ~exact]
     if blended.size == 0 or (seg.deviation <= seg.tolerance * (1.0 + 1e-9)
-                             and _within(SPLIT_BAND, _speed_range(seg.path))):
+                             and _within(SPLIT_BAND, _speed_range(seg.path, seg.spline))):
         return [seg]
     lengths = geo.lengths
     out = []
@@ -374,7 +376,7 @@ def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
         shares = np.where(near_c, np.minimum(shares, corners.SHARE_STEPS[level]), shares)
         allow &= ~near_b
     within_tol = seg.deviation <= (1.0 - SAGITTA_SHARE) * tol
-    if within_tol and not _within(SPEED_BAND, _speed_range(seg.path)):
+    if within_tol and not _within(SPEED_BAND, _speed_range(seg.path, seg.spline)):
         even = _refit_even(run, data, lay, seg, fit)
         if even is not None:
             seg = even
@@ -411,7 +413,7 @@ def _refit_even(run: _Run, data: _Data, lay: Layout, seg: Segment, fit) -> Segme
     if not new.converged:
         return None
     path = PiecewisePolyPath.from_bspline(new.t, new.c, 3)
-    old_rng, new_rng = _speed_range(seg.path), _speed_range(path)
+    old_rng, new_rng = _speed_range(seg.path, seg.spline), _speed_range(path, (new.t, new.c))
     if max(new_rng[1], 1 / new_rng[0]) >= max(old_rng[1], 1 / old_rng[0]):
         return None
     bu = np.interp(seg.block_u, grid, mapped)

@@ -40,6 +40,7 @@ import numpy as np
 
 from jerkpost.planner.tolerances import CLOCK_RTOL
 
+from .. import collector
 from ..gcode.lexer import code_spans
 from ..gcode.program import Motion
 from ..units import LENGTH_SCALE
@@ -459,10 +460,12 @@ def _resample_moves(plan, t_start: float, units: str, pending, rs: _Resampling) 
 
 def write_gcode(job, out: TextIO, mode: str = "blocks", monitor=None) -> None:
     """Write the re-fed program of ``job`` to the text stream ``out``.  ``monitor``: see
-    :func:`write_inverse_time` (blocks mode has no clock: the caller checks its plan)."""
-    if mode == "blocks":
-        write_blocks(job, out)
-    elif mode == "inverse-time":
-        write_inverse_time(job, out, monitor=monitor)
-    else:
+    :func:`write_inverse_time` (blocks mode has no clock: the caller checks its plan).
+    The garbage collector is paused while writing (:mod:`jerkpost.postproc.collector`)."""
+    if mode not in MODES:
         raise ValueError(f"G-code mode must be one of {', '.join(MODES)}, not {mode!r}")
+    with collector.paused():
+        if mode == "blocks":
+            write_blocks(job, out)
+        else:
+            write_inverse_time(job, out, monitor=monitor)

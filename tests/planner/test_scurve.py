@@ -83,6 +83,23 @@ def test_boundary_case_velocity_exactly_a2_over_j():
     assert c.duration == pytest.approx(4 * tj + (D - 2 * V * tj) / V, rel=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_time_at_is_exact_to_rounding_monotone_and_ends_at_rest(seed):
+    # random S-curves of every shape (A and V reached or not); the time found gives back
+    # the distance to rounding everywhere, at the flat ends (v = 0) too
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        c = SCurve.plan(10 ** rng.uniform(-4, 3), 10 ** rng.uniform(0, 3), 10 ** rng.uniform(1, 4),
+                        10 ** rng.uniform(2, 6))
+        D, T = c.distance, c.duration
+        s = np.concatenate([[0.0, D, 0.5 * D, 1e-12 * D, (1 - 1e-12) * D], np.sort(rng.uniform(0, D, 60))])
+        t = c.time_at(s)
+        assert t[0] == 0.0 and t[1] == T
+        assert np.all((t >= 0) & (t <= T))
+        assert np.all(np.abs(c.at(t)[0] - s) <= 2e-15 * D)
+        assert np.all(np.diff(t[5:]) >= 0)
+
+
 def test_time_at_inverts_position():
     c = SCurve.plan(100.0, 5.0, 2.0, 1.0)
     t = np.linspace(0, c.duration, 101)

@@ -258,6 +258,22 @@ def test_fit_reports_its_deviation_and_converges_on_a_straight_polyline():
     assert res.converged and res.to_program < 1e-12 and res.from_program < 1e-12
 
 
+@pytest.mark.parametrize("rounds", [1, 2, 3, 5, 8])
+def test_reported_deviation_is_that_of_the_returned_curve(monkeypatch, rounds):
+    # stopped after any number of rounds (converged or not), the distances a fit reports
+    # are measured on the curve it returns, not on an earlier round's
+    monkeypatch.setattr(curve_fit, "MAX_ROUNDS", rounds)
+    rng = np.random.default_rng(rounds)
+    s = np.linspace(0, 1, 400)
+    pts = np.c_[30 * s, 2 * np.sin(9 * s) + 0.3 * np.sign(np.sin(40 * s)), np.zeros_like(s)]
+    u, length = chord_parameters(pts)
+    targets = np.where(rng.uniform(size=s.size) < 0.1, 0.02, 0.2)
+    res = fit_curve(pts, u, targets, pts, u, 0.2, 0.1, length)
+    again = curve_fit.deviation(curve_fit.Curve(res.t, res.c), pts, u, length, 0.1, 0.2)
+    assert res.to_program == again.to_program
+    assert res.from_program == again.from_program
+
+
 def test_zero_length_between_segments_in_a_fit_run():
     seg = build_segments(program(line([0, 0, 0], [1, 0, 0]), line([1, 0, 0], [1, 0, 0]), line([1, 0, 0], [2, 0.1, 0])))
     assert len(seg) == 1
