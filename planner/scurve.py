@@ -168,9 +168,10 @@ class SCurve:
         (tau = (6 q / J)^(1/3)); later, where v >= J Tj^2 / 2 > 0, Newton's method on
         s(tau) = q (ds/dtau = v) inside the bracket [Tj, T/2] that every evaluation
         narrows, a step that leaves it bisecting instead, until the step is a few ulps of
-        T.  D - s is exact for s >= D/2 (Sterbenz).  Measured: 6-8 evaluations where
-        bisection on s(t) took 60, whose block times of 2,808 line segments took 13 s of
-        tiny_cat_outline.ngc's 18 s plan (docs/results/planner.md)."""
+        T.  D - s is exact for s >= D/2 (Sterbenz).  Measured (benchmarks/bench_scurve.py):
+        5.6 evaluations a call where bisection on s(t) took 60, |s(t(s)) - s| <= 4.1e-16 D
+        (bisection: 5.7e-16 D); bisection was 15.5 s of tiny_cat_outline.ngc's 20.9 s
+        retime under cProfile (benchmarks/profile_retime.py, docs/results/planner.md)."""
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.distance)
         T, D, J = self.duration, self.distance, self.jerk
         if T == 0.0 or s.size == 0:

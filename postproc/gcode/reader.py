@@ -404,6 +404,7 @@ class _Reader(SplineBlocks, ArcBlocks):
             raise GCodeError(self.name, len(lines), "program starts with '%' but has no closing '%'")
         if self._lines:
             lines_between(np.array(self._line_points, dtype=float).reshape(-1, 2, 3), self._lines)
+        self._lines, self._line_points = [], []  # freed now, not when the reader is collected
         return Program(self.name, tuple(self.blocks), tuple(self.warnings))
 
     def _run_line(self, code, k, visit):

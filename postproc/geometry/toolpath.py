@@ -278,8 +278,9 @@ EVEN_SAMPLES = 20_001
 
 def _speed_range(path, spline) -> tuple[float, float]:
     """(min, max) of |r'(u)| / length, sampled at EVEN_SAMPLES points of the B-spline
-    ``spline`` = (t, c) that ``path`` was made from (the compiled evaluation, fit.Curve:
-    4.6 s of flowsnake.ngc's 1,030 segments with the piecewise polynomial)."""
+    ``spline`` = (t, c) that ``path`` was made from (the compiled evaluation, fit.Curve;
+    on flowsnake.ngc's 1,030 segments this function took 5.5 s under cProfile with the
+    piecewise polynomial, 3.7-4.9 s so: benchmarks/profile_retime.py)."""
     speed = np.linalg.norm(Curve(*spline)(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
     length = path.length()
     return float(speed.min() / length), float(speed.max() / length)

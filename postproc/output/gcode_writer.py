@@ -51,9 +51,9 @@ _F_DIGITS = 6
 
 def format_feed(value: float) -> str:
     """6 significant digits, positional, trailing zeros trimmed: 1234.56, 60000, 0.25.
-    Between 1e-4 and 1e5 Python's ``.6g`` is that text and positional (1.7 times
-    faster; the same text as numpy's on 700,000 values, tests/postproc/output); outside,
-    numpy's positional form."""
+    Between 1e-4 and 1e5 Python's ``.6g`` gives that text, positional, faster than
+    numpy's formatter (the same text on 30,000 values and the edges of the range:
+    tests/postproc/output/test_gcode_writer.py); outside it, numpy's positional form."""
     if not (value > 0 and math.isfinite(value)):
         raise ValueError(f"feed {value!r} is not a positive number")
     if 1e-4 <= value < 1e5:
