@@ -34,7 +34,7 @@ import numpy as np
 
 from jerkpost.planner.path import AXES
 
-from ..geometry.sampling import block_length
+from ..geometry.sampling import run_geometry
 from ..gcode.program import Verbatim
 
 
@@ -68,31 +68,38 @@ def max_deviation(job) -> tuple[float, list[int] | None]:
 
 
 def programmed_time(job) -> tuple[float, list[str]]:
-    """Cycle time the program claims at its programmed feeds, no dynamics (s)."""
-    total, notes = 0.0, []
+    """Cycle time the program claims at its programmed feeds, no dynamics (s): dwells,
+    G93 blocks' times, feed moves' length / feed, and rapids at their slowest axis's
+    velocity limit.  The moves' lengths all at once (``run_geometry``, as the re-fed
+    G-code's feeds: 1.0 s of the report on 100,000 blocks block by block)."""
+    notes = []
     vlim = np.asarray(job.limits.velocity, dtype=float)
-    rapid_unknown = False
+    total = 0.0
+    rapids, feeds = [], []
     for b in job.program.blocks:
         if isinstance(b, Verbatim):
             if b.kind == "dwell" and b.dwell:
                 total += float(b.dwell)
-            continue
-        if b.kind == "rapid":
-            d = np.abs(np.asarray(b.end, dtype=float) - np.asarray(b.start, dtype=float))
-            if not np.any(d > 0):
-                continue
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t_axes = np.where(d > 0, d / vlim, 0.0)
-            if np.all(np.isfinite(vlim[d > 0])):
-                total += float(np.max(t_axes))
-            else:
-                rapid_unknown = True
-            continue
-        if b.inverse_time is not None:
+        elif b.kind == "rapid":
+            rapids.append(b)
+        elif b.inverse_time is not None:
             total += float(b.inverse_time)
-            continue
-        if b.feed:
-            total += block_length(b) / float(b.feed)
+        elif b.feed:
+            feeds.append(b)
+    rapid_unknown = False
+    if rapids:
+        geo = run_geometry(rapids)
+        d = np.abs(geo.end - geo.start)
+        moving = d > 0
+        known = np.all(np.isfinite(vlim)[None, :] | ~moving, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_axes = np.where(moving, d / vlim, 0.0)
+        moves = moving.any(axis=1)
+        total += float(np.sum(np.max(t_axes[moves & known], axis=1, initial=0.0)))
+        rapid_unknown = bool(np.any(moves & ~known))
+    if feeds:
+        feed = np.fromiter((b.feed for b in feeds), float, count=len(feeds))
+        total += float(np.sum(run_geometry(feeds).lengths / feed))
     if rapid_unknown:
         notes.append("rapids count as 0 s in the programmed time: no velocity limit on an axis they move")
     return total, notes

@@ -1,0 +1,65 @@
+"""When each segment of a program is fitted, given to a worker and planned (run by hand).
+
+    python3 benchmarks/trace_pipeline.py PROGRAM [--jobs 2] [--machine linuxcnc_scurve]
+                                         [--min-pieces 10]
+
+Reads the program, then runs ``retime(jobs=...)`` once and prints, in seconds from the
+start of retime: each segment of at least ``--min-pieces`` pieces as it is submitted to the
+worker pool and when its plan is back (or when the main process took it back), when the
+fit of the whole program ended, and when planning ended.  The first retime of the process
+is the one traced: the compiled kernels load inside it, as in a command-line run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+from pathlib import Path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("program")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--machine", default="linuxcnc_scurve")
+    ap.add_argument("--min-pieces", type=int, default=10)
+    a = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    from jerkpost.postproc import api
+    from jerkpost.postproc.machine_profile import load_profile, merge_limits, resolve_profile_path
+
+    limits = merge_limits(load_profile(resolve_profile_path(a.machine)))
+    program = api.read_program_input(Path(a.program))
+    t0 = [0.0]
+
+    def now() -> float:
+        return time.perf_counter() - t0[0]
+
+    add, outcomes = api._Planning.add, api._Planning.outcomes
+
+    def traced_add(self, task):
+        add(self, task)
+        k = len(self.tasks) - 1
+        fut = self.futures.get(k)
+        if fut is not None and task.path.n_pieces >= a.min_pieces:
+            sent = now()
+            fut.add_done_callback(lambda f, k=k, n=task.path.n_pieces, sent=sent: print(
+                f"segment {k:4d}: {n:5d} pieces, to the pool at {sent:6.2f}, "
+                f"{'taken back' if f.cancelled() else 'planned'} at {now():6.2f}", flush=True))
+
+    def traced_outcomes(self, progress):
+        print(f"fit of the whole program done at {now():6.2f}", flush=True)
+        out = outcomes(self, progress)
+        print(f"planning done at {now():6.2f}", flush=True)
+        return out
+
+    api._Planning.add, api._Planning.outcomes = traced_add, traced_outcomes
+    t0[0] = time.perf_counter()
+    job = api.retime(program, limits, jobs=a.jobs)
+    print(f"retime {now():.2f} s for {job.duration:.1f} s of motion, {len(job.segments)} segments, jobs {a.jobs}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
