@@ -47,7 +47,7 @@ class Line:
     @classmethod
     def between(cls, start, end) -> "Line":
         """The same Line as ``Line(start, end)``, built with one array."""
-        return lines_between(np.array((start, end), dtype=float)[None])[0]
+        return lines_between([(start, end)])[0]
 
     def evaluate(self, s) -> np.ndarray:
         s = np.asarray(s, dtype=float)[..., None]
@@ -62,11 +62,12 @@ class Line:
         return float(np.linalg.norm(self.end - self.start))
 
 
-def lines_between(points: np.ndarray, lines: list | None = None) -> list:
-    """Lines from points (m, 2, 3) (start, end): the same as ``Line(p[0], p[1])`` for
-    each, their coordinates read-only views of one array (the reader's hot path, one per
-    G0/G1 block, fills ``lines``, made empty beforehand with ``object.__new__(Line)``)."""
-    pts = np.array(points, dtype=float)
+def lines_between(points, lines: list | None = None) -> list:
+    """Lines from ``points``, m (start, end) pairs, or m rows of the 6 numbers: the same
+    as ``Line(start, end)`` for each, their coordinates read-only views of one new array
+    (the reader's hot path, one per G0/G1 block, fills ``lines``, made empty beforehand
+    with ``object.__new__(Line)``)."""
+    pts = np.array(points, dtype=float).reshape(-1, 2, 3)
     pts.setflags(write=False)
     if lines is None:
         lines = [object.__new__(Line) for _ in range(pts.shape[0])]

@@ -120,8 +120,6 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .. import collector
 from ..errors import GCodeError, InputError
 from . import codes as C
@@ -403,7 +401,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         if self.percent and not self.ended:
             raise GCodeError(self.name, len(lines), "program starts with '%' but has no closing '%'")
         if self._lines:
-            lines_between(np.array(self._line_points, dtype=float).reshape(-1, 2, 3), self._lines)
+            lines_between(self._line_points, self._lines)
         self._lines, self._line_points = [], []  # freed now, not when the reader is collected
         return Program(self.name, tuple(self.blocks), tuple(self.warnings))
 

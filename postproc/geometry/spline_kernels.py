@@ -141,17 +141,18 @@ def _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right):
 
 
 @njit(cache=True)
-def _distance_at(t, c, n, x, i, p0, p1, p2, ndu, left, right):
-    """|r(x) - p| and x's span."""
+def _point(t, c, n, x, i, ndu, left, right):
+    """r(x) = (x0, x1, x2) and x's span (``i`` the hint)."""
     i = _span(t, n, x, i)
     _triangle(t, i, x, ndu, left, right)
-    s = 0.0
-    for d in range(3):
-        e = -(p0 if d == 0 else (p1 if d == 1 else p2))
-        for j in range(K + 1):
-            e += ndu[j, 3] * c[i - K + j, d]
-        s += e * e
-    return np.sqrt(s), i
+    x0 = 0.0
+    x1 = 0.0
+    x2 = 0.0
+    for j in range(K + 1):
+        x0 += ndu[j, 3] * c[i - K + j, 0]
+        x1 += ndu[j, 3] * c[i - K + j, 1]
+        x2 += ndu[j, 3] * c[i - K + j, 2]
+    return x0, x1, x2, i
 
 
 @njit(cache=True)
@@ -203,7 +204,8 @@ def program_to_curve(t, c, ref, feet, dense, bound):
                 p2 = ref[k, 2] + f * (ref[k + 1, 2] - ref[k, 2])
                 x = feet[k] + f * (feet[k + 1] - feet[k])
             x, i = _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right)
-            d, i = _distance_at(t, c, n, x, i, p0, p1, p2, ndu, left, right)
+            x0, x1, x2, i = _point(t, c, n, x, i, ndu, left, right)
+            d = np.sqrt((x0 - p0) ** 2 + (x1 - p1) ** 2 + (x2 - p2) ** 2)
             if d > best:
                 best = d
             if d > bound:
@@ -246,15 +248,7 @@ def curve_to_program(t, c, us, feet, ref, bound, window):
     i = K
     for m in range(us.size):
         x = us[m]
-        i = _span(t, n, x, i)
-        _triangle(t, i, x, ndu, left, right)
-        x0 = 0.0
-        x1 = 0.0
-        x2 = 0.0
-        for j in range(K + 1):
-            x0 += ndu[j, 3] * c[i - K + j, 0]
-            x1 += ndu[j, 3] * c[i - K + j, 1]
-            x2 += ndu[j, 3] * c[i - K + j, 2]
+        x0, x1, x2, i = _point(t, c, n, x, i, ndu, left, right)
         k = chord[m]
         d = _to_chord(x0, x1, x2, ref, k)
         if d > bound:

@@ -154,20 +154,7 @@ class _FeedState:
     def observe(self, text: str):
         words = find_feed_words(text)
         if words:
-            self.text = _printed_feed(words[-1].group(1))
-
-
-_PRINTED: dict = {}
-
-
-def _printed_feed(word: str) -> str:
-    """format_feed of an F word's number as written (remembered: programs repeat them)."""
-    out = _PRINTED.get(word)
-    if out is None:
-        if len(_PRINTED) > 65536:
-            _PRINTED.clear()
-        out = _PRINTED[word] = format_feed(float(word))
-    return out
+            self.text = format_feed(float(words[-1].group(1)))
 
 
 def _line_groups(blocks):
@@ -196,7 +183,7 @@ def _new_feed_text(block, text: str, feeds: dict, feed: "_FeedState") -> tuple[s
     f_text = format_feed(f)
     own = find_feed_words(text)
     if own:
-        change = _printed_feed(own[-1].group(1)) != f_text
+        change = format_feed(float(own[-1].group(1))) != f_text
     else:
         change = block.modal.feed_mode == "inverse_time" or feed.text != f_text
     return (set_feed(text, f_text), f_text) if change else (text, None)
