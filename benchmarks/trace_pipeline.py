@@ -1,12 +1,13 @@
-"""When each segment of a program is fitted, given to a worker and planned (run by hand).
+"""When each run of feed moves of a program is given to a worker, and fitted and planned (run by hand).
 
     python3 benchmarks/trace_pipeline.py PROGRAM [--jobs 2] [--machine linuxcnc_scurve]
-                                         [--min-pieces 10]
+                                         [--min-blocks 10]
 
 Reads the program, then runs ``retime(jobs=...)`` once and prints, in seconds from the
-start of retime: each segment of at least ``--min-pieces`` pieces as it is submitted to the
-worker pool and when its plan is back (or when the main process took it back), when the
-fit of the whole program ended, and when planning ended.  The first retime of the process
+start of retime: each task (consecutive runs of feed moves) of at least ``--min-blocks``
+moves as it is submitted to the worker pool and when its segments are fitted and planned
+(or when the main process took it back), when the last run was handed out, and when
+planning ended.  The first retime of the process
 is the one traced: the compiled kernels load inside it, as in a command-line run.
 """
 
@@ -23,7 +24,7 @@ def main(argv=None) -> int:
     ap.add_argument("program")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--machine", default="linuxcnc_scurve")
-    ap.add_argument("--min-pieces", type=int, default=10)
+    ap.add_argument("--min-blocks", type=int, default=10)
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     from jerkpost.postproc import api
@@ -36,25 +37,26 @@ def main(argv=None) -> int:
     def now() -> float:
         return time.perf_counter() - t0[0]
 
-    add, outcomes = api._Planning.add, api._Planning.outcomes
+    send, results = api._Planning._send, api._Planning.results
 
-    def traced_add(self, task):
-        add(self, task)
+    def traced_send(self, items):
+        send(self, items)
         k = len(self.tasks) - 1
         fut = self.futures.get(k)
-        if fut is not None and task.path.n_pieces >= a.min_pieces:
+        n = sum(len(w.blocks) for w in items)
+        if fut is not None and n >= a.min_blocks:
             sent = now()
-            fut.add_done_callback(lambda f, k=k, n=task.path.n_pieces, sent=sent: print(
-                f"segment {k:4d}: {n:5d} pieces, to the pool at {sent:6.2f}, "
-                f"{'taken back' if f.cancelled() else 'planned'} at {now():6.2f}", flush=True))
+            fut.add_done_callback(lambda f, k=k, n=n, runs=len(items), sent=sent: print(
+                f"task {k:4d}: {runs:4d} runs, {n:6d} blocks, to the pool at {sent:6.2f}, "
+                f"{'taken back' if f.cancelled() else 'fitted and planned'} at {now():6.2f}", flush=True))
 
-    def traced_outcomes(self, progress):
-        print(f"fit of the whole program done at {now():6.2f}", flush=True)
-        out = outcomes(self, progress)
+    def traced_results(self, progress):
+        print(f"every run handed out at {now():6.2f}", flush=True)
+        out = results(self, progress)
         print(f"planning done at {now():6.2f}", flush=True)
         return out
 
-    api._Planning.add, api._Planning.outcomes = traced_add, traced_outcomes
+    api._Planning._send, api._Planning.results = traced_send, traced_results
     t0[0] = time.perf_counter()
     job = api.retime(program, limits, jobs=a.jobs)
     print(f"retime {now():.2f} s for {job.duration:.1f} s of motion, {len(job.segments)} segments, jobs {a.jobs}")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import os
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Callable
 
@@ -142,16 +142,20 @@ def _read_text(path: str) -> str:
         raise InputError(path, None, f"cannot read: {e.strerror}") from None
 
 
-#: with ``jobs`` > 1, segments of fewer knot spans than this are planned in this
-#: process (sending them to a worker costs more than planning them)
-POOL_MIN_PIECES = 64
+#: with ``jobs`` > 1, consecutive runs of feed moves are gathered into a task for the
+#: worker processes until it holds this many moves (a task is sent, and its result
+#: comes back, as one message)
+POOL_MIN_BLOCKS = 16
+#: programs of fewer blocks than this start no worker: a worker's start (fork, loading
+#: the compiled kernels) takes longer than they take to fit and plan
+POOL_MIN_PROGRAM = 1000
 #: ``retime(jobs=None)`` plans with this many worker processes (docs/results/planner.md)
 DEFAULT_JOBS = 1
 #: the command line's default --jobs: this many processes at most, never more than the
 #: CPUs this process may run on (:func:`auto_jobs`).  Measured on 2 cores
 #: (docs/results/planner.md): the fitting and the planning overlap, the 100,000-block
-#: program 8.5 -> 7.3 s, blur_torus 51 -> 36 s; programs without a segment of
-#: POOL_MIN_PIECES knot spans start no worker and run as with 1
+#: program 8.5 -> 7.3 s, blur_torus 51 -> 36 s; programs without a run of
+#: POOL_MIN_BLOCKS feed moves start no worker and run as with 1
 AUTO_JOBS = 2
 
 
@@ -181,7 +185,7 @@ class PlanOutcome:
     for a bug, the worker's ``trace`` say what happened."""
 
     plan: Plan | None = None
-    failure: str | None = None  # "input", "bug", "worker" (the worker process died)
+    failure: str | None = None  # "input", "bug"
     message: str = ""
     trace: str | None = None
 
@@ -198,47 +202,169 @@ def _plan_one(task: PlanTask) -> PlanOutcome:
         return PlanOutcome(failure="bug", message=f"{type(e).__name__}: {e}", trace=traceback.format_exc())
 
 
-# --- worker processes: a pool that stops at once on an interruption, a dead worker named --
-class _Planning:
-    """Plans the segments as they are fitted.  With ``jobs`` > 1, ``jobs`` - 1 worker
-    processes plan while this process reads and fits: each segment of at least
-    POOL_MIN_PIECES knot spans goes to the pool the moment it is fitted (the pool
-    starts with the first one); the others are planned here by :meth:`outcomes`,
-    which also takes back the pool's queued segments while it waits, so that
-    ``jobs`` processes plan at once to the end.  Use as a context manager: leaving it
-    stops the workers, at once if it is left by an exception (an interruption, bad
-    input) or after a failure."""
+# --- fitting and planning, here and in worker processes -----------------------------
+@dataclass(frozen=True)
+class _Done:
+    """What fitting and planning one task (a run of feed moves, or a rapid) gave: its
+    segments and their outcomes, in order, up to the first failure; ``error`` =
+    (kind, file, line, message, trace) if its fit or a segment's limits failed or its
+    worker died: kind "input" or "gcode" (bad input), "bug", "worker"."""
 
-    def __init__(self, jobs: int):
+    segments: tuple = ()
+    outcomes: tuple = ()
+    error: tuple | None = None
+
+    @property
+    def failed(self) -> bool:
+        return self.error is not None or any(o.failure is not None for o in self.outcomes)
+
+
+def _fit_and_plan(item, limits: AxisLimits, options: Options) -> _Done:
+    """Fit ``item`` (a toolpath.FitWork; a rapid's Segment is final already) and plan
+    its segments, in order.  Failures are returned, not raised, so that the caller
+    reports the first in program order whichever process met it: bad input, and a fit
+    that failed otherwise (a "bug", with its traceback)."""
+    from .errors import GCodeError
+    from .geometry import toolpath
+
+    segs, outcomes = [], []
+    try:
+        for seg in (toolpath.fit_work(item) if isinstance(item, toolpath.FitWork) else (item,)):
+            task = _segment_task(seg, limits, options)
+            segs.append(seg)
+            outcomes.append(_plan_one(task))
+            if outcomes[-1].failure is not None:
+                break
+    except InputError as e:
+        kind = "gcode" if isinstance(e, GCodeError) else "input"
+        return _Done(tuple(segs), tuple(outcomes), (kind, e.file, e.line, e.message, None))
+    except Exception as e:  # noqa: BLE001  the fit failed: a bug, reported where it happened
+        first = item.blocks[0].source
+        return _Done(tuple(segs), tuple(outcomes),
+                     ("bug", first.file, first.line, f"{type(e).__name__}: {e}", traceback.format_exc()))
+    return _Done(tuple(segs), tuple(outcomes))
+
+
+@dataclass(frozen=True)
+class _PooledWork:
+    """A toolpath.FitWork for a worker process: its blocks as their positions in the
+    program's blocks (the worker has those: workers.shared), the rest as arrays."""
+
+    index: np.ndarray
+    geo: object
+    prev: np.ndarray
+    nxt: np.ndarray
+    theta: np.ndarray
+    exact: np.ndarray
+    override: float | None
+    limits: AxisLimits
+    options: Options
+
+
+def _pooled_fit_and_plan(works: tuple[_PooledWork, ...]) -> list:
+    """:func:`_fit_and_plan` of each work in a worker, in order, up to the first that
+    failed.  Each result is the _Done with the segments' blocks left out (the main
+    process has them) and each segment's (start, stop) in the work's blocks."""
+    from .geometry import toolpath
+    from .workers import shared
+
+    program_blocks = shared()
+    out = []
+    for work in works:
+        blocks = tuple(program_blocks[i] for i in work.index)
+        item = toolpath.FitWork(blocks, work.geo, work.prev, work.nxt, work.theta, work.exact, work.override)
+        done = _fit_and_plan(item, work.limits, work.options)
+        where = {id(b): i for i, b in enumerate(blocks)}
+        spans = tuple((where[id(s.blocks[0])], where[id(s.blocks[0])] + len(s.blocks)) for s in done.segments)
+        out.append((_Done(tuple(replace(s, blocks=()) for s in done.segments), done.outcomes, done.error), spans))
+        if done.failed:
+            break
+    return out
+
+
+class _Planning:
+    """Fits and plans the items of a program (toolpath.iter_work's runs of feed moves
+    to fit, and its rapids) as they are added.  With ``jobs`` > 1, ``jobs`` - 1
+    worker processes fit and plan while this process reads on: consecutive runs are
+    gathered into a task until it holds POOL_MIN_BLOCKS moves, and the task goes to
+    the pool at once (the pool starts with the first one; its workers share the
+    program's ``blocks``, workers.new_pool; a program of fewer than POOL_MIN_PROGRAM
+    blocks starts none); rapids, and runs too few for a task, are
+    done here by :meth:`results`, which also takes back the pool's queued tasks while
+    it waits, so that ``jobs`` processes work at once to the end.  Use as a context
+    manager: leaving it stops the workers, at once if it is left by an exception (an
+    interruption, bad input) or after a failure."""
+
+    def __init__(self, jobs: int, blocks: tuple = (), limits: AxisLimits | None = None,
+                 options: Options | None = None):
         self.jobs = jobs
-        self.tasks: list[PlanTask] = []
+        self.blocks = blocks
+        self.limits = limits
+        self.options = options
+        #: each task a tuple of items, consecutive in program order
+        self.tasks: list[tuple] = []
         self.futures: dict = {}
         self.pool = None
         self.clean = False
         #: a worker died: fitting the rest is of no use
         self.broken = False
+        # runs gathered for the next task, and their moves
+        self._gathered: list = []
+        self._gathered_blocks = 0
         # where the scans of :meth:`_take_back` resume
         self._light = 0
         self._queued = None
+        self._position = None  # id(block) -> its index in ``blocks``
 
-    def add(self, task: PlanTask) -> None:
+    def add(self, item) -> None:
+        from .geometry import toolpath
+
+        if self.jobs > 1 and len(self.blocks) >= POOL_MIN_PROGRAM and isinstance(item, toolpath.FitWork):
+            self._gathered.append(item)
+            self._gathered_blocks += len(item.blocks)
+            if self._gathered_blocks >= POOL_MIN_BLOCKS:
+                self._send(tuple(self._gathered))
+                self._gathered, self._gathered_blocks = [], 0
+            return
+        self._keep()
+        self.tasks.append((item,))
+
+    def _keep(self) -> None:
+        """The runs gathered so far, too few moves for the pool, become a task done here."""
+        if self._gathered:
+            self.tasks.append(tuple(self._gathered))
+            self._gathered, self._gathered_blocks = [], 0
+
+    def _send(self, items: tuple) -> None:
         from .workers import BrokenProcessPool, new_pool, submit
 
         k = len(self.tasks)
-        self.tasks.append(task)
-        if self.jobs > 1 and task.path.n_pieces >= POOL_MIN_PIECES:
-            if self.pool is None:
-                self.pool = new_pool(self.jobs - 1)
-            try:
-                self.futures[k] = submit(self.pool, _plan_one, task)
-            except BrokenProcessPool:  # a worker died: the earliest segment it held says so
-                self.futures[k] = None
-                self.broken = True
+        self.tasks.append(items)
+        if self.pool is None:
+            self.pool = new_pool(self.jobs - 1, shared=self.blocks)
+            self._position = {id(b): i for i, b in enumerate(self.blocks)}
+        works = tuple(_PooledWork(np.fromiter((self._position[id(b)] for b in w.blocks), np.int64,
+                                              count=len(w.blocks)),
+                                  w.geo, w.prev, w.nxt, w.theta, w.exact, w.override, self.limits, self.options)
+                      for w in items)
+        try:
+            self.futures[k] = submit(self.pool, _pooled_fit_and_plan, works)
+        except BrokenProcessPool:  # a worker died: the earliest task it held says so
+            self.futures[k] = None
+            self.broken = True
+
+    def _here(self, k: int) -> list[_Done]:
+        out = []
+        for item in self.tasks[k]:
+            out.append(_fit_and_plan(item, self.limits, self.options))
+            if out[-1].failed:
+                break
+        return out
 
     def _take_back(self, after: int, done: dict):
-        """A task after index ``after`` that this process can plan now: not planned
-        here yet and either never sent to the pool (the first such) or still queued
-        there (the last such, whose future is cancelled); None if there is none.  Both
+        """A task after index ``after`` that this process can do now: not done here
+        yet and either never sent to the pool (the first such) or still queued there
+        (the last such, whose future is cancelled); None if there is none.  Both
         scans resume where they stopped (a future that could not be cancelled never
         can be), so the calls of a whole run cost O(tasks)."""
         self._light = max(self._light, after + 1)
@@ -257,31 +383,50 @@ class _Planning:
                 return j
         return None
 
-    def outcomes(self, progress) -> list[PlanOutcome]:
-        """The outcomes of :func:`_plan_one` for the tasks, in order, up to the first
-        failure; ``progress(done, total)`` after each segment, in order.  A worker that
-        died gives the outcome "worker" for the segment it was planning."""
+    def results(self, progress) -> list[_Done]:
+        """The :class:`_Done` of each item, in order, up to the first that failed;
+        ``progress(done, total)`` after each item, in order."""
+        self._keep()
+        total = sum(len(t) for t in self.tasks)
         out = []
-        done: dict[int, PlanOutcome] = {}  # planned here ahead of their turn
+        done: dict[int, list] = {}  # tasks done here ahead of their turn
         for k, task in enumerate(self.tasks):
             future = self.futures.get(k)
             if k in done:
-                out.append(done.pop(k))
+                got = done.pop(k)
             elif k not in self.futures:
-                out.append(_plan_one(task))
+                got = self._here(k)
             else:
                 while future is not None and not future.done():
                     j = self._take_back(k, done)
                     if j is None:
                         break
-                    done[j] = _plan_one(self.tasks[j])
-                out.append(_pooled_outcome(future))
-            if out[-1].failure is not None:
-                return out
-            if progress is not None:
-                progress(k + 1, len(self.tasks))
+                    done[j] = self._here(j)
+                got = self._pooled(task, future)
+            for d in got:
+                out.append(d)
+                if d.failed:
+                    return out
+                if progress is not None:
+                    progress(len(out), total)
         self.clean = True
         return out
+
+    def _pooled(self, items: tuple, future) -> list[_Done]:
+        """The worker's results with the segments' blocks put back; "worker" if the
+        worker died (``future`` None: the pool was already broken when the task came)."""
+        from .workers import BrokenProcessPool
+
+        try:
+            if future is None:
+                raise BrokenProcessPool
+            got = future.result()
+        except BrokenProcessPool:
+            first = items[0].blocks[0].source
+            return [_Done(error=("worker", first.file, first.line, "the worker process planning it died "
+                                 "(killed by a signal, or out of memory)", None))]
+        return [_Done(tuple(replace(s, blocks=item.blocks[a:b]) for s, (a, b) in zip(bare.segments, spans)),
+                      bare.outcomes, bare.error) for item, (bare, spans) in zip(items, got)]
 
     def __enter__(self):
         return self
@@ -294,19 +439,23 @@ class _Planning:
         return False
 
 
-def _pooled_outcome(future) -> PlanOutcome:
-    """The outcome of a worker's task; "worker" if the worker died (``future`` None: the
-    pool was already broken when the task came)."""
-    from .workers import BrokenProcessPool
+def _raise_error(error: tuple) -> None:
+    """Raise the failure in a _Done's ``error`` as the exception it stands for."""
+    from .errors import GCodeError
+    from .workers import WorkerDied
 
-    try:
-        if future is None:
-            raise BrokenProcessPool
-        return future.result()
-    except BrokenProcessPool:
-        return PlanOutcome(failure="worker", message="the worker process planning it died "
-                                                     "(killed by a signal, or out of memory)")
-# --- end worker processes ------------------------------------------------------------------
+    kind, file, line, message, trace = error
+    if kind == "gcode":
+        raise GCodeError(file, line, message)
+    if kind == "input":
+        raise InputError(file, line, message)
+    if kind == "worker":
+        raise WorkerDied(f"planning the feed segment at {file}:{line}: {message}; nothing was written")
+    raise PlanningFailure(f"fitting the moves at {file}:{line} failed: {message}") from RuntimeError(
+        f"in the fit:\n{trace}")
+
+
+# --- end fitting and planning ---------------------------------------------------------------
 
 
 def _check_arguments(planner, period, tolerance, jobs) -> None:
@@ -362,11 +511,6 @@ def _checked_plan(seg, outcome: PlanOutcome) -> Plan:
     first = seg.blocks[0].source
     if outcome.failure == "input":
         raise InputError(first.file, first.line, f"cannot plan the segment starting here: {outcome.message}")
-    if outcome.failure == "worker":
-        from .workers import WorkerDied
-
-        raise WorkerDied(f"planning the {seg.kind} segment at {first.file}:{first.line}: {outcome.message}; "
-                         "nothing was written")
     if outcome.failure is not None:
         raise PlanningFailure(
             f"planning the {seg.kind} segment at {first.file}:{first.line} failed: {outcome.message}"
@@ -408,13 +552,19 @@ class _Clock:
         span_t[1:-1] = plan.time_at(u_blocks[1:-1]) if u_blocks.size > 2 else ()
         span_t[0], span_t[-1] = 0.0, plan.duration
         span_t = np.minimum(np.maximum.accumulate(span_t), plan.duration)
-        for j, b in enumerate(seg.blocks):
-            pos = self._pos.get(id(b))
-            if pos is None:
-                continue
-            self._events(self.t + float(span_t[j]), pos)
-            self._placed = max(self._placed, pos)
-            self.block_index[id(b)] = (self.t + float(span_t[j]), self.t + float(span_t[j + 1]))
+        ids = [id(b) for b in seg.blocks]
+        pos = np.array([self._pos.get(i, -1) for i in ids], dtype=np.int64)
+        at = (self.t + span_t).tolist()
+        # a block's verbatim blocks not placed yet (between the last placed and it) happen
+        # as the motion reaches it: only where its position jumps past the last placed + 1
+        placed = np.maximum.accumulate(np.concatenate([[self._placed], pos]))
+        for j in np.nonzero((pos >= 0) & (pos > placed[:-1] + 1))[0]:
+            self._placed = int(placed[j])
+            self._events(at[j], int(pos[j]))
+        self._placed = int(placed[-1])
+        spans = zip(ids, zip(at[:-1], at[1:]))
+        self.block_index.update(spans if pos.size == 0 or pos.min() >= 0 else
+                                (x for x, known in zip(spans, (pos >= 0).tolist()) if known))
         self.items.append(MoveItem(plan, u_blocks, [b.source.line for b in seg.blocks], seg.kind))
         self.t += plan.duration
 
@@ -496,25 +646,35 @@ def retime(
     prog = read_program_input(program, name, reader_options)
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       path_speed=path_speed, path_acceleration=path_acceleration, path_jerk=path_jerk)
-    segments = []
-    with _Planning(jobs) as planning:
-        for seg in toolpath.iter_segments(prog, tolerance):
-            segments.append(seg)
-            if isinstance(seg, toolpath.Segment):
-                planning.add(_segment_task(seg, limits, options))
+    order = []  # the program's items: a Pause, or the index of a run or rapid among the planned
+    with _Planning(jobs, prog.blocks, limits, options) as planning:
+        planned = 0
+        for item in toolpath.iter_work(prog, tolerance):
+            if isinstance(item, toolpath.Pause):
+                order.append(item)
+            else:
+                order.append(planned)
+                planned += 1
+                planning.add(item)
                 if planning.broken:
                     break
-        outcomes = iter(planning.outcomes(progress))
-    segments = tuple(segments)
+        results = planning.results(progress)
     clock = _Clock(prog)
-    plans = []
-    for seg in segments:
-        if isinstance(seg, toolpath.Segment):
-            plans.append(_checked_plan(seg, next(outcomes)))
-            clock.move(seg, plans[-1])
-        else:
+    segments, plans = [], []
+    for item in order:
+        if isinstance(item, toolpath.Pause):
+            segments.append(item)
             plans.append(None)
-            clock.rest(seg)
+            clock.rest(item)
+            continue
+        done = results[item]
+        for seg, outcome in zip(done.segments, done.outcomes):
+            segments.append(seg)
+            plans.append(_checked_plan(seg, outcome))
+            clock.move(seg, plans[-1])
+        if done.error is not None:
+            _raise_error(done.error)
+    segments = tuple(segments)
     warnings = tuple(prog.warnings) + tuple(
         f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
         "its motion cannot be known from the program (G-code output only, no stream)"

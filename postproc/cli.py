@@ -361,7 +361,7 @@ def _limit_opts(f):
 @click.option("-o", "--output", "output", metavar="OUT", help="output file ('-' = stdout)")
 @click.option("--out-dir", metavar="DIR", help="batch: write each input's outputs into DIR")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
-              help="processes at work: one input's segments are planned in parallel with its fitting; with several "
+              help="processes at work: one input's runs of moves are fitted and planned in parallel; with several "
                    "inputs, one file per process  [default: 2, or 1 on a single CPU]")
 @_limit_opts
 @click.option("--machine", metavar="PROFILE", help="machine profile: TOML file, a bundled name, or a LinuxCNC machine INI file")
@@ -602,7 +602,7 @@ class _FilterCommand(click.Command):
 @click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
 @click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
-              help="processes that plan at once  [default: 2, or 1 on a single CPU]")
+              help="processes that fit and plan at once  [default: 2, or 1 on a single CPU]")
 def filter_command(program, machine, tolerance, period, mode, planner, chord_error, jobs, **limit_values):
     """Re-time FILE for LinuxCNC: G-code on stdout, FILTER_PROGRESS=N on stderr.
 

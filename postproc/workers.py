@@ -9,6 +9,7 @@ the worker was doing.
 
 from __future__ import annotations
 
+import gc
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -17,15 +18,39 @@ from .interrupts import held, worker_init
 #: Seconds a worker is given to end after SIGTERM before it is killed.
 STOP_GRACE_S = 5.0
 
-__all__ = ["BrokenProcessPool", "WorkerDied", "new_pool", "stop_pool", "submit"]
+__all__ = ["BrokenProcessPool", "WorkerDied", "new_pool", "shared", "stop_pool", "submit"]
 
 
 class WorkerDied(RuntimeError):
     """A worker process ended abruptly (killed, or crashed) while it had work."""
 
 
-def new_pool(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=workers, initializer=worker_init)
+#: what the pool this process is a worker of was given to share (:func:`new_pool`)
+_shared = None
+
+
+def _start(shared) -> None:
+    global _shared
+    _shared = shared
+    # the objects inherited from the parent are left out of the cyclic collector: its
+    # collections would walk them again, and write into every one of them (copying the
+    # pages the fork shares)
+    gc.freeze()
+    worker_init()
+
+
+def new_pool(workers: int, shared=None) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes (started on the first submit); each has
+    ``shared`` as :func:`shared`.  Under the fork start method (Linux's) a worker
+    inherits ``shared`` with the parent's memory: nothing is copied through a pipe,
+    which is what lets a worker fit a program's blocks (pickling 100,000 of them
+    takes seconds); under spawn it is pickled once per worker."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=_start, initargs=(shared,))
+
+
+def shared():
+    """The object this worker's pool was made to share (None outside a worker)."""
+    return _shared
 
 
 def submit(pool: ProcessPoolExecutor, fn, *args):

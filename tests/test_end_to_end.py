@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 
 from jerkpost.planner.limits import AxisLimits
 from jerkpost.postproc import cli
+from jerkpost.postproc.api import POOL_MIN_BLOCKS
 from jerkpost.postproc.verify.check import DEFAULT_ALLOWANCE, verify_files
 from tests.helpers.repo import FIXTURES, REPO
 from tests.helpers.rs274 import canonical_path, hausdorff, requires_rs274, run_rs274
@@ -158,7 +159,8 @@ MACHINE = ["--machine", "linuxcnc_scurve"]
 def _all_outputs(folder, jobs: int) -> dict[str, bytes]:
     opts = [*MACHINE, "--jobs", str(jobs)]
     job = cli.plan_job(str(MANY), _settings(opts, jobs=jobs))
-    assert sum(p is not None and p.path.n_pieces >= 64 for p in job.plans) >= 4  # the pool has work
+    # the pool has work: runs of POOL_MIN_BLOCKS moves are fitted and planned there
+    assert sum(len(getattr(s, "blocks", ())) >= POOL_MIN_BLOCKS for s in job.segments) >= 4
     names = {"npy": "s.npy", "csv": "s.csv", "blocks": "b.ngc", "inverse": "i.ngc"}
     for kind, name in names.items():
         mode = "inverse-time" if kind == "inverse" else "blocks"
@@ -168,7 +170,10 @@ def _all_outputs(folder, jobs: int) -> dict[str, bytes]:
 
 
 @pytest.mark.slow
-def test_outputs_are_byte_identical_across_jobs_and_runs(tmp_path):
+def test_outputs_are_byte_identical_across_jobs_and_runs(tmp_path, monkeypatch):
+    from jerkpost.postproc import api
+
+    monkeypatch.setattr(api, "POOL_MIN_PROGRAM", 0)  # the fixture's 400 blocks go to the workers too
     (tmp_path / "1").mkdir()
     ref = _all_outputs(tmp_path / "1", 1)
     for jobs in (2, 4):

@@ -141,6 +141,40 @@ def iter_segments(program: Program, tolerance: float | None = None):
     segment when it is fitted, a Pause when the next item comes (consecutive stops
     merge into one), so that a caller can plan a segment while the next ones are
     fitted."""
+    for item in iter_work(program, tolerance):
+        if isinstance(item, FitWork):
+            yield from fit_work(item)
+        else:
+            yield item
+
+
+@dataclass(frozen=True, eq=False)
+class FitWork:
+    """Feed moves to be fitted into one or more segments (:func:`fit_work`): the
+    blocks between two corners where the tool stops, with their geometry and joints
+    (indices into ``blocks``).  Cheap to make; the fit is the costly part, so a caller
+    can fit them in another process.  Fitted, they give at least one segment."""
+
+    blocks: tuple[Motion, ...]
+    geo: object  # sampling.RunGeometry of blocks
+    prev: np.ndarray  # joints: the live block before, the live block after
+    nxt: np.ndarray
+    theta: np.ndarray  # turn angle at each joint
+    exact: np.ndarray  # the joint is under exact path (G61)
+    override: float | None  # the caller's tolerance, or None (each block's)
+
+
+def fit_work(work: FitWork) -> list[Segment]:
+    """The segments of ``work``, in program order: one fit, or one per piece between
+    its blended corners where that one misses (:func:`_fit_or_split`)."""
+    return _fit_or_split(work.blocks, work.geo, 0, len(work.blocks), work.prev, work.nxt, work.theta, work.exact,
+                         work.override)
+
+
+def iter_work(program: Program, tolerance: float | None = None):
+    """The items of :func:`iter_segments` in the same order, each run of feed moves
+    given out unfitted, as :class:`FitWork` items (:func:`fit_work` makes their
+    segments); rapids are given as their Segment, stops as Pause items."""
     if tolerance is not None and not (np.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
     run: list[Motion] = []
@@ -150,15 +184,15 @@ def iter_segments(program: Program, tolerance: float | None = None):
         if run:
             blocks = tuple(run)
             run.clear()
-            yield from _feed_segments(blocks, tolerance)
+            yield from _feed_work(blocks, tolerance)
 
-    def given(segments):
+    def given(items):
         nonlocal pause
-        for seg in segments:
+        for item in items:  # each gives at least one segment
             if pause is not None:
                 yield pause
                 pause = None
-            yield seg
+            yield item
 
     for b in program.blocks:
         if isinstance(b, Verbatim):
@@ -236,9 +270,9 @@ def _feeds(blocks, lengths) -> np.ndarray:
     return f
 
 
-def _feed_segments(blocks: tuple[Motion, ...], override):
-    """Split a run of feed moves at sharp (or, under exact path, any) corners and fit
-    each piece; the segments are given out as they are fitted."""
+def _feed_work(blocks: tuple[Motion, ...], override):
+    """Split a run of feed moves at sharp (or, under exact path, any) corners: one
+    :class:`FitWork` per piece with moves of non-zero length."""
     n = len(blocks)
     geo = run_geometry(blocks)
     lengths, t0, t1 = geo.lengths, geo.t0, geo.t1
@@ -258,7 +292,13 @@ def _feed_segments(blocks: tuple[Motion, ...], override):
         if not np.any(lengths[a:b] > ZERO_LENGTH):
             continue
         sel = (prev >= a) & (nxt < b)
-        yield from _fit_or_split(blocks, geo, a, b, prev[sel], nxt[sel], theta[sel], exact[sel], override)
+        yield FitWork(blocks[a:b], _sliced(geo, a, b), prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel],
+                      override)
+
+
+def _sliced(geo, a: int, b: int):
+    """The RunGeometry of blocks a..b-1 of ``geo``'s run."""
+    return type(geo)(*(getattr(geo, f)[a:b] for f in ("is_line", "start", "end", "lengths", "t0", "t1")))
 
 
 #: a fitted curve's path speed |r'(u)| stays within these multiples of its mean (its
@@ -296,8 +336,8 @@ def _fit_or_split(blocks, geo, a, b, prev, nxt, theta, exact, override) -> list[
     (SPLIT_BAND) and the run has blended corners, one fit per piece between those
     corners (each corner then an exact stop)."""
     def fit(a, b, sel):
-        sub_geo = type(geo)(*(getattr(geo, f)[a:b] for f in ("is_line", "start", "end", "lengths", "t0", "t1")))
-        return _fit_run(blocks[a:b], sub_geo, prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel], override)
+        return _fit_run(blocks[a:b], _sliced(geo, a, b), prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel],
+                        override)
 
     seg = fit(a, b, np.ones(prev.size, dtype=bool))
     blended = nxt[(theta > corners.BLEND_MIN_ANGLE) & ~exact]

@@ -16,8 +16,9 @@ JERK_ONLY = ["--jx", "500", "--jy", "500", "--jz", "500"]
 
 def wavy_passes(passes: int = 10, blocks: int = 70, seed: int = 1) -> str:
     """Wavy 3-D passes of ``blocks`` short G1 moves each (a segment of about 2 knot spans
-    per block), joined by G0 retracts and G1 plunges: ``2 * passes`` feed segments, half
-    of them long enough to go to worker processes with ``--jobs``."""
+    per block), joined by G0 retracts and G1 plunges: ``2 * passes`` feed segments.  With
+    ``--jobs``, a program of POOL_MIN_PROGRAM blocks or more (passes x blocks above
+    about 1,000) is fitted and planned in worker processes too."""
     rng = np.random.default_rng(seed)
     out = ["(wavy passes joined by rapids: many segments)", "G21 G90 G17 G94 G64 P0.01", "G0 Z5"]
     for s in range(passes):

@@ -34,8 +34,8 @@ def test_segments_come_out_as_they_are_fitted(monkeypatch):
     text = "G21 G90\nG0 X0 Y0\nG1 X10 Y2 F600\nG1 X20 Y0\nG4 P1\nG4 P2\nG0 X30\nG1 X40 Y3 F600\nG1 X50 Y0\nM2\n"
     prog = read_program_input(text)
     fitted = []
-    real = toolpath._feed_segments
-    monkeypatch.setattr(toolpath, "_feed_segments", lambda run, tol: fitted.append(run) or real(run, tol))
+    real = toolpath.fit_work
+    monkeypatch.setattr(toolpath, "fit_work", lambda work: fitted.append(work.blocks) or real(work))
     items = toolpath.iter_segments(prog)
     first_feed = next(i for i in items if getattr(i, "kind", "") == "feed")
     assert len(fitted) == 1 and first_feed.blocks == fitted[0]
@@ -72,3 +72,183 @@ def test_planning_takes_back_the_last_queued_segment_first():
         order.append(j)
         done[j] = "planned here"
     assert order == [5, 4, 2]
+
+
+# ----------------------------------------------------------------------------------
+# runs fitted and planned in worker processes (retime(jobs=...))
+# ----------------------------------------------------------------------------------
+import pytest
+
+
+@pytest.fixture
+def pooled(monkeypatch):
+    """Small programs through the worker pool too (POOL_MIN_PROGRAM 0); the list of
+    tasks sent to it, each a tuple of runs."""
+    from jerkpost.postproc import api
+
+    monkeypatch.setattr(api, "POOL_MIN_PROGRAM", 0)
+    sent = []
+    real = api._Planning._send
+    monkeypatch.setattr(api._Planning, "_send", lambda self, items: sent.append(items) or real(self, items))
+    return sent
+
+
+def _wavy_run(n: int, z: bool = False, feed: str = " F1200") -> list[str]:
+    """n short G1 moves along a wave from (0, 0, 0) (one run of feed moves), Z moving
+    if ``z``; :func:`_program` shifts each run to where its rapids went."""
+    out = []
+    for i in range(1, n + 1):
+        x = 0.5 * i
+        out.append(f"G1 X{x:.3f} Y{np.sin(x / 3.0):.4f}" + (f" Z{0.2 * (np.cos(x / 4.0) - 1):.4f}" if z else "")
+                   + (feed if i == 1 else ""))
+    return out
+
+
+def _program(*runs) -> str:
+    """The runs one after the other, each moved to Y = 10 k and joined by rapids."""
+    lines = ["G21 G90 G17 G64 P0.01", "G0 X0 Y0 Z0"]
+    for k, run in enumerate(runs):
+        if k:
+            lines += ["G0 Z5", f"G0 X0 Y{10 * k}", "G0 Z0"]
+        lines += [_shift_y(line, 10 * k) for line in run]
+    return "\n".join(lines + ["M2"]) + "\n"
+
+
+def _shift_y(line: str, dy: float) -> str:
+    words = line.split()
+    return " ".join(f"Y{float(w[1:]) + dy:.4f}" if w.startswith("Y") else w for w in words)
+
+
+def test_runs_fitted_in_workers_give_the_same_job(pooled):
+    """The workers fit what the main process would have fitted: the same segments,
+    plans and block times with jobs 2 as with 1 (two runs go to the worker), and the
+    segments hold the program's own block objects."""
+    from jerkpost.postproc.api import POOL_MIN_BLOCKS, read_program_input
+
+    prog = read_program_input(_program(_wavy_run(POOL_MIN_BLOCKS + 10), _wavy_run(5),
+                                       _wavy_run(POOL_MIN_BLOCKS + 30)))
+    limits = AxisLimits(jerk=[2e4] * 3, acceleration=[2e3] * 3, velocity=[200.0] * 3)
+    one, two = retime(prog, limits, jobs=1), retime(prog, limits, jobs=2)
+    assert len(one.segments) == len(two.segments)
+    assert sum(len(getattr(s, "blocks", ())) >= POOL_MIN_BLOCKS for s in two.segments) == 2
+    for a, b in zip(one.segments, two.segments):
+        assert type(a) is type(b) and len(a.blocks) == len(b.blocks)
+        assert all(x is y for x, y in zip(a.blocks, b.blocks))
+        if hasattr(a, "path"):
+            np.testing.assert_array_equal(a.path.coeffs, b.path.coeffs)
+            np.testing.assert_array_equal(a.block_u, b.block_u)
+    assert [p.duration for p in one.plans if p] == [p.duration for p in two.plans if p]
+    assert [one.block_timing(b) for b in prog.blocks] == [two.block_timing(b) for b in prog.blocks]
+    assert sum(one.block_timing(b) is not None for b in prog.blocks) >= 2 * POOL_MIN_BLOCKS
+    # jobs 2 sent the two long runs to the worker, one task each; the short one stayed here
+    assert [[len(w.blocks) for w in task] for task in pooled] == [[POOL_MIN_BLOCKS + 10], [POOL_MIN_BLOCKS + 30]]
+
+
+def test_small_programs_start_no_worker(monkeypatch):
+    """Below POOL_MIN_PROGRAM blocks nothing goes to a pool (a worker's start costs
+    more than such a program takes)."""
+    from jerkpost.postproc import api
+
+    sent = []
+    monkeypatch.setattr(api._Planning, "_send", lambda self, items: sent.append(items))
+    text = _program(_wavy_run(api.POOL_MIN_BLOCKS + 10))
+    assert len(text.splitlines()) < api.POOL_MIN_PROGRAM
+    assert retime(text, AxisLimits(jerk=[2e4] * 3), jobs=2).duration > 0 and sent == []
+
+
+def test_the_first_bad_run_in_program_order_is_reported_with_workers(pooled):
+    """A long run (in the worker) and a short one after it (done here first) both move
+    Z without a Z jerk limit: the error names the long run's first line, as with jobs 1."""
+    from jerkpost.postproc.api import POOL_MIN_BLOCKS
+    from jerkpost.postproc.errors import InputError
+
+    text = _program(_wavy_run(POOL_MIN_BLOCKS + 10, z=True), _wavy_run(5, z=True))
+    limits = AxisLimits(jerk=[2e4, 2e4, np.inf])
+    messages = []
+    for jobs in (1, 2):
+        with pytest.raises(InputError) as e:
+            retime(text, limits, jobs=jobs)
+        messages.append(str(e.value))
+    assert len(pooled) == 1  # the long run went to the worker
+    assert messages[0] == messages[1] == "<string>:3: this move drives axis Z but no jerk limit is given for it " \
+                                         "(--jz or a --machine profile)"
+
+
+def test_a_gcode_error_met_in_a_worker_keeps_its_kind_and_line(monkeypatch, pooled):
+    """Bad G-code found by a worker's fit comes back as the same GCodeError (file,
+    line, message) as in the main process (the worker is forked after the patch)."""
+    import multiprocessing
+
+
+    from jerkpost.postproc.api import POOL_MIN_BLOCKS
+    from jerkpost.postproc.errors import GCodeError
+    from jerkpost.postproc.geometry import toolpath
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the patch reaches the worker only when it is forked")
+
+    def refuse(work):
+        src = work.blocks[5].source
+        raise GCodeError(src.file, src.line, "a move this fit cannot take")
+
+    monkeypatch.setattr(toolpath, "fit_work", refuse)
+    text = _program(_wavy_run(POOL_MIN_BLOCKS + 10))
+    got = []
+    for jobs in (1, 2):
+        with pytest.raises(GCodeError) as e:
+            retime(text, AxisLimits(jerk=[2e4] * 3), jobs=jobs)
+        got.append((e.value.file, e.value.line, e.value.message))
+    assert got[0] == got[1] == ("<string>", 8, "a move this fit cannot take")
+
+
+def test_a_fit_that_fails_is_an_internal_error_naming_the_run(monkeypatch, pooled):
+    """An exception other than bad input in a fit, here or in a worker (forked after
+    the patch, so it fits with it): PlanningFailure naming the run's first line, with
+    the fit's traceback chained."""
+    import multiprocessing
+
+
+    from jerkpost.postproc import api
+    from jerkpost.postproc.geometry import toolpath
+
+    def broken(work):
+        raise ZeroDivisionError("in the fit")
+
+    monkeypatch.setattr(toolpath, "fit_work", broken)
+    text = _program(_wavy_run(api.POOL_MIN_BLOCKS + 10))
+    for jobs in (1, 2) if multiprocessing.get_start_method() == "fork" else (1,):
+        with pytest.raises(api.PlanningFailure) as e:
+            retime(text, AxisLimits(jerk=[2e4] * 3), jobs=jobs)
+        assert str(e.value) == "fitting the moves at <string>:3 failed: ZeroDivisionError: in the fit"
+        assert "ZeroDivisionError" in str(e.value.__cause__) and "broken" in str(e.value.__cause__)
+
+
+def test_pool_workers_share_an_object_without_pickling_it():
+    """workers.new_pool(shared=...): a forked worker has the object itself (one that
+    cannot be pickled reaches it)."""
+    import multiprocessing
+
+
+    from jerkpost.postproc import workers
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("shared objects are inherited only by forked workers")
+    pool = workers.new_pool(1, shared=_Unpicklable(41))
+    try:
+        assert workers.submit(pool, _shared_value).result() == 42
+    finally:
+        workers.stop_pool(pool, now=False)
+
+
+class _Unpicklable:
+    def __init__(self, value):
+        self.value = value
+
+    def __reduce__(self):
+        raise TypeError("not to be pickled")
+
+
+def _shared_value():
+    from jerkpost.postproc import workers
+
+    return workers.shared().value + 1

@@ -162,7 +162,7 @@ def test_report_folder_removed_leaves_the_main_output_untouched(tmp_path):
 # ----------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_worker_killed_while_planning(tmp_path):
-    (tmp_path / "p.ngc").write_text(wavy_passes(passes=6))
+    (tmp_path / "p.ngc").write_text(wavy_passes(passes=6, blocks=200))  # workers start
     out = tmp_path / "out.ngc"
     out.write_text(PRECIOUS)
     proc = start_cli(["p.ngc", "-o", out, *MACHINE, "--jobs", "2"], tmp_path)
@@ -223,7 +223,7 @@ def test_signal_while_writing(tmp_path, sig, status):
 
 @pytest.mark.slow
 def test_sigterm_while_planning_with_workers(tmp_path):
-    (tmp_path / "p.ngc").write_text(wavy_passes(passes=6))
+    (tmp_path / "p.ngc").write_text(wavy_passes(passes=6, blocks=200))  # workers start
     out = tmp_path / "out.ngc"
     out.write_text(PRECIOUS)
     proc = start_cli(["p.ngc", "-o", out, *MACHINE, "--jobs", "2"], tmp_path)
