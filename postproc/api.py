@@ -152,10 +152,10 @@ POOL_MIN_PROGRAM = 1000
 #: ``retime(jobs=None)`` plans with this many worker processes (docs/results/planner.md)
 DEFAULT_JOBS = 1
 #: the command line's default --jobs: this many processes at most, never more than the
-#: CPUs this process may run on (:func:`auto_jobs`).  Measured on 2 cores
-#: (docs/results/planner.md): the fitting and the planning overlap, the 100,000-block
-#: program 8.5 -> 7.3 s, blur_torus 51 -> 36 s; programs without a run of
-#: POOL_MIN_BLOCKS feed moves start no worker and run as with 1
+#: CPUs this process may run on (:func:`auto_jobs`).  Measured on 2 cores (2026-12-21,
+#: retime with its kernels loaded, jobs 1 -> 2): the 100,000-block program 4.3-4.5 ->
+#: 2.9-3.1 s, tiny_cat_outline.ngc's 2,817 segments 5.1 -> 3.7 s; programs of fewer
+#: than POOL_MIN_PROGRAM blocks start no worker and run as with 1
 AUTO_JOBS = 2
 
 
@@ -205,7 +205,7 @@ def _plan_one(task: PlanTask) -> PlanOutcome:
 # --- fitting and planning, here and in worker processes -----------------------------
 @dataclass(frozen=True)
 class _Done:
-    """What fitting and planning one task (a run of feed moves, or a rapid) gave: its
+    """What fitting and planning one item (a run of feed moves, or a rapid) gave: its
     segments and their outcomes, in order, up to the first failure; ``error`` =
     (kind, file, line, message, trace) if its fit or a segment's limits failed or its
     worker died: kind "input" or "gcode" (bad input), "bug", "worker"."""
@@ -285,11 +285,11 @@ def _pooled_fit_and_plan(works: tuple[_PooledWork, ...]) -> list:
 class _Planning:
     """Fits and plans the items of a program (toolpath.iter_work's runs of feed moves
     to fit, and its rapids) as they are added.  With ``jobs`` > 1, ``jobs`` - 1
-    worker processes fit and plan while this process reads on: consecutive runs are
-    gathered into a task until it holds POOL_MIN_BLOCKS moves, and the task goes to
-    the pool at once (the pool starts with the first one; its workers share the
-    program's ``blocks``, workers.new_pool; a program of fewer than POOL_MIN_PROGRAM
-    blocks starts none); rapids, and runs too few for a task, are
+    worker processes fit and plan while this process makes the next items:
+    consecutive runs are gathered into a task until it holds POOL_MIN_BLOCKS moves,
+    and the task goes to the pool at once (the pool starts with the first one; its
+    workers share the program's ``blocks``, workers.new_pool; a program of fewer than
+    POOL_MIN_PROGRAM blocks starts none).  Rapids, and runs too few for a task, are
     done here by :meth:`results`, which also takes back the pool's queued tasks while
     it waits, so that ``jobs`` processes work at once to the end.  Use as a context
     manager: leaving it stops the workers, at once if it is left by an exception (an

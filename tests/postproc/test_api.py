@@ -1,6 +1,7 @@
 """The library call ``jerkpost.retime``."""
 
 import numpy as np
+import pytest
 
 from jerkpost import AxisLimits, retime
 
@@ -77,9 +78,6 @@ def test_planning_takes_back_the_last_queued_segment_first():
 # ----------------------------------------------------------------------------------
 # runs fitted and planned in worker processes (retime(jobs=...))
 # ----------------------------------------------------------------------------------
-import pytest
-
-
 @pytest.fixture
 def pooled(monkeypatch):
     """Small programs through the worker pool too (POOL_MIN_PROGRAM 0); the list of
