@@ -633,5 +633,30 @@ def _jobs(jobs: int | None) -> int:
 # --- end filter ------------------------------------------------------------------------
 
 
+# --- the console script -------------------------------------------------------------
+def console() -> None:
+    """The ``jerkpost`` command: :func:`main`, then out of the process at once.  By then
+    every output is written, checked and closed (or removed); Python's own exit would
+    go on to free the run's objects one by one: 0.36-0.38 s after the 100,000-block
+    program, 0.055-0.072 s after a one-line one (measured 2026-12-21, docs/results/
+    planner.md).  Only the standard streams are left to flush."""
+    try:
+        main()
+        status = 0
+    except SystemExit as e:
+        status = e.code
+    if status is None:
+        status = 0
+    elif not isinstance(status, int):  # SystemExit("message"): printed, status 1, as Python does
+        print(status, file=sys.stderr)
+        status = 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can reach it
+            pass
+    os._exit(status)
+
+
 if __name__ == "__main__":  # python -m jerkpost.postproc.cli
-    main()
+    console()

@@ -202,6 +202,26 @@ def test_console_script_in_a_pipe_has_no_progress_bar(prog, tmp_path):
     assert "planning" not in p.stderr and "planned" in p.stderr
 
 
+@pytest.mark.slow  # four start-ups of the command, about 0.6 s each
+def test_console_script_keeps_the_status_and_every_byte_it_prints(prog, tmp_path):
+    """The console script leaves the process without Python's teardown (cli.console):
+    the exit status is still the command's, and what it printed reaches the pipes whole
+    (the help text ends with its last option; the re-timed file is complete)."""
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "jerkpost.postproc.cli", *map(str, args)], capture_output=True,
+                              text=True, cwd=REPO, timeout=300)
+
+    ok = run(prog, "-o", tmp_path / "o.ngc", *LIMITS)
+    assert ok.returncode == 0 and ok.stderr.startswith(f"{prog}: planned")
+    assert (tmp_path / "o.ngc").read_text().rstrip().endswith("M2")
+    helped = run("run", "--help")
+    assert helped.returncode == 0 and helped.stdout.rstrip().endswith("Show this message and exit.")
+    bad = run(tmp_path / "missing.ngc", "-o", tmp_path / "m.ngc", *LIMITS)
+    assert bad.returncode == 2 and bad.stderr.strip() == f"{tmp_path / 'missing.ngc'}: no such file"
+    usage = run(prog, "-o", tmp_path / "u.ngc", "--bogus")
+    assert usage.returncode == 2 and "No such option '--bogus'" in usage.stderr
+
+
 def test_planner_failure_is_internal_error_naming_the_segment(prog, tmp_path, monkeypatch):
     import jerkpost.planner.engines as engines
 
