@@ -182,25 +182,30 @@ def axis_bound(path, limits, constraints) -> float:
 
 
 # -- acceleration, velocity and feed rows ----------------------------------------------
-def _ranges(path, grid, nu):
-    """Per interval and axis, (lower, upper) bounds of d^nu r / du^nu over the
-    interval: Taylor at the midpoint, every higher term bounded by its magnitude."""
+def _ranges(path, grid, orders=(1, 2)):
+    """For each nu of ``orders``, per interval and axis, (lower, upper) bounds of
+    d^nu r / du^nu over the interval and its value at the midpoint: Taylor at the
+    midpoint, every higher term bounded by its magnitude (each derivative evaluated
+    once for all of them)."""
     mid = 0.5 * (grid[:-1] + grid[1:])
     half = 0.5 * np.diff(grid)
     piece = path.piece_index(mid)
-    centre = path(mid, nu, piece=piece)
-    slack = np.zeros_like(centre)
-    for p in range(1, path.degree - nu + 1):
-        slack += np.abs(path(mid, nu + p, piece=piece)) * (half[:, None] ** p / factorial(p))
-    return centre - slack, centre + slack, centre
+    d = {nu: path(mid, nu, piece=piece) for nu in range(min(orders), max(path.degree, max(orders)) + 1)}
+    out = []
+    for nu in orders:
+        centre = d[nu]
+        slack = np.zeros_like(centre)
+        for p in range(1, path.degree - nu + 1):
+            slack += np.abs(d[nu + p]) * (half[:, None] ** p / factorial(p))
+        out.append((centre - slack, centre + slack, centre))
+    return out
 
 
 def envelope_bound(path, limits, constraints, grid) -> float:
     """T_accel of the module docstring on ``grid``."""
     grid = np.asarray(grid, dtype=float)
     h = np.diff(grid)
-    lo1, hi1, c1 = _ranges(path, grid, 1)
-    lo2, hi2, _ = _ranges(path, grid, 2)
+    (lo1, hi1, c1), (lo2, hi2, _) = _ranges(path, grid)
     m = np.where(lo1 * hi1 > 0, np.minimum(np.abs(lo1), np.abs(hi1)), 0.0)  # min |r_k'|
     with np.errstate(divide="ignore", invalid="ignore"):
         box = np.min(np.where(m > 0, (limits.velocity / m) ** 2, np.inf), axis=1)

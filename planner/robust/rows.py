@@ -100,18 +100,22 @@ def box_b(limits: AxisLimits, constraints: PathConstraints, r1, r2, feed):
     return np.where(np.isnan(out), np.inf, out)
 
 
-def _box_rows(path, limits, constraints, grid, j, rho, piece, feed):
+def _box_rows(path, limits, constraints, grid, j, rho, piece, feed, r1, r2):
     """The box of :func:`box_b` at each point, and its least value over the stretch
-    [rho, rho + BOX_STEP] to the next box point (sampled at its ends and middle)."""
+    [rho, rho + BOX_STEP] to the next box point (sampled at its ends and middle, each
+    with the point's own feed).  ``r1``, ``r2``: the path's derivatives at the points;
+    the points come RHO by RHO per interval, so the end rho + BOX_STEP of a stretch is
+    the next point (at rho = 1, clipped to the point itself) and only the middles are
+    evaluated here."""
     h = grid[j + 1] - grid[j]
-    at, ahead = None, np.full(rho.shape, np.inf)
-    for off in (0.0, 0.5 * BOX_STEP, BOX_STEP):
-        rr = np.clip(rho + off, 0.0, 1.0)
-        u = np.where(rr == 1.0, grid[j + 1], grid[j] + rr * h)
-        r1, r2 = (path(u, nu, piece=piece) for nu in (1, 2))
-        val = box_b(limits, constraints, r1, r2, feed)
-        at = val if at is None else at
-        ahead = np.minimum(ahead, val)
+    rr = np.clip(rho + 0.5 * BOX_STEP, 0.0, 1.0)
+    u = np.where(rr == 1.0, grid[j + 1], grid[j] + rr * h)
+    inside = (rho < 1.0)[:, None]
+    ends = (np.where(inside, np.roll(r1, -1, axis=0), r1), np.where(inside, np.roll(r2, -1, axis=0), r2))
+    at = box_b(limits, constraints, r1, r2, feed)
+    ahead = np.full(rho.shape, np.inf)
+    for d1, d2 in ((r1, r2), (path(u, 1, piece=piece), path(u, 2, piece=piece)), ends):
+        ahead = np.minimum(ahead, box_b(limits, constraints, d1, d2, feed))
     return at, ahead
 
 
@@ -169,7 +173,7 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
                     np.where(rho == 1.0, np.minimum(constraints.feed_at(u, "left"),
                                                     constraints.feed_at(u, "right")),
                              constraints.feed_at(u)))
-    U, U_ahead = _box_rows(path, limits, constraints, grid, j, rho, piece, feed)
+    U, U_ahead = _box_rows(path, limits, constraints, grid, j, rho, piece, feed, r1, r2)
     boxed = node_rows | box_only
     U = np.where(boxed, U * fb_node**2, np.inf)
     # tangent rows: b + b' BOX_STEP h at each box point below rho = 1 (b <= U on the
