@@ -56,8 +56,10 @@ END_PIECE_SAMPLES = 17
 #: rows at 0, 1/2, 1 only, the jerk by up to 2e-3 in 13 of 24,313 (12,000 spans),
 #: 1e-4 in 2 with all five
 RHO = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
-#: spacing of the box points in rho
+#: spacing of the box points in rho (:func:`_box_rows` takes the end of a box point's
+#: stretch, rho + BOX_STEP, to be the next point of RHO)
 BOX_STEP = 0.25
+assert np.all(np.diff(RHO) == BOX_STEP)
 #: relative margin of the boxes on b (velocity, feed, chord)
 BOX_MARGIN = 5e-6
 
