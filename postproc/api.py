@@ -296,9 +296,11 @@ class _Planning:
     interruption, bad input) or after a failure."""
 
     def __init__(self, jobs: int, blocks: tuple = (), limits: AxisLimits | None = None,
-                 options: Options | None = None):
+                 options: Options | None = None, position: dict | None = None):
         self.jobs = jobs
         self.blocks = blocks
+        #: id(block) -> its index in ``blocks``
+        self.position = position if position is not None else {}
         self.limits = limits
         self.options = options
         #: each task a tuple of items, consecutive in program order
@@ -314,7 +316,6 @@ class _Planning:
         # where the scans of :meth:`_take_back` resume
         self._light = 0
         self._queued = None
-        self._position = None  # id(block) -> its index in ``blocks``
 
     def add(self, item) -> None:
         from .geometry import toolpath
@@ -342,8 +343,7 @@ class _Planning:
         self.tasks.append(items)
         if self.pool is None:
             self.pool = new_pool(self.jobs - 1, shared=self.blocks)
-            self._position = {id(b): i for i, b in enumerate(self.blocks)}
-        works = tuple(_PooledWork(np.fromiter((self._position[id(b)] for b in w.blocks), np.int64,
+        works = tuple(_PooledWork(np.fromiter((self.position[id(b)] for b in w.blocks), np.int64,
                                               count=len(w.blocks)),
                                   w.geo, w.prev, w.nxt, w.theta, w.exact, w.override, self.limits, self.options)
                       for w in items)
@@ -529,13 +529,13 @@ class _Clock:
     puts each verbatim block at the instant the motion reaches it (between two segments
     at the boundary; inside a segment where the plan passes the blocks around it)."""
 
-    def __init__(self, program: Program):
+    def __init__(self, program: Program, position: dict):
         self.program = program
         self.items: list = []
         self.block_index: dict = {}
         self.starts: list[float] = []
         self.t = 0.0
-        self._pos = {id(b): i for i, b in enumerate(program.blocks)}
+        self._pos = position  # id(block) -> its index in program.blocks
         self._placed = -1  # index in program.blocks of the last block placed on the clock
 
     def _events(self, t: float, upto: int, exclude=frozenset()) -> None:
@@ -647,7 +647,8 @@ def retime(
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       path_speed=path_speed, path_acceleration=path_acceleration, path_jerk=path_jerk)
     order = []  # the program's items: a Pause, or the index of a run or rapid among the planned
-    with _Planning(jobs, prog.blocks, limits, options) as planning:
+    position = {id(b): i for i, b in enumerate(prog.blocks)}
+    with _Planning(jobs, prog.blocks, limits, options, position) as planning:
         planned = 0
         for item in toolpath.iter_work(prog, tolerance):
             if isinstance(item, toolpath.Pause):
@@ -659,7 +660,7 @@ def retime(
                 if planning.broken:
                     break
         results = planning.results(progress)
-    clock = _Clock(prog)
+    clock = _Clock(prog, position)
     segments, plans = [], []
     for item in order:
         if isinstance(item, toolpath.Pause):
