@@ -41,7 +41,7 @@ class PiecewisePolyPath:
         axes are zero (a planar path lies in z = 0).
     """
 
-    __slots__ = ("_breaks", "_coeffs")
+    __slots__ = ("_breaks", "_coeffs", "_memo")
 
     def __init__(self, breaks, coeffs):
         breaks = np.asarray(breaks, dtype=float)
@@ -70,6 +70,19 @@ class PiecewisePolyPath:
         breaks[0], breaks[-1] = 0.0, 1.0
         self._breaks = _readonly(breaks)
         self._coeffs = _readonly(coeffs)
+        # the whole length and the moving axes at the default tolerance, computed once
+        # (the object is immutable; every engine asks for them several times)
+        self._memo = {}
+
+    def __getstate__(self):
+        # the default form of a slotted object, without the memo
+        return None, {"_breaks": self._breaks, "_coeffs": self._coeffs}
+
+    def __setstate__(self, state):
+        slots = state[1]
+        self._breaks = slots["_breaks"]
+        self._coeffs = slots["_coeffs"]
+        self._memo = {}
 
     # -- construction ---------------------------------------------------------------
     @classmethod
@@ -224,10 +237,16 @@ class PiecewisePolyPath:
         """Arc length between u0 and u1: Gauss-Legendre, 8 nodes on each quarter of
         every piece (|r'| is smooth on a piece; the test holds it to 1e-12 relative on
         the parabola, whose length is known in closed form)."""
+        whole = u0 == 0.0 and u1 == 1.0
+        if whole and "length" in self._memo:
+            return self._memo["length"]
         b = np.clip(self._breaks, u0, u1)
         quarters = b[:-1, None] + (b[1:] - b[:-1])[:, None] * np.linspace(0.0, 1.0, 5)[None, :]
         edges = np.concatenate([quarters[:, :-1].ravel(), b[-1:]])
-        return arc_length(lambda u: self(u, 1), edges, 8)
+        out = arc_length(lambda u: self(u, 1), edges, 8)
+        if whole:
+            self._memo["length"] = out
+        return out
 
     def moving_axes(self, tol: float = STILL_AXIS_TOL) -> np.ndarray:
         """Booleans of 3: which axes move along the path, by more than ``tol`` (mm).
@@ -236,6 +255,12 @@ class PiecewisePolyPath:
         whose every piece has that bound (and whose piece ends) within ``tol`` stays
         within ``tol`` of one position: it does not move.  The one rule every engine and
         the library call use to decide which axes need limits."""
+        key = ("moving", tol)
+        if key not in self._memo:
+            self._memo[key] = self._moving_axes(tol)
+        return self._memo[key].copy()
+
+    def _moving_axes(self, tol: float) -> np.ndarray:
         h = np.diff(self._breaks)
         powers = h[:, None] ** np.arange(1, self.degree + 1)[None, :]
         within = np.einsum("ip,ipk->ik", powers, np.abs(self._coeffs[:, 1:, :]))

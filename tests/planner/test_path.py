@@ -119,3 +119,24 @@ def test_moving_axes_sees_an_offset_between_pieces():
     c[:, 1, 0] = 1.0
     c[1, 0, 1] = 0.5  # Y jumps (not C0: only the rule's second half sees it)
     assert PiecewisePolyPath([0.0, 0.5, 1.0], c).moving_axes().tolist() == [True, True, False]
+
+
+def test_whole_length_and_moving_axes_are_computed_once_and_stay_the_callers():
+    """The whole length and the moving axes are kept with the (immutable) path: asked
+    again they are the same values, a caller that changes the returned mask changes
+    nothing, the partial lengths are not taken from the memo, and a pickled copy (the
+    worker processes) carries the data but not the memo."""
+    import pickle
+
+    _, p = _spline_path()
+    first = p.length()
+    assert p.length() == first == PiecewisePolyPath(p.breaks, p.coeffs).length()
+    assert p.length(0.0, 0.5) < first and p.length(0.0, 0.5) + p.length(0.5, 1.0) == pytest.approx(first)
+    mask = p.moving_axes()
+    mask[:] = False
+    assert p.moving_axes().tolist() == [True, True, True]
+    assert p.moving_axes(tol=10.0).tolist() == [False, False, False]
+    q = pickle.loads(pickle.dumps(p))
+    assert q._memo == {}
+    assert q.length() == first and q.moving_axes().tolist() == [True, True, True]
+    np.testing.assert_array_equal(q(np.linspace(0, 1, 7)), p(np.linspace(0, 1, 7)))
