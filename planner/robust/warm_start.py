@@ -18,6 +18,18 @@
 2. Its control polygon (:meth:`.profile.BProfile.from_nodes`), scaled down where a
    row fails, LOCAL_ROUNDS times, each unknown by the smallest feasible scale of the
    points it touches (:func:`.kernels.point_scale`), floored at FLOOR of the largest.
+   The scale is spread as a cone (:func:`.kernels.cone_min`): its logarithm changes
+   by at most CONE per local window, the window of the opening,
+   w(t) = min(A / J, EDGE_SHARE min(t, T - t)) (:func:`_window_clock`).  Near the ends
+   w shrinks with the time to rest, so there the cone is one in log t: a scale that
+   varies as a power of t keeps the profile's power law from rest.  Measured (the
+   solve to the first round's gap from this start): with the cone in plain time
+   (log-slope CONE / window), the rows next to the start and end pieces (lam 0.07 on
+   a flowsnake.ngc arc) pulled the whole of a segment shorter than the window down,
+   the start 3.7 times slower than the solution (median of 40 flowsnake arcs), 21.2
+   Newton steps; in window units 1.36 times, 16.2 steps; the 12,000-span case of
+   benchmarks/bench_robust.py (jerk) 33 -> 22 steps; blur_torus's rasters unchanged
+   (their start is slow in the middle, not at the ends: docs/design/robust-engine.md).
 3. A uniform scale lam < 1 with margin START_MARGIN: every row is homogeneous in b
    (jerk ~ lam^1.5, acceleration and boxes ~ lam), so the result is strictly feasible
    (no collapsed nodes: the tangent jerk rows let b grow at most 3x per step where
@@ -33,9 +45,9 @@ from .rows import Rows, box_b
 
 WARM_ACCEL_SHARE = 0.5
 LOCAL_ROUNDS = 3
-#: log-slope of the local scale per window (:func:`.kernels.cone_min`)
 #: near the ends the opening window shrinks to this share of the time to the end
 EDGE_SHARE = 0.5
+#: log-slope of the local scale per window (:func:`.kernels.cone_min`, :func:`_window_clock`)
 CONE = 0.5
 FLOOR = 1e-9
 START_MARGIN = 0.9
@@ -159,11 +171,12 @@ def warm_start(rows: Rows, b_node: np.ndarray, t_node: np.ndarray, window: float
     x = np.where(np.isfinite(x) & (x > 0), x, 0.0)
     x = np.maximum(x, FLOOR * max(float(np.max(x)), 1e-300))
     n = x.size
-    # times of the unknowns (the midpoints of the interior intervals)
+    # times of the unknowns (the midpoints of the interior intervals), in windows
     t_x = 0.5 * (t_node[1:-2] + t_node[2:-1])
-    if not np.all(np.isfinite(t_x)):
-        t_x = np.arange(n, dtype=float)
-        window = max(n / 50.0, 1.0)
+    if np.all(np.isfinite(t_x)):
+        clock = _window_clock(t_x, t_node[-1], window)
+    else:
+        clock = np.arange(n, dtype=float) / max(n / 50.0, 1.0)
     base = rows.base
     for _ in range(LOCAL_ROUNDS):
         lam = kernels.point_scale(x, *_scale_args(rows))
@@ -174,11 +187,19 @@ def warm_start(rows: Rows, b_node: np.ndarray, t_node: np.ndarray, window: float
             idx = base + q
             ok = (idx >= 0) & (idx < n) & (rows.B[:, q] != 0)
             np.minimum.at(per, idx[ok], lam[ok])
-        x = x * kernels.cone_min(t_x, np.maximum(per, 1e-12), CONE / window)
+        x = x * kernels.cone_min(clock, np.maximum(per, 1e-12), CONE)
     lam = float(np.min(kernels.point_scale(x, *_scale_args(rows))))
     if not lam > 0:
         raise ValueError("warm start: a point with b <= 0")
     return x * (START_MARGIN * min(lam, 1.0))
+
+
+def _window_clock(t: np.ndarray, T: float, window: float) -> np.ndarray:
+    """Time counted in local windows (module docstring, step 2): the running sum of
+    dt / w over the sorted times ``t`` (w at the middle of each step), from 0."""
+    w = np.minimum(window, EDGE_SHARE * np.minimum(t, T - t))
+    mid = np.maximum(0.5 * (w[1:] + w[:-1]), 1e-300)
+    return np.concatenate([[0.0], np.cumsum(np.diff(t) / mid)])
 
 
 def _scale_args(rows: Rows):
