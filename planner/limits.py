@@ -121,9 +121,9 @@ class PathConstraints:
                 raise LimitError("feed_breaks must have one more value than feed")
             if np.any(np.diff(b) < 0) or abs(b[0]) > UNIT_INTERVAL_TOL or abs(b[-1] - 1) > UNIT_INTERVAL_TOL:
                 raise LimitError("feed_breaks must run non-decreasing from 0 to 1")
-            for i, v in enumerate(f):
-                if np.isnan(v) or not v > 0:
-                    raise LimitError(f"feed[{i}] = {v:g} mm/s must be > 0")
+            bad = np.nonzero(~(f > 0))[0]  # NaN too
+            if bad.size:
+                raise LimitError(f"feed[{bad[0]}] = {f[bad[0]]:g} mm/s must be > 0")
             f.setflags(write=False)
             b.setflags(write=False)
             object.__setattr__(self, "feed", f)

@@ -45,6 +45,8 @@ def test_feed_at_block_boundaries():
     "kwargs, match",
     [
         ({"feed_breaks": [0, 1], "feed": [0]}, r"feed\[0\] = 0 mm/s must be > 0"),
+        ({"feed_breaks": [0, 0.2, 0.5, 1], "feed": [5, np.nan, -1]}, r"feed\[1\] = nan mm/s must be > 0"),
+        ({"feed_breaks": [0, 0.2, 0.5, 1], "feed": [5, 2, -1]}, r"feed\[2\] = -1 mm/s must be > 0"),
         ({"feed_breaks": [0, 1]}, "go together"),
         ({"feed_breaks": [0, 0.5, 1], "feed": [1]}, "one more value"),
         ({"chord_error": 0.001}, "go together"),
