@@ -310,19 +310,32 @@ FIT_SPEED_BAND = (0.6, 1.7)
 #: the fallback's band: a run whose fit leaves it even after re-parametrisation is
 #: fitted piece by piece between its corners (each then a stop)
 SPLIT_BAND = (0.02, 4.0)
-#: samples of :func:`_speed_range` (a spike of |r'| at a blend can be narrower than
-#: 1/2000 of the parameter: measured, 4.9 x the mean seen at 20,001 points and missed
-#: at 2,001)
+#: :func:`_speed_range` samples a curve of at least this many knot spans at
+#: EVEN_SAMPLES even points (a spike of |r'| at a blend can be narrower than 1/2000 of
+#: the parameter: measured, 4.9 x the mean seen at 20,001 points and missed at 2,001)
+EVEN_SPANS = 625
 EVEN_SAMPLES = 20_001
 
 
 def _speed_range(path, spline) -> tuple[float, float]:
-    """(min, max) of |r'(u)| / length, sampled at EVEN_SAMPLES points of the B-spline
-    ``spline`` = (t, c) that ``path`` was made from (the compiled evaluation, fit.Curve;
-    on flowsnake.ngc's 1,030 segments this function took 5.5 s under cProfile with the
-    piecewise polynomial, 3.7-4.9 s so: benchmarks/profile_retime.py)."""
-    speed = np.linalg.norm(Curve(*spline)(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
+    """(min, max) of |r'(u)| / length over the segment: on a curve of fewer than
+    EVEN_SPANS knot spans the exact extremes (:meth:`PiecewisePolyPath.speed_range`),
+    else EVEN_SAMPLES even samples of the B-spline ``spline`` = (t, c) that ``path``
+    was made from (fit.Curve).
+
+    The even samples took 1.7 ms a call whatever the curve: on flowsnake.ngc (1,027
+    runs of one or a few spans, 2,052 calls) 3.4 s of a 38.6 s retime under cProfile;
+    the exact extremes take 0.4 ms there.  On long curves the samples stay: they are
+    cheaper there (1,300 spans: 1.5-1.8 ms against 3-5 ms), and the SPLIT_BAND and
+    SPEED_BAND decisions with them: the exact extremes of blur_torus.ngc's 6,912-span
+    raster leave SPLIT_BAND where the samples (missing a narrow span's) did not, and the
+    fallback's split at its corners planned the program 2.5 % slower (254.0 -> 260.4 s
+    with the linuxcnc_scurve limits)."""
     length = path.length()
+    if path.n_pieces < EVEN_SPANS:
+        lo, hi = path.speed_range()
+        return lo / length, hi / length
+    speed = np.linalg.norm(Curve(*spline)(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
     return float(speed.min() / length), float(speed.max() / length)
 
 

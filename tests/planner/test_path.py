@@ -140,3 +140,46 @@ def test_whole_length_and_moving_axes_are_computed_once_and_stay_the_callers():
     assert q._memo == {}
     assert q.length() == first and q.moving_axes().tolist() == [True, True, True]
     np.testing.assert_array_equal(q(np.linspace(0, 1, 7)), p(np.linspace(0, 1, 7)))
+
+
+def _dense_speed(path, per_piece=4096):
+    b = path.breaks
+    u = np.concatenate([(b[:-1, None] + np.diff(b)[:, None] * np.linspace(0, 1, per_piece + 1)[None, :]).ravel()])
+    return np.linalg.norm(path(u, 1), axis=1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_speed_range_is_the_exact_extremes_of_the_speed(seed):
+    """Smooth random cubic splines with a very narrow span among ordinary ones: the
+    extremes are at least as wide as a dense sampling of every piece and agree with it
+    to 1e-6 (a sampling can only miss an extreme, never exceed it).  (Interpolating
+    random points instead gives near-cusps, where |r'| dips within less than a
+    sample spacing of 1/4096 of a piece: there the exact minimum is below every
+    sample, as it should be.)"""
+    rng = np.random.default_rng(seed)
+    x = np.sort(np.concatenate([[0, 1, 0.5, 0.5 + 1e-6], rng.uniform(0, 1, 8)]))
+    k = rng.uniform(1, 3, 3)
+    y = np.c_[np.cos(k[0] * x), np.sin(k[1] * x), 0.3 * x**2 + 0.1 * np.sin(k[2] * x)]
+    b = make_interp_spline(x, y, k=3)
+    p = PiecewisePolyPath.from_bspline(b.t, b.c, 3)
+    lo, hi = p.speed_range()
+    dense = _dense_speed(p)
+    assert lo <= dense.min() * (1 + 1e-12) and hi >= dense.max() * (1 - 1e-12)
+    assert lo == pytest.approx(dense.min(), rel=1e-6) and hi == pytest.approx(dense.max(), rel=1e-6)
+
+
+def test_speed_range_of_lines_parabolas_and_a_cusp():
+    """The degenerate cases: a line (constant speed), the paper's parabola (speed
+    1 .. sqrt(5), the quadratic case), and a cubic whose speed falls to 0 inside
+    the piece (r = (u^3 - 1.5 u^2 + 0.75 u): r' = 3 (u - 1/2)^2, zero at u = 1/2),
+    which even samples that miss u = 1/2 put above 0."""
+    line = PiecewisePolyPath.polynomial([[1, 2, 0], [3, -1, 2]])
+    assert line.speed_range() == pytest.approx((np.sqrt(14), np.sqrt(14)), rel=1e-15)
+    assert PARABOLA.speed_range() == pytest.approx((1.0, np.sqrt(5)), rel=1e-14)
+    cusp = PiecewisePolyPath.polynomial([[0.0], [0.75], [-1.5], [1.0]])
+    lo, hi = cusp.speed_range()
+    assert lo == pytest.approx(0.0, abs=1e-12) and hi == pytest.approx(0.75, rel=1e-14)
+    even = np.linalg.norm(cusp(np.linspace(0, 1, 2000), 1), axis=1)
+    assert even.min() > 1e-7
+    with pytest.raises(PathError):
+        PiecewisePolyPath.polynomial(np.ones((5, 1))).speed_range()
