@@ -533,6 +533,20 @@ def point_scale(x, base, B, L, Jl, A, Al, U, T_, Ut):
 
 
 @njit(cache=True, error_model="numpy")
+def touching_min(base, B, lam, n):
+    """Per unknown i < n, the least lam[p] over the points p whose coefficient on it
+    is not zero (B[p, q] != 0 for i = base[p] + q); 1 where none is below 1
+    (:func:`.warm_start.warm_start`)."""
+    out = np.ones(n)
+    for p in range(base.size):
+        for q in range(3):
+            i = base[p] + q
+            if 0 <= i < n and B[p, q] != 0.0 and lam[p] < out[i]:
+                out[i] = lam[p]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def node_pass(h, upper, fa, fb, fc, ba, bb, bc):
     """Forward/backward pass on node values b_0..b_N (b_0 = b_N = 0) of the
     acceleration-only problem (:mod:`.warm_start`): b_i <= upper_i; forward rows

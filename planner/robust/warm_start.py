@@ -177,16 +177,11 @@ def warm_start(rows: Rows, b_node: np.ndarray, t_node: np.ndarray, window: float
         clock = _window_clock(t_x, t_node[-1], window)
     else:
         clock = np.arange(n, dtype=float) / max(n / 50.0, 1.0)
-    base = rows.base
     for _ in range(LOCAL_ROUNDS):
         lam = kernels.point_scale(x, *_scale_args(rows))
         if np.all(lam >= 1.0):
             break
-        per = np.ones(n)
-        for q in range(3):
-            idx = base + q
-            ok = (idx >= 0) & (idx < n) & (rows.B[:, q] != 0)
-            np.minimum.at(per, idx[ok], lam[ok])
+        per = kernels.touching_min(rows.base, rows.B, lam, n)
         x = x * kernels.cone_min(clock, np.maximum(per, 1e-12), CONE)
     lam = float(np.min(kernels.point_scale(x, *_scale_args(rows))))
     if not lam > 0:
