@@ -204,16 +204,15 @@ def pieces(path, timing, limits, constraints):
                        np.ones_like(q1), np.ones_like(q1)], axis=1)
     sign = np.sign(signed[np.arange(n), kind, axis]).astype(int)
     active = val >= 0.98
-    labels = [(int(axis[i]) if kind[i] < 3 else -1, int(sign[i]), LIMIT_KINDS[kind[i]]) if active[i]
-              else (-1, 0, "") for i in range(n)]
-    out = []
-    start = 0
-    for i in range(1, n + 1):
-        if i == n or labels[i] != labels[start]:
-            ax, sg, lim = labels[start]
-            out.append(PlanPiece(float(timing.t[start]), float(timing.t[i]), float(timing.u[start]),
-                                    float(timing.u[i]), ax, sg, lim))
-            start = i
-    return tuple(out)
+    # each interval's label (axis or -1, sign, kind or none) as three integer columns;
+    # a piece per run of equal labels
+    lab = np.stack([np.where(active & (kind < 3), axis, -1), np.where(active, sign, 0),
+                    np.where(active, kind, -1)], axis=1)
+    starts = np.concatenate([[0], np.flatnonzero(np.any(lab[1:] != lab[:-1], axis=1)) + 1])
+    ends = np.concatenate([starts[1:], [n]])
+    t, uu = timing.t, timing.u
+    return tuple(PlanPiece(float(t[a]), float(t[b]), float(uu[a]), float(uu[b]), int(lab[a, 0]), int(lab[a, 1]),
+                           LIMIT_KINDS[lab[a, 2]] if lab[a, 2] >= 0 else "")
+                 for a, b in zip(starts, ends))
 
 
