@@ -165,10 +165,24 @@ class FitWork:
 
 
 def fit_work(work: FitWork) -> list[Segment]:
-    """The segments of ``work``, in program order: one fit, or one per piece between
-    its blended corners where that one misses (:func:`_fit_or_split`)."""
-    return _fit_or_split(work.blocks, work.geo, 0, len(work.blocks), work.prev, work.nxt, work.theta, work.exact,
-                         work.override)
+    """The segments of ``work``, in program order: the fit of its blocks
+    (:func:`_fit_run`), or, if that still misses the tolerance or its parameter is
+    still far from proportional to arc length (SPLIT_BAND) and the run has blended
+    corners, one fit per piece between those corners (each corner then an exact
+    stop)."""
+    blocks, geo, prev, nxt, theta, exact = work.blocks, work.geo, work.prev, work.nxt, work.theta, work.exact
+    seg = _fit_run(blocks, geo, prev, nxt, theta, exact, work.override)
+    blended = nxt[(theta > corners.BLEND_MIN_ANGLE) & ~exact]
+    if blended.size == 0 or (seg.deviation <= seg.tolerance * (1.0 + 1e-9)
+                             and _within(SPLIT_BAND, _speed_range(seg.path, seg.spline))):
+        return [seg]
+    out = []
+    for lo, hi in zip(np.concatenate([[0], blended]), np.concatenate([blended, [len(blocks)]])):
+        if np.any(geo.lengths[lo:hi] > ZERO_LENGTH):
+            sel = (prev >= lo) & (nxt < hi)
+            out.append(_fit_run(blocks[lo:hi], _sliced(geo, lo, hi), prev[sel] - lo, nxt[sel] - lo, theta[sel],
+                                exact[sel], work.override))
+    return out
 
 
 def iter_work(program: Program, tolerance: float | None = None):
@@ -341,28 +355,6 @@ def _speed_range(path, spline) -> tuple[float, float]:
 
 def _within(band, rng) -> bool:
     return band[0] < rng[0] and rng[1] < band[1]
-
-
-def _fit_or_split(blocks, geo, a, b, prev, nxt, theta, exact, override) -> list[Segment]:
-    """The fit of blocks a..b-1 (:func:`_fit_run`), or, if it still misses the
-    tolerance or its parameter is still far from proportional to arc length
-    (SPLIT_BAND) and the run has blended corners, one fit per piece between those
-    corners (each corner then an exact stop)."""
-    def fit(a, b, sel):
-        return _fit_run(blocks[a:b], _sliced(geo, a, b), prev[sel] - a, nxt[sel] - a, theta[sel], exact[sel],
-                        override)
-
-    seg = fit(a, b, np.ones(prev.size, dtype=bool))
-    blended = nxt[(theta > corners.BLEND_MIN_ANGLE) & ~exact]
-    if blended.size == 0 or (seg.deviation <= seg.tolerance * (1.0 + 1e-9)
-                             and _within(SPLIT_BAND, _speed_range(seg.path, seg.spline))):
-        return [seg]
-    lengths = geo.lengths
-    out = []
-    for lo, hi in zip(np.concatenate([[a], blended]), np.concatenate([blended, [b]])):
-        if np.any(lengths[lo:hi] > ZERO_LENGTH):
-            out.append(fit(lo, hi, (prev >= lo) & (nxt < hi)))
-    return out
 
 
 @dataclass(frozen=True, eq=False)
