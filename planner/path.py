@@ -30,6 +30,49 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _span_taylor(t: np.ndarray, c: np.ndarray, k: int, spans: np.ndarray) -> np.ndarray:
+    """Taylor coefficients f^(p)(t_i+) / p!, p = 0..k, of the B-spline (t, c, k) at the
+    left end t_i of each knot span i in ``spans`` (t_i < t_(i+1)), shape
+    (spans, k + 1, axes): the span's polynomial in ascending powers of u - t_i.
+
+    The p-th derivative is the degree k - p B-spline with the control points
+    (de Boor, A Practical Guide to Splines, ch. X, eq. (15))
+
+        c_j^(p) = (k - p + 1) (c_j^(p-1) - c_(j-1)^(p-1)) / (t_(j+k-p+1) - t_j),
+
+    and its value at t_i on span i is the de Boor recursion (ibid., eq. (X.21)) on
+    c_(i-k+p) .. c_i^(p) (the other control points do not reach the span).  Vectorised
+    over the spans; the same sums as scipy's ``PPoly.from_spline`` (which evaluates
+    splev's derivatives at the knots), without importing scipy.interpolate (0.3 s of a
+    run's start-up, measured with ``python -X importtime``)."""
+    spans = np.asarray(spans)
+    # the k + 1 control points of each span, (spans, k + 1, axes)
+    d = c[spans[:, None] - k + np.arange(k + 1)[None, :]]
+    out = np.empty((spans.size, k + 1, c.shape[1]))
+    fact = 1.0
+    for p in range(k + 1):
+        if p:
+            fact *= p
+            # derivative control points within the span: index q = 1..k-p+1 of d
+            # is c_(i-k+p-1+q)^(p); the knot difference t_(j+k-p+1) - t_j for
+            # j = i - k + p - 1 + q
+            j = spans[:, None] - k + p + np.arange(k + 1 - p)[None, :]
+            dt = t[j + k - p + 1] - t[j]
+            d = (k - p + 1) * (d[:, 1:] - d[:, :-1]) / dt[:, :, None]
+        # de Boor at x = t_i of the degree k - p spline on span i
+        e = d.copy()
+        deg = k - p
+        x = t[spans]
+        for r in range(1, deg + 1):
+            m = np.arange(deg, r - 1, -1)  # the entries updated at this level, high first
+            jj = spans[:, None] - deg + m[None, :]
+            den = t[jj + deg + 1 - r] - t[jj]
+            alpha = ((x[:, None] - t[jj]) / den)[:, :, None]
+            e[:, m] = (1.0 - alpha) * e[:, m - 1] + alpha * e[:, m]
+        out[:, p] = e[:, deg] / fact
+    return out
+
+
 class PiecewisePolyPath:
     """r(u) on [0, 1], piece i a polynomial in the local variable w = u - breaks[i].
 
@@ -105,8 +148,6 @@ class PiecewisePolyPath:
         (zero-width spans) are dropped.  The breaks of the result are the distinct knots:
         the planner's VSC2 sections.
         """
-        from scipy.interpolate import BSpline, PPoly
-
         t = np.asarray(t, dtype=float)
         c = np.asarray(c, dtype=float)
         if c.ndim == 1:
@@ -115,17 +156,13 @@ class PiecewisePolyPath:
         lo, hi = t[k], t[n]
         if not hi > lo:
             raise PathError("B-spline has an empty parameter range")
-        per_axis = [PPoly.from_spline(BSpline(t, c[:, j], k, extrapolate=False)) for j in range(c.shape[1])]
-        x = per_axis[0].x
-        keep = np.nonzero((np.diff(x) > KNOT_MERGE_TOL * (hi - lo)) & (x[:-1] >= lo) & (x[1:] <= hi))[0]
+        x = t[k:n + 1]
+        keep = np.nonzero(np.diff(x) > KNOT_MERGE_TOL * (hi - lo))[0]
         xb = np.concatenate([x[keep], [x[keep[-1] + 1]]])
         scale = xb[-1] - xb[0]
-        # PPoly stores descending powers of (x - x_i); convert to ascending powers of
-        # w = (x - x_i) / scale: the coefficient of w**p gains a factor scale**p.
-        powers = np.arange(k + 1)
-        coeffs = np.empty((keep.size, k + 1, c.shape[1]))
-        for j, pp in enumerate(per_axis):
-            coeffs[:, :, j] = pp.c[::-1, keep].T * scale**powers
+        # ascending powers of w = (u - x_i) / scale: the coefficient of w**p gains a
+        # factor scale**p
+        coeffs = _span_taylor(t, c, k, keep + k) * (scale ** np.arange(k + 1))[None, :, None]
         return cls((xb - xb[0]) / scale, coeffs)
 
     # -- read-only data -------------------------------------------------------------

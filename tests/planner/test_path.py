@@ -39,6 +39,30 @@ def test_from_bspline_reproduces_scipy_and_keeps_knots():
     assert p.degree == 3
 
 
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 5])
+def test_from_bspline_matches_scipys_ppoly_for_every_degree_and_repeated_knots(k):
+    """The span polynomials are scipy's PPoly.from_spline's to rounding (1e-15 of the
+    coefficients), with double and (k - 1)-fold interior knots too."""
+    from scipy.interpolate import BSpline, PPoly
+
+    rng = np.random.default_rng(10 + k)
+    for trial in range(20):
+        n = int(rng.integers(k + 1, 40))
+        inner = np.sort(rng.uniform(0, 1, n - k - 1))
+        if inner.size >= k and trial % 2:
+            inner[1:k] = inner[0]  # a knot of multiplicity k: the spline is C0 there
+        t = np.r_[[0.0] * (k + 1), inner, [1.0] * (k + 1)]
+        c = rng.normal(size=(n, 3))
+        p = PiecewisePolyPath.from_bspline(t, c, k)
+        x = np.unique(t)
+        for j in range(3):
+            ref = PPoly.from_spline(BSpline(t, c[:, j], k))
+            keep = [np.searchsorted(ref.x, a, side="right") - 1 for a in x[:-1]]
+            want = ref.c[::-1, keep].T * (x[-1] - x[0]) ** np.arange(k + 1)
+            np.testing.assert_allclose(p.coeffs[:, :, j], want, rtol=0, atol=1e-14 * max(1.0, np.abs(want).max()))
+        np.testing.assert_array_equal(p.breaks, x)
+
+
 def test_c2_at_knots_and_third_derivative_jumps():
     _, p = _spline_path()
     for nu in range(3):
