@@ -17,8 +17,12 @@ stream  a program of about ``--hours`` hours (slow zig-zag passes, F120, reversi
         10 % of the wall time with it).
 
 Each part runs in a fresh subprocess so that its peak resident memory (ru_maxrss) is
-its own (with ``--jobs``, the largest of it and its workers).  Stages are timed
-apart: read, fit, plan, write; the wall time is read + retime (fit and plan) + write.
+its own (with ``--jobs``, the largest of it and its workers).  Start-up is timed apart
+first (``start_up_s``: a small curved program planned once, which imports scipy's and
+numba's modules and loads the compiled kernels; the workers are forked afterwards and
+inherit them), then the stages: read, fit, plan, write; the wall time is read + retime
+(fit and plan) + write + self-check, start-up not included (the command line's figure,
+with it, is measured by timing ``jerkpost`` itself).
 """
 
 from __future__ import annotations
@@ -51,13 +55,31 @@ def _limits():
     return merge_limits(load_profile(resolve_profile_path("linuxcnc_scurve")))
 
 
+_WARM_UP = "G21 G90 G17\nG0 X0 Y0 Z0\nG2 X10 Y0 I5 J0 F3000\nG1 X20 Y5\nG1 X30 Y0\nM2\n"
+
+
+def _start_up() -> float:
+    """Start-up apart (s): a small curved program read, fitted and planned once in this
+    process (imports of scipy's and numba's modules, the compiled kernels' load from
+    numba's cache), so that the timed stages below are the work itself.  The worker
+    processes of ``--jobs`` are forked from this process afterwards and inherit what it
+    loaded."""
+    from jerkpost.postproc import api
+
+    t = time.perf_counter()
+    api.retime(api.read_program_input(_WARM_UP, "warm-up.ngc"), _limits(), jobs=1)
+    return time.perf_counter() - t
+
+
 def _timed_job(path: Path, jobs: int):
     """read, then retime (fit + plan), with stage times (s); the fit alone is timed
-    apart beforehand (not part of the wall time) to split retime's time."""
+    apart beforehand in this process (not part of the wall time), so ``plan_s`` =
+    retime - fit is the planning only with ``jobs`` 1."""
     from jerkpost.postproc import api
     from jerkpost.postproc.gcode import reader as gcode_reader
     from jerkpost.postproc.geometry import toolpath
 
+    start_up = _start_up()
     t0 = time.perf_counter()
     prog = gcode_reader.read_file(str(path))
     t1 = time.perf_counter()
@@ -66,8 +88,8 @@ def _timed_job(path: Path, jobs: int):
     job = api.retime(prog, _limits(), jobs=jobs)
     t3 = time.perf_counter()
     fit = t2 - t1
-    return job, {"read_s": t1 - t0, "fit_s": fit, "plan_s": (t3 - t2) - fit, "segments": len(segs),
-                 "jobs": jobs}, (t1 - t0) + (t3 - t2)
+    return job, {"start_up_s": start_up, "read_s": t1 - t0, "fit_s": fit, "retime_s": t3 - t2,
+                 "plan_s": (t3 - t2) - fit, "segments": len(segs), "jobs": jobs}, (t1 - t0) + (t3 - t2)
 
 
 def part_gcode(blocks: int, jobs: int) -> dict:

@@ -22,7 +22,9 @@ last interior interval), since b, b', r', r'' are continuous at nodes, the time
 weights at rho = 0, 1/2; each box
 with a tangent row b(rho) + b'(rho) h / 4 <= U (the least box over the stretch to the
 next box point): with b(rho) <= U at both ends of a stretch, b <= U holds on the
-whole stretch whether b is convex (below its chord) or concave (below its tangent).  The time proxy is Simpson's rule for
+whole stretch whether b is convex (below its chord) or concave (below its tangent).
+An axis whose jerk and speed limits keep its acceleration below its limit anyway
+(:func:`acceleration_free`) has no acceleration rows.  The time proxy is Simpson's rule for
 integral du / sqrt(b) on each interior interval plus 3 h / sqrt(b_1) and
 3 h / sqrt(b_{N-1}) for the start and end pieces (exact for b = K u^(4/3)).
 
@@ -62,6 +64,9 @@ BOX_STEP = 0.25
 assert np.all(np.diff(RHO) == BOX_STEP)
 #: relative margin of the boxes on b (velocity, feed, chord)
 BOX_MARGIN = 5e-6
+#: an axis's acceleration rows are left out where its jerk and speed bound its
+#: acceleration to at most this share of its limit (:func:`acceleration_free`)
+ACC_FREE = 0.9
 
 
 @dataclass(frozen=True)
@@ -85,6 +90,27 @@ class Rows:
     @property
     def args(self):
         return (self.base, self.B, self.w, self.L, self.Jl, self.A, self.Al, self.U, self.T, self.Ut)
+
+
+def acceleration_free(limits: AxisLimits, constraints: PathConstraints, moving: np.ndarray) -> np.ndarray:
+    """Per axis in ``moving``: whether its acceleration limit cannot bind in any motion
+    that holds its jerk and speed limits from rest to rest, with the share ACC_FREE to
+    spare; such an axis gets no acceleration rows (the rows that cannot be active
+    only cost Newton-step time: 24 of the 63 rows per interval).
+
+    Bound: an axis acceleration that reaches a* from a = 0 under |j| <= J, and goes
+    back to 0 (it is 0 at both rests), changes the axis velocity by at least
+    a*^2 / (2 J) on each side of its peak, so a*^2 / J <= 2 V with |v_k| <= V:
+
+        a* <= sqrt(2 J V),   V = min(V_k, largest feed)   (|v_k| <= |v| <= F).
+
+    The dense check still measures every acceleration (:mod:`.dense_check`)."""
+    fmax = np.inf if constraints.feed is None else float(np.max(constraints.feed))
+    J = limits.jerk[moving]
+    A = limits.acceleration[moving]
+    V = np.minimum(limits.velocity[moving], fmax)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(J) & np.isfinite(V) & (np.sqrt(2.0 * J * V) <= ACC_FREE * A)
 
 
 def box_b(limits: AxisLimits, constraints: PathConstraints, r1, r2, feed):
@@ -169,7 +195,8 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
     Acc = r2m[:, :, None] * basis.B[:, None, :] + 0.5 * r1m[:, :, None] * basis.D[:, None, :]
     node_rows = ((rho < 1.0) | (j == N - 2)) & ~box_only
     Al = np.where((node_rows | box_only)[:, None], limits.acceleration[moving][None, :] * f_node[:, None], np.inf)
-    Al = np.where(np.isfinite(limits.acceleration[moving])[None, :], Al, np.inf)
+    Al = np.where((np.isfinite(limits.acceleration[moving]) & ~acceleration_free(limits, constraints, moving))[None, :],
+                  Al, np.inf)
     feed = np.where(rho == 0.0,
                     np.minimum(constraints.feed_at(u, "left"), constraints.feed_at(u, "right")),
                     np.where(rho == 1.0, np.minimum(constraints.feed_at(u, "left"),

@@ -273,3 +273,53 @@ def test_scaling_cost_is_the_time_the_uniform_scaling_adds():
     assert scaling_cost(r, e) == pytest.approx(expected, rel=1e-9)
     # a node mismatch (ratio inf) is never answered by scaling
     assert scaling_cost(np.array([np.inf]), np.array([1.0])) == np.inf
+
+
+# -- acceleration rows that cannot bind (rows.acceleration_free) ------------------------
+def test_acceleration_free_is_the_jerk_and_speed_bound():
+    from jerkpost.planner.robust.rows import ACC_FREE, acceleration_free
+
+    moving = np.array([0, 1, 2])
+    # sqrt(2 J V): 1000, 2449, 4472 against A = 2000 x ACC_FREE
+    lim = AxisLimits(jerk=[2e3, 1e4, 5e4], acceleration=2e3, velocity=[250.0, 300.0, 200.0])
+    np.testing.assert_array_equal(acceleration_free(lim, PathConstraints(), moving), [True, False, False])
+    # a feed of 25 mm/s caps every axis's speed: sqrt(2 J F) = 316, 707, 1581 <= 1800
+    slow = PathConstraints(feed_breaks=[0.0, 0.5, 1.0], feed=[25.0, 10.0])
+    np.testing.assert_array_equal(acceleration_free(lim, slow, moving), [True, True, True])
+    # just at the share: sqrt(2 J V) = ACC_FREE A
+    edge = AxisLimits(jerk=1e4, acceleration=2e3, velocity=(ACC_FREE * 2e3) ** 2 / 2e4)
+    assert acceleration_free(edge, PathConstraints(), moving[:1])[0]
+    # no speed bound at all: nothing bounds the acceleration
+    assert not acceleration_free(AxisLimits(jerk=1e4, acceleration=2e3), PathConstraints(), moving[:1])[0]
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(4, 7))
+def test_plans_without_free_acceleration_rows_hold_the_bound_and_lose_nothing(seed, n):
+    """Axes whose acceleration limit cannot bind get no acceleration rows; the plan
+    still holds every limit densely, each such axis stays below sqrt(2 J V) (the
+    bound that makes its rows redundant), and the plan is as fast as with the rows
+    (to the solver's gap)."""
+    from jerkpost.planner.robust import rows as rows_mod
+
+    rng = np.random.default_rng(seed)
+    path = spline_path(np.cumsum(rng.uniform(-10, 10, size=(n, 3)), axis=0))
+    jerk = rng.uniform(1e3, 2e4, 3)
+    feed = float(rng.uniform(5, 60))
+    # acceleration limits around the bound: some axes free, some not
+    acc = np.sqrt(2 * jerk * feed) * rng.uniform(0.6, 1.6, 3)
+    lim = AxisLimits(jerk=jerk, acceleration=acc, velocity=300.0)
+    pc = PathConstraints(feed_breaks=[0.0, 1.0], feed=[feed])
+    free = rows_mod.acceleration_free(lim, pc, np.arange(3))
+    plan = plan_robust(path, lim, pc)
+    assert_holds(plan, lim, pc, n=20_001)
+    k = plan.kinematics(np.linspace(0.0, plan.duration, 20_001))
+    peak = np.max(np.abs(k.acceleration), axis=0)
+    assert np.all(peak[free] <= np.sqrt(2 * jerk * feed)[free] * (1 + LIMIT_RTOL))
+    saved = rows_mod.ACC_FREE
+    try:
+        rows_mod.ACC_FREE = 0.0  # every acceleration row kept
+        kept = plan_robust(path, lim, pc)
+    finally:
+        rows_mod.ACC_FREE = saved
+    assert plan.duration == pytest.approx(kept.duration, rel=1e-4)
