@@ -11,7 +11,8 @@
 
 For each: blocks, segments, planned cycle time T, its certified lower bound and
 T / T_lower, the wall time of retime (read, fit, plan) and T / wall (the speed-up over
-real time).  Start-up (imports, the numba cache) is taken before the clock starts.
+real time), and the reader's time alone (the least of three reads of the text) with
+T / read: the most T / wall could be with fitting and planning free.  Start-up (imports, the numba cache) is taken before the clock starts.
 """
 
 from __future__ import annotations
@@ -35,15 +36,25 @@ RASTERS = {
 
 def _row(name, text, limits, jobs):
     from jerkpost.postproc.api import retime
+    from jerkpost.postproc.gcode.reader import read_program
 
     t0 = time.perf_counter()
     job = retime(text, limits, name=name, jobs=jobs)
     wall = time.perf_counter() - t0
+    # the read alone, apart (the least of three): T / read bounds T / wall from above
+    read = min(_timed(read_program, text, name) for _ in range(3))
     ct = job.report["cycle_time"]
     n_blocks = sum(1 for ln in text.splitlines() if ln.startswith(("G1", "G2", "G3", "G0")))
     n_seg = sum(1 for p in job.plans if p is not None)
     return (f"| {name} | {n_blocks} | {n_seg} | {ct['planned_s']:.4g} | {ct['T_lower_s']:.4g} | "
-            f"{ct['gap']:.4f} | {wall:.2f} | {ct['planned_s'] / wall:.1f} |")
+            f"{ct['gap']:.4f} | {wall:.2f} | {ct['planned_s'] / wall:.1f} | {read * 1e3:.1f} | "
+            f"{ct['planned_s'] / read:.0f} |")
+
+
+def _timed(fn, *args) -> float:
+    t = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t
 
 
 def main(argv=None) -> int:
@@ -57,8 +68,8 @@ def main(argv=None) -> int:
 
     lim = AxisLimits(jerk=[5e4, 5e4, 2e4], acceleration=[3000, 3000, 1500], velocity=[200, 200, 100])
     retime(raster_gcode(rows=2, row_length=1.0, step=0.2), lim)  # start-up outside the clock
-    print("| program | blocks | segments | T s | T_lower s | T / T_lower | wall s | T / wall |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| program | blocks | segments | T s | T_lower s | T / T_lower | wall s | T / wall | read ms | T / read |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, kw in RASTERS.items():
         print(_row(name, raster_gcode(**kw), lim, a.jobs), flush=True)
     if a.torus:

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import PlanningError
 from ..plan import PlanPiece
 from . import kernels
+from .rows import derivatives
 
 #: dense check: points per interval
 CHECK_POINTS = 17
@@ -73,7 +74,7 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
     iv = np.repeat(ivs, m)
     u = timing.u[iv] + np.clip(rho, 0.0, 1.0).ravel() * timing.h[iv]
     piece = path.piece_index(0.5 * (timing.u[iv] + timing.u[iv + 1]))
-    r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    r1, r2, r3 = derivatives(path, u, piece)
     v, a, s = timing.param_state_u(u, iv)
     b = v**2
     vv, aa, ss = v[:, None], a[:, None], s[:, None]
@@ -198,7 +199,7 @@ def pieces(path, timing, limits, constraints):
     # sign of the active quantity
     u = timing.u[:-1] + 0.5 * timing.h
     piece = path.piece_index(u)
-    q1, q2, q3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    q1, q2, q3 = derivatives(path, u, piece)
     vv, aa, ss = v[:, None], a[:, None], s[:, None]
     signed = np.stack([q3 * vv**3 + 3 * q2 * vv * aa + q1 * ss, q2 * vv**2 + q1 * aa, q1 * vv,
                        np.ones_like(q1), np.ones_like(q1)], axis=1)

@@ -681,6 +681,26 @@ def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
 
 
 @njit(cache=True, error_model="numpy")
+def path_jets(coeffs, breaks, piece, u):
+    """r', r'', r''' at every u (each on its polynomial ``piece``): shape (3, n, 3), the
+    values of ``PiecewisePolyPath.__call__(u, nu, piece=piece)`` for nu = 1, 2, 3 bit
+    for bit (the same Horner sums in the same order), in one pass instead of three
+    sweeps of gathers over the coefficients of the pieces."""
+    n = u.size
+    out = np.empty((3, n, 3))
+    r1 = np.empty(3)
+    r2 = np.empty(3)
+    r3 = np.empty(3)
+    for i in range(n):
+        _path_jet(coeffs, breaks, piece[i], u[i], r1, r2, r3)
+        for k in range(3):
+            out[0, i, k] = r1[k]
+            out[1, i, k] = r2[k]
+            out[2, i, k] = r3[k]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, J, A, V, F, eps, Ts, out,
                r1, r2, r3):
     """Worst |quantity| / limit of each kind (jerk, acceleration, velocity, feed,

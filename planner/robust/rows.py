@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..limits import AxisLimits, PathConstraints
+from . import kernels
 from .profile import BProfile
 
 #: samples of the start/end piece at which its boxes are taken
@@ -90,6 +91,16 @@ class Rows:
     @property
     def args(self):
         return (self.base, self.B, self.w, self.L, self.Jl, self.A, self.Al, self.U, self.T, self.Ut)
+
+
+def derivatives(path, u, piece):
+    """r', r'', r''' of ``path`` at the points ``u``, each on its polynomial ``piece``:
+    ``path(u, nu, piece=piece)`` for nu = 1, 2, 3, bit for bit, in one compiled pass
+    (:func:`.kernels.path_jets`; the three numpy sweeps were the largest Python cost of
+    the retime of flowsnake.ngc, 2.7 of 30 s under cProfile)."""
+    j = kernels.path_jets(path.coeffs, path.breaks, np.asarray(piece, dtype=np.int64),
+                          np.ascontiguousarray(u, dtype=float))
+    return j[0], j[1], j[2]
 
 
 def acceleration_free(limits: AxisLimits, constraints: PathConstraints, moving: np.ndarray) -> np.ndarray:
@@ -142,7 +153,7 @@ def _box_rows(path, limits, constraints, grid, j, rho, piece, feed, r1, r2):
     ends = (np.where(inside, np.roll(r1, -1, axis=0), r1), np.where(inside, np.roll(r2, -1, axis=0), r2))
     at = box_b(limits, constraints, r1, r2, feed)
     ahead = np.full(rho.shape, np.inf)
-    for d1, d2 in ((r1, r2), (path(u, 1, piece=piece), path(u, 2, piece=piece)), ends):
+    for d1, d2 in ((r1, r2), derivatives(path, u, piece)[:2], ends):
         ahead = np.minimum(ahead, box_b(limits, constraints, d1, d2, feed))
     return at, ahead
 
@@ -154,7 +165,7 @@ def end_piece_cap(path, limits, constraints, h: float, at_end: bool, factor: flo
     sg = -1.0 if at_end else 1.0
     u = 1.0 - rho * h if at_end else rho * h
     piece = path.piece_index(np.full(rho.shape, 1.0 - 0.5 * h if at_end else 0.5 * h))
-    r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    r1, r2, r3 = derivatives(path, u, piece)
     rr = rho[:, None]
     g = r3 * rr**2 + sg * 2.0 * r2 * rr / h + (2.0 / 9.0) * r1 / h**2
     acc = r2 * rr ** (4.0 / 3.0) + sg * (2.0 / 3.0) * r1 * np.cbrt(rr) / h
@@ -179,7 +190,7 @@ def build_rows(path, limits: AxisLimits, constraints: PathConstraints, grid: np.
     basis = prof.basis(j, rho)
     u = np.where(rho == 1.0, grid[j + 1], grid[j] + rho * h[j])
     piece = path.piece_index(0.5 * (grid[j] + grid[j + 1]))
-    r1, r2, r3 = (path(u, nu, piece=piece) for nu in (1, 2, 3))
+    r1, r2, r3 = derivatives(path, u, piece)
     r1m, r2m, r3m = r1[:, moving], r2[:, moving], r3[:, moving]
     box_only = (rho == 0.25) | (rho == 0.75)
     f = factor * (1.0 - margin)

@@ -323,3 +323,20 @@ def test_plans_without_free_acceleration_rows_hold_the_bound_and_lose_nothing(se
     finally:
         rows_mod.ACC_FREE = saved
     assert plan.duration == pytest.approx(kept.duration, rel=1e-4)
+
+
+@pytest.mark.parametrize("deg", [1, 2, 3, 4, 5])
+def test_compiled_derivatives_are_the_paths_own_bit_for_bit(deg):
+    """rows.derivatives (one compiled pass) gives path(u, nu, piece=piece) exactly,
+    also at the breaks and with coefficients over six decades."""
+    from jerkpost.planner.robust.rows import derivatives
+
+    rng = np.random.default_rng(deg)
+    m = 40
+    breaks = np.r_[0.0, np.sort(rng.uniform(0, 1, m - 1)), 1.0]
+    coeffs = rng.normal(size=(m, deg + 1, 3)) * 10 ** rng.uniform(-3, 3, size=(m, deg + 1, 1))
+    path = PiecewisePolyPath(breaks, coeffs)
+    u = np.r_[rng.uniform(0, 1, 3000), breaks]
+    piece = path.piece_index(u)
+    for nu, got in zip((1, 2, 3), derivatives(path, u, piece)):
+        np.testing.assert_array_equal(got, path(u, nu, piece=piece))
