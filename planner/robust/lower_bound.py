@@ -190,7 +190,11 @@ def _ranges(path, grid, orders=(1, 2)):
     mid = 0.5 * (grid[:-1] + grid[1:])
     half = 0.5 * np.diff(grid)
     piece = path.piece_index(mid)
-    d = {nu: path(mid, nu, piece=piece) for nu in range(min(orders), max(path.degree, max(orders)) + 1)}
+    from .rows import derivatives  # numba, on first use (a straight line never gets here)
+
+    d = dict(zip((1, 2, 3), derivatives(path, mid, piece)))  # one compiled pass, bit for bit
+    d.update({nu: path(mid, nu, piece=piece) for nu in range(min(orders), max(path.degree, max(orders)) + 1)
+              if nu not in d})
     out = []
     for nu in orders:
         centre = d[nu]

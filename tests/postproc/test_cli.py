@@ -256,3 +256,32 @@ def test_stream_refusal_comes_before_planning(tmp_path, monkeypatch):
     assert r.exit_code == 2
     assert "probe.ngc:4: cannot write a stream" in r.output
     assert not (tmp_path / "out.csv").exists()
+
+
+_IMPORTED = """
+import sys
+from jerkpost.postproc.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit as e:
+    assert not e.code, e.code
+print(" ".join(m for m in ("numba", "scipy.interpolate", "scipy.optimize") if m in sys.modules))
+"""
+
+
+@pytest.mark.parametrize("program, absent", [
+    # straight moves (no corner to blend): no compiled planner
+    ("G21 G90\nG0 X0 Y0\nG1 X100 F6000\nG0 Z5\nM2\n", ("numba", "scipy.interpolate", "scipy.optimize")),
+    ("G21 G90\nG0 X0 Y0\nG2 X10 Y0 I5 J0 F600\nM2\n", ("scipy.interpolate", "scipy.optimize")),
+])
+def test_start_up_imports_only_what_the_program_needs(tmp_path, program, absent):
+    """Start-up is most of a small program's wall time: a program of straight moves
+    never imports numba (about 0.8 s with its registries), and a curved one never
+    imports scipy.interpolate (0.3 s with scipy.optimize under it)."""
+    p = tmp_path / "p.ngc"
+    p.write_text(program)
+    r = subprocess.run([sys.executable, "-c", _IMPORTED, str(p), "-o", str(tmp_path / "o.ngc"), *LIMITS, "-q"],
+                       capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 0, r.stderr
+    loaded = r.stdout.split()
+    assert not set(absent) & set(loaded), loaded
