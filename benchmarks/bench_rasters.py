@@ -12,7 +12,8 @@
 For each: blocks, segments, planned cycle time T, its certified lower bound and
 T / T_lower, the wall time of retime (read, fit, plan) and T / wall (the speed-up over
 real time), and the reader's time alone (the least of three reads of the text) with
-T / read: the most T / wall could be with fitting and planning free.  Start-up (imports, the numba cache) is taken before the clock starts.
+T / read: the most T / wall could be with fitting and planning free.  Start-up
+(imports, the numba cache) is taken before the clock starts.
 """
 
 from __future__ import annotations

@@ -35,16 +35,17 @@ def _span_taylor(t: np.ndarray, c: np.ndarray, k: int, spans: np.ndarray) -> np.
     left end t_i of each knot span i in ``spans`` (t_i < t_(i+1)), shape
     (spans, k + 1, axes): the span's polynomial in ascending powers of u - t_i.
 
-    The p-th derivative is the degree k - p B-spline with the control points
-    (de Boor, A Practical Guide to Splines, ch. X, eq. (15))
+    The p-th derivative is the degree k - p B-spline on the same knots with the
+    control points (de Boor, A Practical Guide to Splines, ch. X: the derivative of a
+    spline in B-form)
 
         c_j^(p) = (k - p + 1) (c_j^(p-1) - c_(j-1)^(p-1)) / (t_(j+k-p+1) - t_j),
 
-    and its value at t_i on span i is the de Boor recursion (ibid., eq. (X.21)) on
+    and its value at t_i on span i is de Boor's recursion (ibid.: evaluation) on
     c_(i-k+p) .. c_i^(p) (the other control points do not reach the span).  Vectorised
-    over the spans; the same sums as scipy's ``PPoly.from_spline`` (which evaluates
-    splev's derivatives at the knots), without importing scipy.interpolate (0.3 s of a
-    run's start-up, measured with ``python -X importtime``)."""
+    over the spans; equal to scipy's ``PPoly.from_spline`` to 1.7e-16 relative on 200
+    random splines of degree 1-5 (tests/planner/test_path.py), without importing
+    scipy.interpolate (0.3 s of a run's start-up, measured with ``python -X importtime``)."""
     spans = np.asarray(spans)
     # the k + 1 control points of each span, (spans, k + 1, axes)
     d = c[spans[:, None] - k + np.arange(k + 1)[None, :]]
