@@ -183,8 +183,15 @@ def _measure_chunk(path, timing, limits, constraints, ivs):
     K1 = timing.b[-2] / h[-1] ** (4.0 / 3.0)
     return kernels.dense_ratios(path.coeffs, path.breaks, pieces_, np.asarray(ivs, dtype=np.int64), u,
                                 timing.b, timing.d, timing._k, K0, K1, timing._sigma0, timing._sigma1,
-                                np.asarray(limits.jerk, float), np.asarray(limits.acceleration, float),
-                                np.asarray(limits.velocity, float), feed, eps, Ts, CHECK_POINTS, ZOOM_FROM, 3)
+                                *reciprocals(limits, feed), eps, Ts, CHECK_POINTS, ZOOM_FROM, 3)
+
+
+def reciprocals(limits, feed):
+    """1 / J, 1 / A, 1 / V per axis and 1 / feed per interval, 0 where there is no limit,
+    as the compiled ratios take them (:func:`.kernels.dense_ratios`)."""
+    with np.errstate(divide="ignore"):
+        return tuple(1.0 / np.asarray(x, dtype=float)
+                     for x in (limits.jerk, limits.acceleration, limits.velocity, feed))
 
 
 def pieces(path, timing, limits, constraints):

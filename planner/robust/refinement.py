@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .dense_check import reciprocals
 from .grid import even_points
 
 #: the relative loss estimate at which the grid is fine enough
@@ -74,9 +75,8 @@ def interval_losses(path, timing, limits, constraints) -> np.ndarray:
     out = np.empty((timing.n, 2))
     kernels.utilisation(path.coeffs, path.breaks, path.piece_index(mid).astype(np.int64), u, timing.b, timing.d,
                         timing._k, timing.b[1] / h[0] ** (4.0 / 3.0), timing.b[-2] / h[-1] ** (4.0 / 3.0),
-                        timing._sigma0, timing._sigma1, np.asarray(limits.jerk, float),
-                        np.asarray(limits.acceleration, float), np.asarray(limits.velocity, float),
-                        constraints.feed_at(mid).astype(float), eps, Ts, UTIL_POINTS, POWER, out)
+                        timing._sigma0, timing._sigma1, *reciprocals(limits, constraints.feed_at(mid)),
+                        eps, Ts, UTIL_POINTS, POWER, out)
     e = 0.5 * timing.durations * (out[:, 0] - out[:, 1])
     e[0] = e[-1] = 0.0
     return np.where(np.isfinite(e), e, 0.0)
