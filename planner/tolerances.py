@@ -21,6 +21,14 @@ KNOT_MERGE_TOL = 1e-14
 #: Z5.3 carries z-coefficients of about 1e-15 mm), far below a real move.
 STILL_AXIS_TOL = 1e-9
 
+#: Where an axis's velocity along a path is below this, relative to its largest there,
+#: the axis counts as standing still for the per-axis lower bound
+#: (:func:`planner.robust.lower_bound.axis_bound`): along a raster row the still axis's
+#: fitted velocity is rounding noise whose sign changes from build to build (5,092 and
+#: 5,096 sign changes of blur_torus.ngc's Y on its 6,912-span raster, with span
+#: polynomials equal to 1.7e-16), and each change would split the axis there.
+STILL_VELOCITY_RTOL = 1e-9
+
 #: The ends of a unit interval (a path's breaks, a segment's feed breaks) may miss 0 and 1
 #: by this much and are then set to 0 and 1 exactly.
 UNIT_INTERVAL_TOL = 1e-12

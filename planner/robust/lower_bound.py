@@ -39,6 +39,7 @@ from math import factorial
 import numpy as np
 
 from ..scurve import SCurve, line_limits
+from ..tolerances import STILL_VELOCITY_RTOL
 from .grid import even_points
 
 #: max of integral x' over [0, 1] with x'(0) = x''(0) = 0, x'(1) = 0, |x'''| <= 1:
@@ -133,16 +134,27 @@ def _roots_in_pieces(path, k):
 
 def _extrema(path, k):
     """u of the sign changes of r_k' (the interior extrema of x_k), sorted.  The
-    candidates are the roots in the pieces (closer ones than 1e-12 merged); the sign
+    candidates are the roots in the pieces and the breaks (closer ones than 1e-12
+    merged); the sign
     of r_k' is taken at the middle of every stretch between candidates, and a
-    candidate is an extremum where the last nonzero signs on its two sides differ."""
-    cand = np.unique(_roots_in_pieces(path, k))
+    candidate is an extremum where the last nonzero signs on its two sides differ.  A
+    stretch where |r_k'| is below STILL_VELOCITY_RTOL of its largest over the stretches
+    counts as still (sign 0): rounding noise there does not split the axis.  Leaving
+    out an extremum only weakens the bound (the pieces on its two sides are then one,
+    which covers at least their net distance), so it stays a bound."""
+    # the interior breaks too: a root of r_k' at a break (an axis reversing at a knot,
+    # as at a raster's turns) lies on the edge of both pieces, and rounding can put it
+    # just outside both (found in neither: two of blur_torus.ngc's Z reversals, 18 mm of
+    # travel, were lost so in one build and found in another); the sign test below keeps
+    # a break only where r_k' changes sign across it
+    cand = np.unique(np.concatenate([_roots_in_pieces(path, k), path.breaks[1:-1]]))
     cand = cand[(cand > 0.0) & (cand < 1.0)]
     if cand.size == 0:
         return cand
     cand = cand[np.concatenate([[True], np.diff(cand) > 1e-12])]
     edges = np.concatenate([[0.0], cand, [1.0]])
-    sign = np.sign(path(0.5 * (edges[:-1] + edges[1:]), 1)[:, k])
+    vel = path(0.5 * (edges[:-1] + edges[1:]), 1)[:, k]
+    sign = np.sign(np.where(np.abs(vel) > STILL_VELOCITY_RTOL * np.max(np.abs(vel)), vel, 0.0))
     # carry the last nonzero sign forward over stretches where the axis stands still
     idx = np.where(sign != 0, np.arange(sign.size), 0)
     np.maximum.accumulate(idx, out=idx)

@@ -105,3 +105,50 @@ def test_bound_with_jerk_only_is_not_trivial():
     lim = AxisLimits(jerk=[5e3, 5e3, 5e3])
     plan = plan_segment(path, lim, PathConstraints(), engine="robust")
     assert plan.gap < 1.5
+
+
+def _reversing_at_breaks(breaks, rng):
+    """x reverses at every interior break, y is a staircase (still on the even pieces,
+    rising by 1 on the odd ones: never reversing).  For x the even pieces rise,
+    x = x0 + a (2 w / h - w^2 / h^2), their x' falling to 0 at their right ends (a peak
+    on a break, r_x' = 0 there: the root lies on the edge of both pieces); the odd ones
+    fall, x = x0 - a w^2 / h^2, and meet the next rising piece in a valley (a kink)."""
+    h = np.diff(breaks)
+    coeffs = np.zeros((h.size, 3, 3))
+    x0 = 0.0
+    for i, hi in enumerate(h):
+        a = rng.uniform(0.5, 2.0)
+        if i % 2 == 0:
+            coeffs[i, :, 0] = [x0, 2 * a / hi, -a / hi**2]
+            x0 += a
+        else:
+            coeffs[i, :, 0] = [x0, 0.0, -a / hi**2]
+            x0 -= a
+        coeffs[i, :, 1] = [i // 2, (i % 2) / hi, 0.0]
+    return PiecewisePolyPath(breaks, coeffs)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_axis_reversals_at_breaks_are_found_whatever_the_rounding(seed):
+    """An axis that reverses exactly at a knot (r_k' = 0 there, a raster's turn) is split
+    there whatever rounding does to the root (which lies on the edge of both pieces), and
+    rounding noise on a still axis splits nothing: the per-axis bound is the same for the
+    path and for copies perturbed at 1e-15."""
+    rng = np.random.default_rng(seed)
+    n = 2 * int(rng.integers(5, 40))
+    breaks = np.r_[0.0, np.sort(rng.uniform(0, 1, n - 1)), 1.0]
+    path = _reversing_at_breaks(breaks, rng)
+    # the exact split: every interior break
+    np.testing.assert_allclose(lb._extrema(path, 0), breaks[1:-1], rtol=0, atol=1e-12)
+    lim = AxisLimits(jerk=1e4, acceleration=1e3, velocity=300.0)
+    T = lb.axis_bound(path, lim, PathConstraints())
+    assert lb._extrema(path, 1).size == 0
+    # noise of 1e-15 (relative) on every coefficient, and on y's still steps
+    for _ in range(3):
+        c = path.coeffs.copy()
+        c *= 1.0 + 1e-15 * rng.standard_normal(c.shape)
+        c[::2, 1, 1] = 1e-15 * rng.standard_normal(c[::2, 1, 1].shape)
+        noisy = PiecewisePolyPath(breaks, c)
+        np.testing.assert_allclose(lb._extrema(noisy, 0), breaks[1:-1], rtol=0, atol=1e-12)
+        assert lb._extrema(noisy, 1).size == 0  # the noise's sign changes split nothing
+        assert lb.axis_bound(noisy, lim, PathConstraints()) == pytest.approx(T, rel=1e-9)
