@@ -50,6 +50,7 @@ def _span_taylor(t: np.ndarray, c: np.ndarray, k: int, spans: np.ndarray) -> np.
     # the k + 1 control points of each span, (spans, k + 1, axes)
     d = c[spans[:, None] - k + np.arange(k + 1)[None, :]]
     out = np.empty((spans.size, k + 1, c.shape[1]))
+    x = t[spans]
     fact = 1.0
     for p in range(k + 1):
         if p:
@@ -63,7 +64,6 @@ def _span_taylor(t: np.ndarray, c: np.ndarray, k: int, spans: np.ndarray) -> np.
         # de Boor at x = t_i of the degree k - p spline on span i
         e = d.copy()
         deg = k - p
-        x = t[spans]
         for r in range(1, deg + 1):
             m = np.arange(deg, r - 1, -1)  # the entries updated at this level, high first
             jj = spans[:, None] - deg + m[None, :]

@@ -66,7 +66,8 @@ def uniform_scale(ratio: np.ndarray, exponent: np.ndarray) -> float:
 
 def _ratios(path, timing, limits, constraints, rho, ivs=None):
     """Ratios |quantity| / limit at points rho of the intervals ``ivs`` (default all):
-    arrays of shape (intervals, points, 5 kinds, 3 axes) (feed and chord on axis 0)."""
+    arrays of shape (intervals, points, 5 kinds, 3 axes) (feed and chord on axis 0),
+    and (r', r'', r''', v, a, s, interval) at the points, flattened."""
     ivs = np.arange(timing.n) if ivs is None else np.asarray(ivs)
     n = ivs.size
     rho = np.broadcast_to(np.asarray(rho, dtype=float), (n, np.shape(rho)[-1]))
@@ -92,7 +93,7 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
     out = np.nan_to_num(out, nan=0.0, posinf=np.inf)
     # b < 0 between the nodes (v is NaN: no motion there) is never a plan
     out[np.isnan(v)] = np.inf
-    return out.reshape(n, m, 5, 3), (r1, v, a, s, iv)
+    return out.reshape(n, m, 5, 3), (r1, r2, r3, v, a, s, iv)
 
 
 #: how each kind scales when b is scaled by lam: ratio -> ratio * lam^p
@@ -196,7 +197,8 @@ def reciprocals(limits, feed):
 
 def pieces(path, timing, limits, constraints):
     """PlanPiece per run of intervals sharing the active constraint at their middle."""
-    r, (r1, v, a, s, iv) = _ratios(path, timing, limits, constraints, np.array([0.5]))
+    # the path's derivatives at the middles come back with the ratios
+    r, (q1, q2, q3, v, a, s, _) = _ratios(path, timing, limits, constraints, np.array([0.5]))
     r = r[:, 0]  # (n, 5, 3)
     n = r.shape[0]
     flat = r.reshape(n, 15)
@@ -204,9 +206,6 @@ def pieces(path, timing, limits, constraints):
     val = flat[np.arange(n), best]
     kind, axis = best // 3, best % 3
     # sign of the active quantity
-    u = timing.u[:-1] + 0.5 * timing.h
-    piece = path.piece_index(u)
-    q1, q2, q3 = derivatives(path, u, piece)
     vv, aa, ss = v[:, None], a[:, None], s[:, None]
     signed = np.stack([q3 * vv**3 + 3 * q2 * vv * aa + q1 * ss, q2 * vv**2 + q1 * aa, q1 * vv,
                        np.ones_like(q1), np.ones_like(q1)], axis=1)
