@@ -9,8 +9,8 @@ time-domain law at the node times and compares it with the nodes
 the check, so a u/t inconsistency can never pass.
 
 :func:`scaled_to_limits` is the last resort: b scaled uniformly by lam (velocity x
-sqrt(lam), acceleration x lam, jerk x lam^1.5 on every axis, exactly) until the check
-passes, so a returned plan never breaks a limit.
+sqrt(lam), acceleration x lam, jerk x lam^1.5 on every axis, exactly) until every
+figure of the check is at most 1, so a returned plan never breaks a limit.
 """
 
 from __future__ import annotations
@@ -35,33 +35,37 @@ NODE_RTOL = 1e-7
 LIMIT_KINDS = ("jerk", "acceleration", "velocity", "feed", "chord")
 
 
-def scaled_to_limits(path, timing, limits, constraints, measured, checked, notes, name):
-    """``timing``, scaled down uniformly until the dense check passes (at most five
-    times: velocity x sqrt(lam), acceleration x lam, jerk x lam^1.5 exactly); a note
-    per scaling.  ``measured``: its check if already done; ``checked``: an earlier
-    check to reuse (:func:`measure`)."""
-    for _ in range(5):
-        if not np.isfinite(timing.duration):
-            raise PlanningError(f"robust planner ({name}): the timing law is not finite")
-        ratio, exponent = measured if measured is not None else measure(path, timing, limits, constraints, checked)
-        checked = (timing, ratio, exponent)
-        measured = None
-        worst = float(np.max(ratio))
-        if worst <= 1.0:
-            return timing
-        if not np.isfinite(worst):
-            raise PlanningError(f"robust planner ({name}): the time-domain law disagrees with the nodes")
-        lam = uniform_scale(ratio, exponent) * (1.0 - 1e-7)
-        timing = timing.scaled(lam)
-        notes.append(f"scaled b by {lam:.9f} to hold every limit (worst ratio {worst:.9f})")
-    raise PlanningError("robust planner: a limit still fails after uniform scaling")
+def scaled_to_limits(timing, kinds, notes, name):
+    """``timing`` scaled down uniformly until its dense check ``kinds`` (:func:`measure_kinds`)
+    is at most 1 everywhere, with a note.
+
+    b x lam scales velocity and feed by sqrt(lam), acceleration and chord error by lam
+    and jerk by lam^1.5 on every axis, exactly (:meth:`PhaseTiming.scaled`), so the
+    check's figures at every sample scale by the same powers: the scaled plan's check is
+    ``kinds`` x lam^p, and lam is chosen from every kind of every interval (not only each
+    interval's worst), so one scaling brings all of them to at most (1 - 1e-7)^p.  The
+    nodes are checked again against the scaled time-domain law (:func:`node_mismatch`)."""
+    worst = float(np.max(kinds))
+    if worst <= 1.0:
+        return timing
+    if not np.isfinite(worst):
+        raise PlanningError(f"robust planner ({name}): the time-domain law disagrees with the nodes")
+    lam = uniform_scale(kinds) * (1.0 - 1e-7)
+    timing = timing.scaled(lam)
+    scaled = kinds * lam ** _SCALE_POWER
+    if np.any(node_mismatch(timing)) or not float(np.max(scaled)) <= 1.0:
+        raise PlanningError(f"robust planner ({name}): a limit still fails after uniform scaling")
+    notes.append(f"scaled b by {lam:.9f} to hold every limit (worst ratio {worst:.9f})")
+    return timing
 
 
-def uniform_scale(ratio: np.ndarray, exponent: np.ndarray) -> float:
-    """The largest lam <= 1 for which b x lam brings every ratio to at most 1: each
-    ratio scales as lam^(1/exponent) (:func:`measure`), so lam = min ratio^(-exponent)
-    over the ratios above 1; 0 if one is infinite."""
-    return float(np.min(np.where(ratio > 1.0, ratio ** (-exponent), 1.0)))
+def uniform_scale(kinds: np.ndarray) -> float:
+    """The largest lam <= 1 for which b x lam brings every ratio of ``kinds`` (intervals
+    x LIMIT_KINDS, :func:`measure_kinds`) to at most 1: the ratio of kind k scales as
+    lam^p_k (:data:`_SCALE_POWER`), so lam = min ratio^(-1/p_k) over the ratios above
+    1; 0 if one is infinite."""
+    with np.errstate(divide="ignore"):
+        return float(np.min(np.where(kinds > 1.0, kinds ** (-1.0 / _SCALE_POWER), 1.0), initial=1.0))
 
 
 def _ratios(path, timing, limits, constraints, rho, ivs=None):
@@ -100,30 +104,40 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
 _SCALE_POWER = np.array([1.5, 1.0, 0.5, 0.5, 1.0])
 
 
-def measure(path, timing, limits, constraints, previous=None):
-    """Worst ratio per interval, over CHECK_POINTS points per interval, every axis and
-    every limit (plus the exponent 1/p that undoes it by scaling b: see
-    :meth:`PhaseTiming.scaled`).
+def measure_kinds(path, timing, limits, constraints, previous=None) -> np.ndarray:
+    """Worst ratio |quantity| / limit per interval and kind (shape (intervals, 5): the
+    order of LIMIT_KINDS; every axis), over CHECK_POINTS points per interval and the
+    zooms of :func:`_measure_chunk`; inf in every kind where the time-domain law
+    disagrees with the nodes (:func:`node_mismatch`).
 
-    ``previous``: ``(timing, ratio, exponent)`` of an earlier check of the same path and
+    ``previous``: ``(timing, kinds)`` of an earlier check of the same path and
     constraints; its figures are reused for the interior intervals that are unchanged
     (:func:`_unchanged`), so a re-solve that moved b only near a few tightened
     intervals is re-checked only there."""
     todo = np.arange(timing.n)
-    ratio = np.empty(timing.n)
-    exponent = np.empty(timing.n)
+    kinds = np.empty((timing.n, len(LIMIT_KINDS)))
     if previous is not None:
         old, same = _unchanged(previous[0], timing)
-        ratio[same], exponent[same] = previous[1][old[same]], previous[2][old[same]]
+        kinds[same] = previous[1][old[same]]
         todo = np.nonzero(~same)[0]
     if todo.size:
-        per_kind = np.concatenate([_measure_chunk(path, timing, limits, constraints, todo[i:i + CHUNK])
-                                   for i in range(0, todo.size, CHUNK)])
-        kind = np.argmax(per_kind, axis=1)
-        ratio[todo] = per_kind[np.arange(todo.size), kind]
-        exponent[todo] = 1.0 / _SCALE_POWER[kind]
-    ratio[node_mismatch(timing)] = np.inf
-    return ratio, exponent
+        kinds[todo] = np.concatenate([_measure_chunk(path, timing, limits, constraints, todo[i:i + CHUNK])
+                                      for i in range(0, todo.size, CHUNK)])
+    kinds[node_mismatch(timing)] = np.inf
+    return kinds
+
+
+def worst(kinds: np.ndarray):
+    """(ratio, exponent) per interval from :func:`measure_kinds`: the worst kind's ratio
+    and the exponent 1/p that undoes it by scaling b (ratio x lam^p)."""
+    kind = np.argmax(kinds, axis=1)
+    return kinds[np.arange(kinds.shape[0]), kind], 1.0 / _SCALE_POWER[kind]
+
+
+def measure(path, timing, limits, constraints):
+    """Worst ratio per interval over every axis and limit, and its exponent
+    (:func:`worst` of :func:`measure_kinds`)."""
+    return worst(measure_kinds(path, timing, limits, constraints))
 
 
 def node_mismatch(timing) -> np.ndarray:

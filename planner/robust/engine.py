@@ -170,10 +170,10 @@ def mandatory_nodes(path, constraints) -> np.ndarray:
     return np.unique(np.concatenate([knots, constraints.feed_changes, extra]))
 
 
-def scaling_cost(ratio: np.ndarray, exponent: np.ndarray) -> float:
-    """Relative rise of T if b is scaled uniformly until every ratio is at most 1
-    (:func:`.dense_check.uniform_scale`): T x lam^(-1/2)."""
-    lam = _core()[0].uniform_scale(ratio, exponent)
+def scaling_cost(kinds: np.ndarray) -> float:
+    """Relative rise of T if b is scaled uniformly until every ratio of the dense check
+    ``kinds`` is at most 1 (:func:`.dense_check.uniform_scale`): T x lam^(-1/2)."""
+    lam = _core()[0].uniform_scale(kinds)
     return lam ** -0.5 - 1.0 if lam > 0 else np.inf
 
 
@@ -193,9 +193,9 @@ def _core():
     return dense_check, interior_point, rows, warm_start
 
 
-def measure(path, timing, limits, constraints, previous=None):
+def measure(path, timing, limits, constraints):
     """:func:`.dense_check.measure`."""
-    return _core()[0].measure(path, timing, limits, constraints, previous)
+    return _core()[0].measure(path, timing, limits, constraints)
 
 
 @dataclass(frozen=True)
@@ -291,29 +291,27 @@ def _plan_curve(path, limits, constraints):
     grid = timing.u
     factor = np.ones(grid.size - 1)
     rounds, notes = [], []
-    measured = checked = None
-    for _ in range(MAX_TIGHTEN):
+    checked = None
+    for k in range(MAX_TIGHTEN + 1):
         if not np.isfinite(timing.duration):
             raise PlanningError("robust planner: the timing law is not finite")
-        measured = measure(path, timing, limits, constraints, checked)
-        checked = (timing,) + measured
-        bad = measured[0] > 1.0
-        if scaling_cost(*measured) <= RESOLVE_COST:
+        kinds = dense_check.measure_kinds(path, timing, limits, constraints, checked)
+        checked = (timing, kinds)
+        if k == MAX_TIGHTEN or scaling_cost(kinds) <= RESOLVE_COST:
             break
-        measured = None
         # an offending interval's neighbours are tightened with it (they crossed next:
         # the 100,000-block program's second rounds tightened 51-60 intervals next to
         # the first 131-135; with them 527 -> 500 Newton steps, the 12,000-span jerk case
         # 115 -> 103 and 4 -> 3 solves, blur_torus's curved segments T -0.09 %)
-        ratio = checked[1]
+        ratio, _ = dense_check.worst(kinds)
+        bad = ratio > 1.0
         spread = np.maximum(ratio, np.maximum(np.r_[ratio[1:], 0.0], np.r_[0.0, ratio[:-1]]))
         grid, factor = _split(grid, dense_check.tightened(factor, spread, PLAN_MARGIN), spread > 1.0)
         again = _solve(path, limits, constraints, grid, factor, previous=timing)
         timing = again.timing
         progress.add(again.res)
         rounds.append(int(bad.sum()))
-    timing = dense_check.scaled_to_limits(path, timing, limits, constraints, measured, checked, notes,
-                                          "interior point")
+    timing = dense_check.scaled_to_limits(timing, kinds, notes, "interior point")
     report = CurveReport(grid.size - 1, progress.steps, progress.solves, progress.converged, tuple(rounds))
     return Plan(path, timing, "robust", dense_check.pieces(path, timing, limits, constraints),
                 (report.note(),) + tuple(notes))

@@ -658,6 +658,68 @@ def cone_min(t, s, kappa):
     return np.exp(m)
 
 
+# -- the boxes on b (:mod:`.rows`) ----------------------------------------------------
+@njit(cache=True, error_model="numpy")
+def _box_at(r1, r2, i, feed, V, chord8, Ts2):
+    """:func:`.rows.box_b` at point i with feed ``feed``: min over the axes of
+    (V_k / |r_k'|)^2, F^2 / |r'|^2 and, if ``chord8`` (8 eps) is finite,
+    8 eps / (Ts^2 kappa |r'|^2); inf where none binds (also where numpy's would be NaN)."""
+    out = np.inf
+    for k in range(3):
+        a = abs(r1[i, k])
+        if a > 0:
+            q = V[k] / a
+            q = q * q
+            if q != q or out != out:
+                out = np.nan
+            elif q < out:
+                out = q
+    speed2 = r1[i, 0] ** 2 + r1[i, 1] ** 2 + r1[i, 2] ** 2
+    f = feed * feed / speed2 if speed2 > 0 else np.inf
+    if f != f or out != out:
+        out = np.nan
+    elif f < out:
+        out = f
+    if chord8 < np.inf:
+        cx = r1[i, 1] * r2[i, 2] - r1[i, 2] * r2[i, 1]
+        cy = r1[i, 2] * r2[i, 0] - r1[i, 0] * r2[i, 2]
+        cz = r1[i, 0] * r2[i, 1] - r1[i, 1] * r2[i, 0]
+        kappa = np.sqrt(cx * cx + cy * cy + cz * cz) / speed2 ** 1.5
+        ch = chord8 / (Ts2 * kappa * speed2) if kappa > 0 else np.inf
+        if ch != ch or out != out:
+            out = np.nan
+        elif ch < out:
+            out = ch
+    return np.inf if out != out else out
+
+
+@njit(cache=True, error_model="numpy")
+def boxes(r1, r2, feed, V, chord8, Ts2):
+    """:func:`_box_at` at every point (``feed`` per point)."""
+    n = r1.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _box_at(r1, r2, i, feed[i], V, chord8, Ts2)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def box_rows(r1, r2, m1, m2, inside, feed, V, chord8, Ts2):
+    """:func:`.rows._box_rows` in one pass: the box at each point, and the least of the
+    boxes at the point, at its stretch's middle (derivatives ``m1``, ``m2``) and at the
+    next point (where ``inside``; the point itself where not), each with the point's feed."""
+    n = r1.shape[0]
+    at = np.empty(n)
+    ahead = np.empty(n)
+    for i in range(n):
+        a = _box_at(r1, r2, i, feed[i], V, chord8, Ts2)
+        m = _box_at(m1, m2, i, feed[i], V, chord8, Ts2)
+        e = _box_at(r1, r2, i + 1 if inside[i] else i, feed[i], V, chord8, Ts2)
+        at[i] = a
+        ahead[i] = min(a, m, e)
+    return at, ahead
+
+
 # -- the dense check (:mod:`.dense_check`) ------------------------------------------
 @njit(cache=True, error_model="numpy")
 def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):

@@ -126,17 +126,23 @@ def acceleration_free(limits: AxisLimits, constraints: PathConstraints, moving: 
 
 def box_b(limits: AxisLimits, constraints: PathConstraints, r1, r2, feed):
     """Upper bound on b at points with path derivatives r1, r2 (velocity, feed and
-    chord-error boxes); inf where none binds."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vel = np.min(np.where(np.abs(r1) > 0, (limits.velocity / np.abs(r1)) ** 2, np.inf), axis=1)
-        speed2 = np.sum(r1**2, axis=1)
-        out = np.minimum(vel, np.where(speed2 > 0, feed**2 / speed2, np.inf))
-        if constraints.chord_error is not None:
-            kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / speed2**1.5
-            ch = np.where(kappa > 0, 8 * constraints.chord_error / (constraints.period**2 * kappa * speed2),
-                          np.inf)
-            out = np.minimum(out, ch)
-    return np.where(np.isnan(out), np.inf, out)
+    chord-error boxes); inf where none binds:
+
+        min( min_k (V_k / |r_k'|)^2,  F^2 / |r'|^2,  8 eps / (Ts^2 kappa |r'|^2) ),
+        kappa = |r' x r''| / |r'|^3
+
+    (:func:`.kernels.boxes`)."""
+    r1, r2 = np.ascontiguousarray(r1, dtype=float), np.ascontiguousarray(r2, dtype=float)
+    feed = np.ascontiguousarray(np.broadcast_to(np.asarray(feed, dtype=float), r1.shape[:1]))
+    return kernels.boxes(r1, r2, feed, *_box_constants(limits, constraints))
+
+
+def _box_constants(limits, constraints):
+    """(V per axis, 8 eps or inf, Ts^2) as :mod:`.kernels`' boxes take them."""
+    V = np.ascontiguousarray(limits.velocity, dtype=float)
+    if constraints.chord_error is None:
+        return V, np.inf, 0.0
+    return V, 8 * float(constraints.chord_error), float(constraints.period) ** 2
 
 
 def _box_rows(path, limits, constraints, grid, j, rho, piece, feed, r1, r2):
@@ -145,17 +151,13 @@ def _box_rows(path, limits, constraints, grid, j, rho, piece, feed, r1, r2):
     with the point's own feed).  ``r1``, ``r2``: the path's derivatives at the points;
     the points come RHO by RHO per interval, so the end rho + BOX_STEP of a stretch is
     the next point (at rho = 1, clipped to the point itself) and only the middles are
-    evaluated here."""
+    evaluated here (:func:`.kernels.box_rows`)."""
     h = grid[j + 1] - grid[j]
     rr = np.clip(rho + 0.5 * BOX_STEP, 0.0, 1.0)
     u = np.where(rr == 1.0, grid[j + 1], grid[j] + rr * h)
-    inside = (rho < 1.0)[:, None]
-    ends = (np.where(inside, np.roll(r1, -1, axis=0), r1), np.where(inside, np.roll(r2, -1, axis=0), r2))
-    at = box_b(limits, constraints, r1, r2, feed)
-    ahead = np.full(rho.shape, np.inf)
-    for d1, d2 in ((r1, r2), derivatives(path, u, piece)[:2], ends):
-        ahead = np.minimum(ahead, box_b(limits, constraints, d1, d2, feed))
-    return at, ahead
+    m1, m2, _ = derivatives(path, u, piece)
+    return kernels.box_rows(r1, r2, m1, m2, rho < 1.0, np.ascontiguousarray(feed, dtype=float),
+                            *_box_constants(limits, constraints))
 
 
 def end_piece_cap(path, limits, constraints, h: float, at_end: bool, factor: float) -> float:

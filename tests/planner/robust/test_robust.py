@@ -10,7 +10,7 @@ from jerkpost.planner.robust.phase_timing import PhaseTiming
 from jerkpost.planner.robust.engine import plan_robust
 from jerkpost.planner.tolerances import LIMIT_RTOL
 
-from tests.helpers.plans import T_PAPER, assert_holds, circle_path, spline_path
+from tests.helpers.plans import T_PAPER, assert_holds, circle_path, random_case, spline_path
 from tests.helpers.repo import FIXTURES
 
 # -- straight lines: the closed-form S-curve ---------------------------------------
@@ -266,13 +266,49 @@ def test_long_slow_segment_keeps_b_positive_between_the_points():
 def test_scaling_cost_is_the_time_the_uniform_scaling_adds():
     from jerkpost.planner.robust.engine import scaling_cost
 
-    # nothing over: no cost; jerk 1.001 (exponent 2/3): b x 1.001^(-2/3), T x 1.001^(1/3)
-    assert scaling_cost(np.array([0.5, 1.0]), np.array([1.0, 1.0])) == 0.0
-    r, e = np.array([0.9, 1.001, 1.0005]), np.array([2 / 3, 2 / 3, 2.0])
+    def kinds(*rows):  # (jerk, acceleration, velocity, feed, chord) per interval
+        return np.array(rows, dtype=float)
+
+    # nothing over: no cost; jerk 1.001 (p 3/2): b x 1.001^(-2/3), T x 1.001^(1/3);
+    # velocity 1.0005 (p 1/2): b x 1.0005^-2, T x 1.0005
+    assert scaling_cost(kinds([0.5, 1.0, 0.2, 0.0, 0.0])) == 0.0
+    k = kinds([0.9, 0.1, 0.1, 0.0, 0.0], [1.001, 0.5, 0.5, 0.0, 0.0], [0.2, 0.3, 1.0005, 0.9, 0.0])
     expected = max(1.001 ** (1 / 3), 1.0005 ** 1.0) - 1.0
-    assert scaling_cost(r, e) == pytest.approx(expected, rel=1e-9)
+    assert scaling_cost(k) == pytest.approx(expected, rel=1e-9)
+    # every kind counts, not only each interval's worst: velocity 1.0008 under jerk 1.001
+    k = kinds([1.001, 0.5, 1.0008, 0.0, 0.0])
+    assert scaling_cost(k) == pytest.approx(1.0008 - 1.0, rel=1e-9)
     # a node mismatch (ratio inf) is never answered by scaling
-    assert scaling_cost(np.array([np.inf]), np.array([1.0])) == np.inf
+    assert scaling_cost(kinds([np.inf] * 5)) == np.inf
+
+
+def test_one_uniform_scaling_is_what_a_new_dense_check_measures():
+    """scaled_to_limits does not check the scaled plan again: its figures are the check's
+    times lam^p.  A new check of the scaled plan gives the same figures for each
+    interval's worst kind; a kind that falls below ZOOM_FROM by the scaling is not
+    zoomed into again, so its new figure may be lower, never higher; every one <= 1."""
+    from jerkpost.planner.robust import dense_check
+
+    for seed in range(4):
+        path, lim, pc = random_case(seed)
+        tm = plan_robust(path, lim, pc).timing
+        # b x 1.3: every ratio x 1.3^p, so the check finds it over
+        over = tm.scaled(1.3)
+        k_over = dense_check.measure_kinds(path, over, lim, pc)
+        assert np.max(k_over) > 1.0
+        notes = []
+        back = dense_check.scaled_to_limits(over, k_over, notes, "test")
+        assert len(notes) == 1
+        lam = back.b[1] / over.b[1]
+        again = dense_check.measure_kinds(path, back, lim, pc)
+        predicted = k_over * lam ** dense_check._SCALE_POWER
+        assert np.all(again <= predicted * (1 + 1e-12) + 1e-15)
+        rows = np.arange(again.shape[0])
+        kind = np.argmax(predicted, axis=1)
+        same = (np.argmax(again, axis=1) == kind) & (predicted[rows, kind] > 0.5)
+        assert same.sum() > 0.5 * rows.size
+        np.testing.assert_allclose(again[rows, kind][same], predicted[rows, kind][same], rtol=1e-9)
+        assert np.max(again) <= 1.0
 
 
 # -- acceleration rows that cannot bind (rows.acceleration_free) ------------------------
@@ -340,3 +376,48 @@ def test_compiled_derivatives_are_the_paths_own_bit_for_bit(deg):
     piece = path.piece_index(u)
     for nu, got in zip((1, 2, 3), derivatives(path, u, piece)):
         np.testing.assert_array_equal(got, path(u, nu, piece=piece))
+
+
+def _numpy_box(limits, constraints, r1, r2, feed):
+    """The boxes on b of rows.box_b written with numpy (the formula of its docstring)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vel = np.min(np.where(np.abs(r1) > 0, (limits.velocity / np.abs(r1)) ** 2, np.inf), axis=1)
+        speed2 = np.sum(r1**2, axis=1)
+        out = np.minimum(vel, np.where(speed2 > 0, feed**2 / speed2, np.inf))
+        if constraints.chord_error is not None:
+            kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / speed2**1.5
+            ch = np.where(kappa > 0, 8 * constraints.chord_error / (constraints.period**2 * kappa * speed2),
+                          np.inf)
+            out = np.minimum(out, ch)
+    return np.where(np.isnan(out), np.inf, out)
+
+
+@pytest.mark.parametrize("chord", [None, 0.002])
+def test_compiled_boxes_are_the_numpy_formula_bit_for_bit(chord):
+    """rows.box_b and the stretch minima of rows._box_rows (compiled) against the numpy
+    formula: still axes (r_k' = 0), a still point (r' = 0), straight stretches (kappa
+    0), axes without a velocity limit, feeds per point."""
+    from jerkpost.planner.robust import rows as rows_mod
+
+    rng = np.random.default_rng(7)
+    n = 4000
+    r1 = rng.normal(size=(n, 3)) * 10 ** rng.uniform(-3, 2, size=(n, 1))
+    r2 = rng.normal(size=(n, 3)) * 10 ** rng.uniform(-3, 3, size=(n, 1))
+    r1[::7, 2] = 0.0
+    r1[::97] = 0.0
+    r2[::13] = r1[::13] * 2.5  # r'' parallel to r': no curvature
+    feed = rng.uniform(5.0, 200.0, n)
+    feed[::11] = np.inf
+    lim = AxisLimits(jerk=5e4, acceleration=3e3, velocity=[200.0, np.inf, 100.0])
+    pc = PathConstraints(chord_error=chord, period=1e-3 if chord else None)
+    np.testing.assert_array_equal(rows_mod.box_b(lim, pc, r1, r2, feed), _numpy_box(lim, pc, r1, r2, feed))
+    # the stretch minima: the point, the middle (m1, m2) and the next point, with the point's feed
+    m1, m2 = r1[::-1].copy(), r2[::-1].copy()
+    inside = rng.uniform(size=n) < 0.8
+    inside[-1] = False
+    at, ahead = rows_mod.kernels.box_rows(r1, r2, m1, m2, inside, feed, *rows_mod._box_constants(lim, pc))
+    nxt = np.where(inside[:, None], np.roll(r1, -1, axis=0), r1), np.where(inside[:, None], np.roll(r2, -1, axis=0), r2)
+    expected = np.minimum(np.minimum(_numpy_box(lim, pc, r1, r2, feed), _numpy_box(lim, pc, m1, m2, feed)),
+                          _numpy_box(lim, pc, *nxt, feed))
+    np.testing.assert_array_equal(at, _numpy_box(lim, pc, r1, r2, feed))
+    np.testing.assert_array_equal(ahead, expected)
