@@ -152,5 +152,5 @@ class PathConstraints:
         u = np.asarray(u, dtype=float)
         if self.feed is None:
             return np.full(u.shape, np.inf)
-        idx = np.clip(np.searchsorted(self.feed_breaks, u, side=side) - 1, 0, self.feed.size - 1)
+        idx = np.minimum(np.maximum(np.searchsorted(self.feed_breaks, u, side=side) - 1, 0), self.feed.size - 1)
         return self.feed[idx]
