@@ -18,7 +18,9 @@ only input.  Units inside: mm, s.
 from __future__ import annotations
 
 import os
+import threading
 import traceback
+from collections import deque
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Callable
@@ -287,13 +289,18 @@ class _Planning:
     to fit, and its rapids) as they are added.  With ``jobs`` > 1, ``jobs`` - 1
     worker processes fit and plan while this process makes the next items:
     consecutive runs are gathered into a task until it holds POOL_MIN_BLOCKS moves,
-    and the task goes to the pool at once (the pool starts with the first one; its
+    and the task is meant for the pool (the pool starts with the first one; its
     workers share the program's ``blocks``, workers.new_pool; a program of fewer than
-    POOL_MIN_PROGRAM blocks starts none).  Rapids, and runs too few for a task, are
-    done here by :meth:`results`, which also takes back the pool's queued tasks while
-    it waits, so that ``jobs`` processes work at once to the end.  Use as a context
-    manager: leaving it stops the workers, at once if it is left by an exception (an
-    interruption, bad input) or after a failure."""
+    POOL_MIN_PROGRAM blocks starts none).  A pool task is submitted only when a worker
+    is free (the first of those waiting, from a completed task's callback): inside the
+    pool a task could be queued behind a running one where this process cannot take it
+    back (concurrent.futures moves one task per worker ahead into its call queue; the
+    100,000-block program's last two runs waited there 0.5 s while this process was
+    idle).  Rapids, and runs too few for a task, are done here by :meth:`results`,
+    which also takes waiting pool tasks back, the last first, while it waits, so that
+    ``jobs`` processes work at once to the end.  Use as a context manager: leaving it
+    stops the workers, at once if it is left by an exception (an interruption, bad
+    input) or after a failure."""
 
     def __init__(self, jobs: int, blocks: tuple = (), limits: AxisLimits | None = None,
                  options: Options | None = None, position: dict | None = None):
@@ -313,9 +320,16 @@ class _Planning:
         # runs gathered for the next task, and their moves
         self._gathered: list = []
         self._gathered_blocks = 0
-        # where the scans of :meth:`_take_back` resume
+        # where the scan of :meth:`_take_back` resumes
         self._light = 0
-        self._queued = None
+        #: indices of the tasks meant for the pool
+        self._pool_tasks: set = set()
+        # pool tasks not submitted yet, in program order, as (index, works); the pool's
+        # callbacks (its own thread) and this process take them out under the lock
+        self._waiting: deque = deque()
+        self._lock = threading.RLock()
+        self._in_flight = 0
+        self._closing = False
 
     def add(self, item) -> None:
         from .geometry import toolpath
@@ -337,21 +351,65 @@ class _Planning:
             self._gathered, self._gathered_blocks = [], 0
 
     def _send(self, items: tuple) -> None:
-        from .workers import BrokenProcessPool, new_pool, submit
+        from .workers import new_pool
 
         k = len(self.tasks)
         self.tasks.append(items)
+        self._pool_tasks.add(k)
         if self.pool is None:
             self.pool = new_pool(self.jobs - 1, shared=self.blocks)
         works = tuple(_PooledWork(np.fromiter((self.position[id(b)] for b in w.blocks), np.int64,
                                               count=len(w.blocks)),
                                   w.geo, w.prev, w.nxt, w.theta, w.exact, w.override, self.limits, self.options)
                       for w in items)
+        with self._lock:
+            self._waiting.append((k, works))
+            self._feed_pool()
+
+    def _feed_pool(self) -> None:
+        """Submit the first waiting tasks while a worker is free (the lock held)."""
+        from .workers import BrokenProcessPool, submit
+
+        while self._waiting and self._in_flight < self.jobs - 1 and not self._closing and not self.broken:
+            k, works = self._waiting.popleft()
+            try:
+                future = submit(self.pool, _pooled_fit_and_plan, works)
+            except BrokenProcessPool:  # a worker died: the earliest task it held says so
+                self.futures[k] = None
+                self.broken = True
+                return
+            except RuntimeError:  # the pool is shut down: the task stays for this process
+                self._waiting.appendleft((k, works))
+                self._closing = True
+                return
+            self.futures[k] = future
+            self._in_flight += 1
+            future.add_done_callback(self._pool_task_done)
+
+    def _pool_task_done(self, future) -> None:
+        """A pool task ended (called in the pool's thread): the next waiting one goes in."""
+        from .workers import BrokenProcessPool
+
         try:
-            self.futures[k] = submit(self.pool, _pooled_fit_and_plan, works)
-        except BrokenProcessPool:  # a worker died: the earliest task it held says so
-            self.futures[k] = None
-            self.broken = True
+            with self._lock:
+                self._in_flight -= 1
+                if not future.cancelled() and isinstance(future.exception(), BrokenProcessPool):
+                    self.broken = True
+                self._feed_pool()
+        except Exception:  # never a traceback from the pool's thread: this process does the rest
+            self._closing = True
+
+    def _claim(self, k: int) -> bool:
+        """Whether task k is this process's to do: never meant for the pool, or still
+        waiting for it (then taken out).  Tasks before k are done or claimed, so a
+        waiting k is the first of those waiting."""
+        if k not in self._pool_tasks:
+            return True
+        with self._lock:
+            if self._waiting and self._waiting[0][0] == k:
+                self._waiting.popleft()
+                return True
+        return False
 
     def _here(self, k: int) -> list[_Done]:
         out = []
@@ -363,24 +421,18 @@ class _Planning:
 
     def _take_back(self, after: int, done: dict):
         """A task after index ``after`` that this process can do now: not done here
-        yet and either never sent to the pool (the first such) or still queued there
-        (the last such, whose future is cancelled); None if there is none.  Both
-        scans resume where they stopped (a future that could not be cancelled never
-        can be), so the calls of a whole run cost O(tasks)."""
+        yet and either never meant for the pool (the first such) or still waiting for
+        it (the last such, taken out); None if there is none.  The first scan resumes
+        where it stopped, so the calls of a whole run cost O(tasks)."""
         self._light = max(self._light, after + 1)
         while self._light < len(self.tasks):
             j = self._light
             self._light += 1
-            if j not in done and j not in self.futures:
+            if j not in done and j not in self._pool_tasks:
                 return j
-        if self._queued is None:
-            self._queued = len(self.tasks) - 1
-        while self._queued > after:
-            j = self._queued
-            self._queued -= 1
-            f = self.futures.get(j)
-            if j not in done and f is not None and f.cancel():
-                return j
+        with self._lock:
+            if self._waiting and self._waiting[-1][0] > after:
+                return self._waiting.pop()[0]
         return None
 
     def results(self, progress) -> list[_Done]:
@@ -391,12 +443,12 @@ class _Planning:
         out = []
         done: dict[int, list] = {}  # tasks done here ahead of their turn
         for k, task in enumerate(self.tasks):
-            future = self.futures.get(k)
             if k in done:
                 got = done.pop(k)
-            elif k not in self.futures:
+            elif self._claim(k):
                 got = self._here(k)
             else:
+                future = self.futures[k]
                 while future is not None and not future.done():
                     j = self._take_back(k, done)
                     if j is None:
@@ -434,6 +486,8 @@ class _Planning:
     def __exit__(self, *exc):
         from .workers import stop_pool
 
+        with self._lock:
+            self._closing = True
         if self.pool is not None:
             stop_pool(self.pool, now=not self.clean)
         return False

@@ -49,30 +49,67 @@ def test_segments_come_out_as_they_are_fitted(monkeypatch):
     assert kinds == ["feed", "pause", "rapid", "feed", "pause"]  # G0 X0 Y0 from the origin: no move
 
 
-class _Queued:
-    """A stand-in for a pool's Future: cancel() succeeds only while it is queued."""
+def test_planning_takes_back_the_last_waiting_segment_first():
+    from collections import deque
 
-    def __init__(self, queued):
-        self.queued = queued
-
-    def cancel(self):
-        return self.queued
-
-
-def test_planning_takes_back_the_last_queued_segment_first():
     from jerkpost.postproc.api import _Planning
 
     planning = _Planning(jobs=2)
     planning.tasks = list(range(6))
-    # 0 and 1 run in the workers, 2 and 4 are queued, 3 is running, 5 was never sent
-    planning.futures = {0: _Queued(False), 1: _Queued(False), 2: _Queued(True), 3: _Queued(False),
-                        4: _Queued(True)}
+    # 0, 1 and 3 were submitted to the pool, 2 and 4 wait for a free worker, 5 was never meant for it
+    planning._pool_tasks = {0, 1, 2, 3, 4}
+    planning._waiting = deque([(2, ()), (4, ())])
     done = {}
     order = []
     while (j := planning._take_back(0, done)) is not None:
         order.append(j)
         done[j] = "planned here"
     assert order == [5, 4, 2]
+    assert not planning._waiting
+
+
+def test_a_pool_task_is_submitted_only_when_a_worker_is_free(monkeypatch):
+    """No task waits inside the pool, where it could not be taken back: with one worker,
+    one task is in flight; each completion submits the first waiting one; this process
+    claims a waiting task at its turn."""
+    from collections import deque
+
+    from jerkpost.postproc import api, workers
+
+    class Future:
+        def __init__(self):
+            self.callbacks = []
+
+        def add_done_callback(self, fn):
+            self.callbacks.append(fn)
+
+        def cancelled(self):
+            return False
+
+        def exception(self):
+            return None
+
+    submitted = []
+    monkeypatch.setattr(workers, "submit", lambda pool, fn, works: submitted.append(works) or Future())
+    planning = api._Planning(jobs=2)
+    planning.pool = object()
+    planning.tasks = list(range(4))
+    planning._pool_tasks = {0, 1, 2, 3}
+    with planning._lock:
+        planning._waiting = deque([(0, "a"), (1, "b"), (2, "c"), (3, "d")])
+        planning._feed_pool()
+    assert submitted == ["a"] and [k for k, _ in planning._waiting] == [1, 2, 3]
+    first = planning.futures[0]
+    assert not planning._claim(0)  # submitted: its result comes from the pool
+    for fn in first.callbacks:
+        fn(first)
+    assert submitted == ["a", "b"] and planning._in_flight == 1
+    assert planning._claim(2) and [k for k, _ in planning._waiting] == [3]
+    planning._closing = True  # leaving the context: nothing more goes in
+    second = planning.futures[1]
+    for fn in second.callbacks:
+        fn(second)
+    assert submitted == ["a", "b"] and planning._in_flight == 0
 
 
 # ----------------------------------------------------------------------------------
