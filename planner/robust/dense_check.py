@@ -1,16 +1,18 @@
 """The dense check of a robust plan between its nodes, and the guarantee built on it.
 
-The grid certifies the nodes only.  :func:`measure` samples every interval at
-CHECK_POINTS points (and zooms twice around the worst sample of each interval that
-comes near a limit), for every axis and every limit, from the u-domain b-form of the
-timing law (:meth:`.phase_timing.PhaseTiming.param_state_u`).  It also evaluates the
+The grid certifies the nodes only.  :func:`measure_kinds` samples every interval at
+CHECK_POINTS points (and zooms three times around every local maximum of a kind's
+samples that comes within ZOOM_FROM of its limit), for every axis and every limit,
+from the u-domain b-form of the timing law
+(:meth:`.phase_timing.PhaseTiming.param_state_u`).  It also evaluates the
 time-domain law at the node times and compares it with the nodes
 (:func:`node_mismatch`): an interval whose time was solved on a wrong branch fails
 the check, so a u/t inconsistency can never pass.
 
 :func:`scaled_to_limits` is the last resort: b scaled uniformly by lam (velocity x
 sqrt(lam), acceleration x lam, jerk x lam^1.5 on every axis, exactly) until every
-figure of the check is at most 1, so a returned plan never breaks a limit.
+figure of the check is at most 1, so a returned plan never breaks a limit (and every
+output is checked again from its sampled positions: jerkpost.postproc.verify.self_check).
 """
 
 from __future__ import annotations
