@@ -378,7 +378,7 @@ class _Planning:
                 self.futures[k] = None
                 self.broken = True
                 return
-            except RuntimeError:  # the pool is shut down: the task stays for this process
+            except Exception:  # the pool is shut down (RuntimeError): the task stays for this process
                 self._waiting.appendleft((k, works))
                 self._closing = True
                 return

@@ -714,7 +714,7 @@ def box_rows(r1, r2, m1, m2, inside, feed, V, chord8, Ts2):
     for i in range(n):
         a = _box_at(r1, r2, i, feed[i], V, chord8, Ts2)
         m = _box_at(m1, m2, i, feed[i], V, chord8, Ts2)
-        e = _box_at(r1, r2, i + 1 if inside[i] else i, feed[i], V, chord8, Ts2)
+        e = _box_at(r1, r2, i + 1 if inside[i] and i + 1 < n else i, feed[i], V, chord8, Ts2)
         at[i] = a
         ahead[i] = min(a, m, e)
     return at, ahead
