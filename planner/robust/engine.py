@@ -69,7 +69,14 @@ BUDGET_GROWTH = 2
 #: x T, within these bounds (times T / m: the barrier's bound on the distance to the
 #: optimum then matches the distance to go).  Measured on blur_torus's segments
 #: (refinement from 260 to 600 intervals, T changing by 5-10 %): 24-34 Newton
-#: steps against 58-109 at a fixed 1e-3
+#: steps against 58-109 at a fixed 1e-3.  A refinement round never starts below the
+#: weight its previous round ended at (:func:`_refined`): its start, the previous
+#: solution on the finer grid, is near that round's centre, and re-centring at a
+#: smaller weight from it took most of a round's steps (38 of 58 on a blur_torus
+#: segment, step lengths 1e-3 to 3e-2).  Measured against the expected change alone:
+#: ten of blur_torus's small segments 1,302 -> 1,219 Newton steps, the 100,000-block
+#: program 432 -> 423, scorpion 2,235 -> 2,206, blur_torus 9,530 -> 9,325, the reference
+#: rows 581 -> 585 (T equal or lower there to 1e-5, within 1.5e-6 elsewhere)
 RESTART_MU_RANGE = (1e-3, 1e-1)
 #: the first solve and the refinement rounds stop at this gap (relative to T: the
 #: plan only has to tell where to refine), the last one is carried on to the
@@ -265,9 +272,12 @@ def _refined(path, limits, constraints, solved: _Solved, progress) -> _Solved:
         step = refinement.refined_grid(timing.u, losses, timing.duration, budget)
         if step is None:
             break
+        # the weight the previous round ended at, relative (as RESTART_MU_RANGE)
+        _, interior_point, _, _ = _core()
+        ended = solved.res.mu * max(interior_point.n_rows(solved.rows), 1) / solved.res.T_proxy
         try:
             new = _solve(path, limits, constraints, step.grid, np.ones(step.grid.size - 1), timing,
-                         step.predicted, ROUND_GAP)
+                         max(step.predicted, ended), ROUND_GAP)
         except ValueError:
             break
         if not np.isfinite(new.timing.duration):

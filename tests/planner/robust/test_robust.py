@@ -305,8 +305,9 @@ def test_one_uniform_scaling_is_what_a_new_dense_check_measures():
         assert np.all(again <= predicted * (1 + 1e-12) + 1e-15)
         rows = np.arange(again.shape[0])
         kind = np.argmax(predicted, axis=1)
-        same = (np.argmax(again, axis=1) == kind) & (predicted[rows, kind] > 0.5)
-        assert same.sum() > 0.5 * rows.size
+        # zoomed into in both checks: the worst kind, at or above ZOOM_FROM after the scaling
+        same = (np.argmax(again, axis=1) == kind) & (predicted[rows, kind] >= dense_check.ZOOM_FROM)
+        assert same.sum() > 0.5 * rows.size, (same.sum(), rows.size)
         np.testing.assert_allclose(again[rows, kind][same], predicted[rows, kind][same], rtol=1e-9)
         assert np.max(again) <= 1.0
 
