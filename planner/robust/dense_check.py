@@ -233,9 +233,11 @@ def pieces(path, timing, limits, constraints):
                     np.where(active, kind, -1)], axis=1)
     starts = np.concatenate([[0], np.flatnonzero(np.any(lab[1:] != lab[:-1], axis=1)) + 1])
     ends = np.concatenate([starts[1:], [n]])
-    t, uu = timing.t, timing.u
-    return tuple(PlanPiece(float(t[a]), float(t[b]), float(uu[a]), float(uu[b]), int(lab[a, 0]), int(lab[a, 1]),
-                           LIMIT_KINDS[lab[a, 2]] if lab[a, 2] >= 0 else "")
-                 for a, b in zip(starts, ends))
+    # Python floats and ints gathered first (one tolist each, not a conversion per field)
+    t0, t1 = timing.t[starts].tolist(), timing.t[ends].tolist()
+    u0, u1 = timing.u[starts].tolist(), timing.u[ends].tolist()
+    names = LIMIT_KINDS + ("",)  # kind -1: none
+    return tuple(PlanPiece(a, b, c, d, axis, sign, names[kind])
+                 for a, b, c, d, (axis, sign, kind) in zip(t0, t1, u0, u1, lab[starts].tolist()))
 
 
