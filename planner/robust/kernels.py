@@ -826,7 +826,14 @@ def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, iJ, iA
     that reaches ``zoom_from``, ``zooms`` times over 9 samples (each time 4x closer)
     around the best of the previous ones.  (Zooming around the worst sample alone
     missed a peak 3e-5 above the limit between two samples that were both at the
-    rows' 1 - 2e-4, because another sample of the interval was 1e-7 higher.)"""
+    rows' 1 - 2e-4, because another sample of the interval was 1e-7 higher.)
+
+    Three of each zoom's 9 samples, its centre and the two at +-step, are samples of
+    the level before (the coarse samples m - 1, m, m + 1; then the best one of the
+    previous 9 and its neighbours): their values are taken from there, not computed
+    again (a third of the zooms' work).  With 17 points every rho is a dyadic fraction,
+    so they are the same points to the bit; the coarse sample at rho = 1, taken at the
+    next node itself, is not reused."""
     N = u.size - 1
     out = np.zeros((ivs.size, 5))
     tmp = np.empty(5)
@@ -834,6 +841,8 @@ def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, iJ, iA
     r2 = np.empty(3)
     r3 = np.empty(3)
     coarse = np.empty((points, 5))
+    vals = np.empty(9)
+    rhos = np.empty(9)
     for q in range(ivs.size):
         i = ivs[q]
         h = u[i + 1] - u[i]
@@ -854,18 +863,45 @@ def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, iJ, iA
                     continue
                 step = 1.0 / (points - 1)
                 centre = m / (points - 1)
+                # the known values at centre - step, centre, centre + step (NaN: compute),
+                # and where they were taken (a sample clamped to rho = 0 or 1 is not the
+                # one the next level needs beside it)
+                known_l = coarse[m - 1, c] if m >= 1 else np.nan
+                known_c = v if m < points - 1 else np.nan
+                known_r = coarse[m + 1, c] if m + 1 < points - 1 else np.nan
+                rho_l = (m - 1) / (points - 1)
+                rho_r = (m + 1) / (points - 1)
                 for z in range(zooms):
                     best = -1.0
                     bc = centre
+                    bi = 4
                     for mm in range(9):
                         rho = min(max(centre + step * (mm - 4) / 4.0, 0.0), 1.0)
-                        _ratios_at(coeffs, breaks, pieces[i], i, N, u[i] + rho * h, u[i], b[i], d[i], k[i],
-                                   K0, K1, s0, s1, iJ, iA, iV, iF[i], eps, Ts, tmp, r1, r2, r3)
-                        for cc in range(5):
-                            out[q, cc] = max(out[q, cc], tmp[cc])
-                        if tmp[c] > best:
-                            best = tmp[c]
+                        rhos[mm] = rho
+                        if mm == 0 and known_l == known_l and rho == rho_l:
+                            val = known_l
+                        elif mm == 4 and known_c == known_c:
+                            val = known_c
+                        elif mm == 8 and known_r == known_r and rho == rho_r:
+                            val = known_r
+                        else:
+                            _ratios_at(coeffs, breaks, pieces[i], i, N, u[i] + rho * h, u[i], b[i], d[i], k[i],
+                                       K0, K1, s0, s1, iJ, iA, iV, iF[i], eps, Ts, tmp, r1, r2, r3)
+                            for cc in range(5):
+                                out[q, cc] = max(out[q, cc], tmp[cc])
+                            val = tmp[c]
+                        vals[mm] = val
+                        if val > best:
+                            best = val
                             bc = rho
+                            bi = mm
+                    # the next level's centre is sample bi of this one, its +-step the
+                    # samples beside it
+                    known_c = vals[bi]
+                    known_l = vals[bi - 1] if bi >= 1 else np.nan
+                    known_r = vals[bi + 1] if bi <= 7 else np.nan
+                    rho_l = rhos[bi - 1] if bi >= 1 else np.nan
+                    rho_r = rhos[bi + 1] if bi <= 7 else np.nan
                     centre = bc
                     step /= 4.0
     return out

@@ -108,6 +108,83 @@ def test_dense_check_kernel_bounds_the_sampled_ratios():
     assert np.max(got.max(axis=1)) <= 1.0
 
 
+def _zoomed_ratios_computing_every_sample(path, tm, lim, pc, ivs):
+    """dense_ratios written out in Python with every zoom sample computed (no values
+    taken from the level before), each sample by the compiled kernels._ratios_at."""
+    from jerkpost.planner.robust.dense_check import CHECK_POINTS, ZOOM_FROM, reciprocals
+
+    u = tm.u
+    N = u.size - 1
+    mid = 0.5 * (u[:-1] + u[1:])
+    pieces = path.piece_index(mid).astype(np.int64)
+    iJ, iA, iV, iF = reciprocals(lim, pc.feed_at(mid).astype(float))
+    eps = np.inf if pc.chord_error is None else float(pc.chord_error)
+    Ts = 0.0 if pc.period is None else float(pc.period)
+    K0, K1 = tm.b[1] / tm.h[0] ** (4.0 / 3.0), tm.b[-2] / tm.h[-1] ** (4.0 / 3.0)
+    tmp, r1, r2, r3 = np.empty(5), np.empty(3), np.empty(3), np.empty(3)
+    P = CHECK_POINTS
+    out = np.zeros((len(ivs), 5))
+
+    def at(i, uu):
+        kernels._ratios_at(path.coeffs, path.breaks, int(pieces[i]), int(i), N, float(uu), float(u[i]), float(tm.b[i]),
+                           float(tm.d[i]), float(tm._k[i]), K0, K1, tm._sigma0, tm._sigma1, iJ, iA, iV, float(iF[i]),
+                           eps, Ts, tmp, r1, r2, r3)
+        return tmp.copy()
+
+    for q, i in enumerate(ivs):
+        h = u[i + 1] - u[i]
+        coarse = np.array([at(i, u[i + 1] if m == P - 1 else u[i] + m / (P - 1) * h) for m in range(P)])
+        out[q] = coarse.max(axis=0)
+        for c in range(5):
+            if out[q, c] < ZOOM_FROM:
+                continue
+            for m in range(P):
+                v = coarse[m, c]
+                if v < ZOOM_FROM or (m > 0 and coarse[m - 1, c] > v) or (m < P - 1 and coarse[m + 1, c] > v):
+                    continue
+                step, centre = 1.0 / (P - 1), m / (P - 1)
+                for _ in range(3):
+                    best, bc = -1.0, centre
+                    for mm in range(9):
+                        rho = min(max(centre + step * (mm - 4) / 4.0, 0.0), 1.0)
+                        r = at(i, u[i] + rho * h)
+                        out[q] = np.maximum(out[q], r)
+                        if r[c] > best:
+                            best, bc = r[c], rho
+                    centre, step = bc, step / 4.0
+    return out
+
+
+def test_dense_check_zooms_reuse_samples_bit_for_bit():
+    """The zooms take three of each level's samples from the level before; the figures
+    are those of the loop that computes every sample.  The plans' b is given a bump in
+    every interval (its slope at the nodes moved up and down in turn) and the velocity
+    limits are put at the sampled peaks, so that velocity and jerk peak between samples
+    and the zooms find them (on the plans themselves the peaks are at the nodes)."""
+    from jerkpost.planner import AxisLimits
+
+    checked = 0
+    for seed in (5, 11):
+        path, lim, pc = random_case(seed)
+        tm = engine.plan_robust(path, lim, pc).timing
+        d = tm.d.copy()
+        i = np.arange(2, tm.n - 1)
+        d[i] += np.where(i % 2 == 0, 1.0, -1.0) * 0.3 * tm.b[i] / tm.h[i]
+        wavy = PhaseTiming(tm.u, tm.b, d)
+        rho = np.linspace(0, 1, dense_check.CHECK_POINTS)
+        _, (r1, _, _, v, _, _, _) = dense_check._ratios(path, wavy, lim, pc, rho)
+        V = np.nanmax(np.abs(r1 * v[:, None]), axis=0) * 1.001
+        lim = AxisLimits(jerk=lim.jerk, acceleration=lim.acceleration, velocity=np.where(V > 0, V, np.inf))
+        got = dense_check._measure_chunk(path, wavy, lim, pc, np.arange(wavy.n))
+        coarse = dense_check._ratios(path, wavy, lim, pc, rho)[0].max(axis=(1, 3))
+        # the intervals where a zoom found more than the coarse samples, and the end pieces
+        ivs = np.unique(np.r_[0, 1, wavy.n - 2, wavy.n - 1,
+                              np.nonzero(np.any(got > coarse * (1 + 1e-9), axis=1))[0]])
+        checked += ivs.size
+        np.testing.assert_array_equal(got[ivs], _zoomed_ratios_computing_every_sample(path, wavy, lim, pc, ivs))
+    assert checked > 1000
+
+
 def test_a_time_law_off_its_nodes_fails_the_dense_check():
     """An interval whose time was solved on a wrong branch must never pass: state(t)
     at the node times is compared with the nodes."""
