@@ -73,7 +73,8 @@ def uniform_scale(kinds: np.ndarray) -> float:
 def _ratios(path, timing, limits, constraints, rho, ivs=None):
     """Ratios |quantity| / limit at points rho of the intervals ``ivs`` (default all):
     arrays of shape (intervals, points, 5 kinds, 3 axes) (feed and chord on axis 0),
-    and (r', r'', r''', v, a, s, interval) at the points, flattened."""
+    and the axes' jerk, acceleration and velocity themselves (signed), shape
+    (points, 3 kinds, 3 axes), flattened over the points."""
     ivs = np.arange(timing.n) if ivs is None else np.asarray(ivs)
     n = ivs.size
     rho = np.broadcast_to(np.asarray(rho, dtype=float), (n, np.shape(rho)[-1]))
@@ -85,11 +86,13 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
     v, a, s = timing.param_state_u(u, iv)
     b = v**2
     vv, aa, ss = v[:, None], a[:, None], s[:, None]
+    # paper eq. (5): each axis's jerk, acceleration and velocity along the path
+    axes = np.stack([r3 * vv**3 + 3 * r2 * vv * aa + r1 * ss, r2 * vv**2 + r1 * aa, r1 * vv], axis=1)
     out = np.zeros((u.size, 5, 3))
     with np.errstate(divide="ignore", invalid="ignore"):
-        out[:, 0] = np.abs(r3 * vv**3 + 3 * r2 * vv * aa + r1 * ss) / limits.jerk
-        out[:, 1] = np.abs(r2 * vv**2 + r1 * aa) / limits.acceleration
-        out[:, 2] = np.abs(r1 * vv) / limits.velocity
+        out[:, 0] = np.abs(axes[:, 0]) / limits.jerk
+        out[:, 1] = np.abs(axes[:, 1]) / limits.acceleration
+        out[:, 2] = np.abs(axes[:, 2]) / limits.velocity
         speed2 = np.sum(r1**2, axis=1)
         feed = constraints.feed_at(0.5 * (timing.u[iv] + timing.u[iv + 1]))
         out[:, 3, 0] = np.sqrt(speed2) * v / feed
@@ -99,7 +102,7 @@ def _ratios(path, timing, limits, constraints, rho, ivs=None):
     out = np.nan_to_num(out, nan=0.0, posinf=np.inf)
     # b < 0 between the nodes (v is NaN: no motion there) is never a plan
     out[np.isnan(v)] = np.inf
-    return out.reshape(n, m, 5, 3), (r1, r2, r3, v, a, s, iv)
+    return out.reshape(n, m, 5, 3), axes
 
 
 #: how each kind scales when b is scaled by lam: ratio -> ratio * lam^p
@@ -187,8 +190,8 @@ def _unchanged(old, new):
 def _measure_chunk(path, timing, limits, constraints, ivs):
     """Worst ratio per kind, shape (len(ivs), 5), for the intervals ivs
     (:func:`.kernels.dense_ratios`: CHECK_POINTS samples, then three zooms around
-    the worst one where it comes within ZOOM_FROM of a limit: a peak between
-    samples is found to about 1e-9 relative)."""
+    every local maximum of a kind that comes within ZOOM_FROM of its limit: a peak
+    between samples is found to about 1e-9 relative)."""
     u = timing.u
     mid = 0.5 * (u[:-1] + u[1:])
     pieces_ = path.piece_index(mid).astype(np.int64)
@@ -213,19 +216,16 @@ def reciprocals(limits, feed):
 
 def pieces(path, timing, limits, constraints):
     """PlanPiece per run of intervals sharing the active constraint at their middle."""
-    # the path's derivatives at the middles come back with the ratios
-    r, (q1, q2, q3, v, a, s, _) = _ratios(path, timing, limits, constraints, np.array([0.5]))
+    # the signed axis quantities at the middles come back with the ratios
+    r, axes = _ratios(path, timing, limits, constraints, np.array([0.5]))
     r = r[:, 0]  # (n, 5, 3)
     n = r.shape[0]
     flat = r.reshape(n, 15)
     best = np.argmax(flat, axis=1)
     val = flat[np.arange(n), best]
     kind, axis = best // 3, best % 3
-    # sign of the active quantity
-    vv, aa, ss = v[:, None], a[:, None], s[:, None]
-    signed = np.stack([q3 * vv**3 + 3 * q2 * vv * aa + q1 * ss, q2 * vv**2 + q1 * aa, q1 * vv,
-                       np.ones_like(q1), np.ones_like(q1)], axis=1)
-    sign = np.sign(signed[np.arange(n), kind, axis]).astype(int)
+    # sign of the active quantity (feed and chord: +1)
+    sign = np.where(kind < 3, np.sign(axes[np.arange(n), np.minimum(kind, 2), axis]), 1.0).astype(int)
     active = val >= 0.98
     # each interval's label (axis or -1, sign, kind or none) as three integer columns;
     # a piece per run of equal labels

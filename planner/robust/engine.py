@@ -214,6 +214,12 @@ class _Solved:
     rows: object
     gap: float
 
+    @property
+    def ended_at(self) -> float:
+        """The barrier weight the solve ended at, relative: mu m / T (as RESTART_MU_RANGE)."""
+        _, interior_point, _, _ = _core()
+        return self.res.mu * max(interior_point.n_rows(self.rows), 1) / self.res.T_proxy
+
 
 def _solve(path, limits, constraints, grid, factor, previous=None, change=0.0, gap=None) -> _Solved:
     """One interior-point solve on ``grid`` to ``gap`` (default the solver's); from
@@ -238,8 +244,7 @@ def _finished(solved: _Solved, progress) -> PhaseTiming:
     _, interior_point, _, _ = _core()
     if solved.gap <= interior_point.GAP:
         return solved.timing
-    m = max(interior_point.n_rows(solved.rows), 1)
-    res = interior_point.solve(solved.rows, solved.res.x, mu_start=solved.res.mu * m / solved.res.T_proxy)
+    res = interior_point.solve(solved.rows, solved.res.x, mu_start=solved.ended_at)
     progress.add(res, solve=False)
     b, d = solved.rows.profile.nodes(res.x)
     return PhaseTiming(solved.timing.u, b, d)
@@ -272,12 +277,9 @@ def _refined(path, limits, constraints, solved: _Solved, progress) -> _Solved:
         step = refinement.refined_grid(timing.u, losses, timing.duration, budget)
         if step is None:
             break
-        # the weight the previous round ended at, relative (as RESTART_MU_RANGE)
-        _, interior_point, _, _ = _core()
-        ended = solved.res.mu * max(interior_point.n_rows(solved.rows), 1) / solved.res.T_proxy
         try:
             new = _solve(path, limits, constraints, step.grid, np.ones(step.grid.size - 1), timing,
-                         max(step.predicted, ended), ROUND_GAP)
+                         max(step.predicted, solved.ended_at), ROUND_GAP)
         except ValueError:
             break
         if not np.isfinite(new.timing.duration):

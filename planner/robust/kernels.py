@@ -659,6 +659,14 @@ def cone_min(t, s, kappa):
 
 
 # -- the boxes on b (:mod:`.rows`) ----------------------------------------------------
+@njit(inline="always")
+def _least(a, b):
+    """min(a, b), NaN if either is NaN (as np.minimum)."""
+    if a != a or b != b:
+        return np.nan
+    return b if b < a else a
+
+
 @njit(cache=True, error_model="numpy")
 def _box_at(r1, r2, i, feed, V, chord8, Ts2):
     """:func:`.rows.box_b` at point i with feed ``feed``: min over the axes of
@@ -669,27 +677,15 @@ def _box_at(r1, r2, i, feed, V, chord8, Ts2):
         a = abs(r1[i, k])
         if a > 0:
             q = V[k] / a
-            q = q * q
-            if q != q or out != out:
-                out = np.nan
-            elif q < out:
-                out = q
+            out = _least(out, q * q)
     speed2 = r1[i, 0] ** 2 + r1[i, 1] ** 2 + r1[i, 2] ** 2
-    f = feed * feed / speed2 if speed2 > 0 else np.inf
-    if f != f or out != out:
-        out = np.nan
-    elif f < out:
-        out = f
+    out = _least(out, feed * feed / speed2 if speed2 > 0 else np.inf)
     if chord8 < np.inf:
         cx = r1[i, 1] * r2[i, 2] - r1[i, 2] * r2[i, 1]
         cy = r1[i, 2] * r2[i, 0] - r1[i, 0] * r2[i, 2]
         cz = r1[i, 0] * r2[i, 1] - r1[i, 1] * r2[i, 0]
         kappa = np.sqrt(cx * cx + cy * cy + cz * cz) / speed2 ** 1.5
-        ch = chord8 / (Ts2 * kappa * speed2) if kappa > 0 else np.inf
-        if ch != ch or out != out:
-            out = np.nan
-        elif ch < out:
-            out = ch
+        out = _least(out, chord8 / (Ts2 * kappa * speed2) if kappa > 0 else np.inf)
     return np.inf if out != out else out
 
 

@@ -135,10 +135,9 @@ def _roots_in_pieces(path, k):
 def _extrema(path, k):
     """u of the sign changes of r_k' (the interior extrema of x_k), sorted.  The
     candidates are the roots in the pieces and the breaks (closer ones than 1e-12
-    merged); the sign
-    of r_k' is taken at the middle of every stretch between candidates, and a
-    candidate is an extremum where the last nonzero signs on its two sides differ.  A
-    stretch where |r_k'| is below STILL_VELOCITY_RTOL of its largest over the stretches
+    merged); the sign of r_k' is taken at the middle of every stretch between
+    candidates, and a candidate is an extremum where the last nonzero signs on its two
+    sides differ.  A stretch where |r_k'| is below STILL_VELOCITY_RTOL of its largest over the stretches
     counts as still (sign 0): rounding noise there does not split the axis.  Leaving
     out an extremum only weakens the bound (the pieces on its two sides are then one,
     which covers at least their net distance), so it stays a bound."""

@@ -172,8 +172,8 @@ def test_dense_check_zooms_reuse_samples_bit_for_bit():
         d[i] += np.where(i % 2 == 0, 1.0, -1.0) * 0.3 * tm.b[i] / tm.h[i]
         wavy = PhaseTiming(tm.u, tm.b, d)
         rho = np.linspace(0, 1, dense_check.CHECK_POINTS)
-        _, (r1, _, _, v, _, _, _) = dense_check._ratios(path, wavy, lim, pc, rho)
-        V = np.nanmax(np.abs(r1 * v[:, None]), axis=0) * 1.001
+        _, axes = dense_check._ratios(path, wavy, lim, pc, rho)
+        V = np.nanmax(np.abs(axes[:, 2]), axis=0) * 1.001
         lim = AxisLimits(jerk=lim.jerk, acceleration=lim.acceleration, velocity=np.where(V > 0, V, np.inf))
         got = dense_check._measure_chunk(path, wavy, lim, pc, np.arange(wavy.n))
         coarse = dense_check._ratios(path, wavy, lim, pc, rho)[0].max(axis=(1, 3))
