@@ -178,6 +178,10 @@ class Executor:
     ``evaluate(code, index)`` returns the O-word line's compiled :class:`~.lexer.OWord`
     with its arguments evaluated (a list of floats); ``params`` is the
     :class:`~.parameters.Parameters` store; ``host.ended`` says the program has ended.
+    ``host.run_lines(code, index, end, owords)``, where the host has it, may run the
+    plain lines from ``index`` on, outside a loop or call (each runs once: visit 0),
+    up to ``end`` and before the next O-word, itself, and returns the index of the
+    first line it did not run (``index`` for none): the same as ``line`` for each.
     """
 
     def __init__(self, main: CodeFile, main_path, search, params, line, evaluate, host):
@@ -190,12 +194,17 @@ class Executor:
 
     def run(self):
         stack, host, line = self.stack, self.host, self.line
+        run_lines = getattr(host, "run_lines", None)
         while stack:
             call = stack[-1]
             code, k = call.code, call.pc
             owords, n = code.owords, len(code.lines)
             repeating = len(stack) > 1 or bool(call.passes)
             while k < n and k not in owords:  # the plain lines up to the next O-word
+                if run_lines is not None and not repeating:
+                    k = call.pc = run_lines(code, k, n, owords)
+                    if k >= n or k in owords:
+                        break
                 call.pc = k + 1
                 visit = 0
                 if repeating:

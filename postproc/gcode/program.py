@@ -33,16 +33,38 @@ def _ro(a) -> np.ndarray:
 # ----------------------------------------------------------------------------------
 # Geometry
 # ----------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
 class Line:
-    """Straight move from ``start`` to ``end`` (G0, G1)."""
+    """Straight move from ``start`` to ``end`` (G0, G1); immutable.
 
-    start: np.ndarray
-    end: np.ndarray
+    A Line made by :func:`lines_between` keeps its row of that call's one (m, 2, 3)
+    array and makes its ``start`` and ``end`` (read-only views of the row) when they
+    are first asked for: the reader makes one Line per G0/G1 block, and code that
+    takes the coordinates of many Lines at once reads the rows (:func:`line_ends`)."""
 
-    def __post_init__(self):
-        object.__setattr__(self, "start", _ro(self.start))
-        object.__setattr__(self, "end", _ro(self.end))
+    def __init__(self, start, end):
+        d = self.__dict__
+        d["start"] = _ro(start)
+        d["end"] = _ro(end)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"Line is immutable: cannot set {name!r}")
+
+    def __delattr__(self, name):
+        raise AttributeError(f"Line is immutable: cannot delete {name!r}")
+
+    def __reduce__(self):  # its own coordinates only, not the array it is a row of
+        return Line, (self.start, self.end)
+
+    def __repr__(self) -> str:
+        return f"Line(start={self.start!r}, end={self.end!r})"
+
+    @cached_property
+    def start(self) -> np.ndarray:
+        return self._pts[self._row, 0]
+
+    @cached_property
+    def end(self) -> np.ndarray:
+        return self._pts[self._row, 1]
 
     @classmethod
     def between(cls, start, end) -> "Line":
@@ -59,23 +81,57 @@ class Line:
 
     @cached_property
     def length(self) -> float:
-        return float(np.linalg.norm(self.end - self.start))
+        return float(chord_lengths((self.end - self.start)[None])[0])
+
+
+def chord_lengths(d: np.ndarray) -> np.ndarray:
+    """Lengths of the rows of ``d`` (m, 3), the chords end - start: the one formula of
+    a line's length (Line.length, the lines of :func:`lines_between`, and
+    sampling.run_geometry's vectorised lengths give the same bits)."""
+    return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
 def lines_between(points, lines: list | None = None) -> list:
     """Lines from ``points``, m (start, end) pairs, or m rows of the 6 numbers: the same
-    as ``Line(start, end)`` for each, their coordinates read-only views of one new array
-    (the reader's hot path, one per G0/G1 block, fills ``lines``, made empty beforehand
-    with ``object.__new__(Line)``)."""
+    as ``Line(start, end)`` for each, rows of one new read-only array, their lengths
+    computed at once (the reader's hot path, one per G0/G1 block, fills ``lines``,
+    made empty beforehand with ``object.__new__(Line)``)."""
     pts = np.array(points, dtype=float).reshape(-1, 2, 3)
     pts.setflags(write=False)
     if lines is None:
         lines = [object.__new__(Line) for _ in range(pts.shape[0])]
-    for line, p in zip(lines, pts):
+    lengths = chord_lengths(pts[:, 1] - pts[:, 0]).tolist()
+    for row, (line, length) in enumerate(zip(lines, lengths)):
         d = line.__dict__
-        d["start"] = p[0]
-        d["end"] = p[1]
+        d["_pts"] = pts
+        d["_row"] = row
+        d["length"] = length
     return lines
+
+
+def line_ends(lines) -> tuple[np.ndarray, np.ndarray]:
+    """(start, end), both (n, 3), of a sequence of Lines without making each Line's
+    views: the Lines that are rows of the largest array among them (the reader's
+    fast-path lines, :func:`lines_between` at the end of a read) in one gather, the
+    others one by one."""
+    n = len(lines)
+    dicts = [g.__dict__ for g in lines]
+    bases = [d.get("_pts") for d in dicts]
+    main = max((b for b in bases if b is not None), key=len, default=None)
+    if main is not None and all(b is main for b in bases):
+        rows = np.fromiter((d["_row"] for d in dicts), np.int64, count=n)
+        return main[rows, 0], main[rows, 1]
+    start, end = np.empty((n, 3)), np.empty((n, 3))
+    if main is not None:
+        mine = np.fromiter((b is main for b in bases), bool, count=n)
+        rows = np.fromiter((d["_row"] for d, b in zip(dicts, bases) if b is main), np.int64)
+        start[mine], end[mine] = main[rows, 0], main[rows, 1]
+        others = np.nonzero(~mine)[0].tolist()
+    else:
+        others = range(n)
+    for i in others:
+        start[i], end[i] = lines[i].start, lines[i].end
+    return start, end
 
 
 @dataclass(frozen=True, eq=False)

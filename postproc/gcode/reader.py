@@ -615,6 +615,69 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.blocks.append(Motion.quick("rapid" if code == 0 else "line", line, feed, src, self.modal))
         return True
 
+    def run_lines(self, code, k: int, end: int, owords) -> int:
+        """Lines k .. end - 1 of ``code``, run once (visit 0), up to the first O-word
+        line or the first line that does not take the fast path: read in one loop, the
+        same blocks and state as :meth:`_run_line` gives them one by one (:meth:`_fast`
+        on a settled state; tests/postproc/gcode/test_reader.py compares the two).
+        Returns the index of the first line not read (``k`` for none): that line goes
+        through :meth:`_run_line`, which also reports its errors (a G1 without feed)."""
+        if self.ended or self.nurbs is not None or self.g6 is not None or not self._settled:
+            return k
+        lines, name = code.lines, code.name
+        fullmatch = _FAST_RE.fullmatch
+        scale = MM_PER_INCH if self.units == "inch" else 1.0
+        modal = self.modal
+        motion, feed = self.motion, self.feed
+        x0, y0, z0 = self.pos
+        blocks, points, fast_lines = self.blocks, self._line_points, self._lines
+        quick, new, source = Motion.quick, object.__new__, tuple.__new__
+        first = k
+        while k < end and k not in owords:
+            raw = lines[k]
+            stripped = raw.strip()
+            if not stripped or stripped[0] == "/" or stripped == "%":
+                break
+            m = fullmatch(stripped.replace(" ", ""))
+            if m is None:
+                break
+            g, xs, ys, zs, fs = m.groups()
+            if xs is None and ys is None and zs is None:
+                break
+            if g is None:
+                if motion != 0 and motion != 10:
+                    break
+                kind = motion
+            else:
+                kind = 0 if g == "0" else 10
+            f = feed
+            if fs is not None:
+                f = float(fs)
+                if f < 0:
+                    break
+                f *= scale
+            if kind == 10 and not f > 0.0:
+                break
+            if kind != motion:
+                self.cycle.initial = None
+                motion = kind
+            feed = f
+            x = x0 if xs is None else float(xs) * scale
+            y = y0 if ys is None else float(ys) * scale
+            z = z0 if zs is None else float(zs) * scale
+            line = new(Line)
+            fast_lines.append(line)
+            points.append((x0, y0, z0, x, y, z))
+            blocks.append(quick("rapid" if kind == 0 else "line", line, None if kind == 0 else feed / 60.0,
+                                source(Source, (name, k + 1, raw, 0)), modal))  # Source(...) without its __new__
+            x0, y0, z0 = x, y, z
+            k += 1
+        if k > first:
+            self.seen_code = True
+            self.motion, self.feed = motion, feed
+            self.pos = [x0, y0, z0]
+        return k
+
     # -------------------------------------------------------------- general path
     def _block(self, src, words):
         groups, mgroups, params = _classify(words)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..gcode.program import Arc, Line, Motion
+from ..gcode.program import Arc, Line, Motion, chord_lengths, line_ends
 
 #: A move shorter than this (mm) is a zero-length move: it keeps its place in the block
 #: map (a zero-width interval of u) but has no direction and no samples of its own.
@@ -71,10 +71,16 @@ def run_geometry(blocks) -> RunGeometry:
     n = len(blocks)
     geoms = [m.geometry for m in blocks]
     is_line = np.fromiter((type(g) is Line for g in geoms), bool, count=n)
-    start = np.array([g.start for g in geoms], dtype=float).reshape(n, 3)
-    end = np.array([g.end for g in geoms], dtype=float).reshape(n, 3)
+    if is_line.all():
+        start, end = line_ends(geoms)
+    else:
+        start, end = np.empty((n, 3)), np.empty((n, 3))
+        lines = np.nonzero(is_line)[0]
+        start[lines], end[lines] = line_ends([geoms[i] for i in lines.tolist()])
+        for i in np.nonzero(~is_line)[0].tolist():
+            start[i], end[i] = geoms[i].start, geoms[i].end
     d = end - start
-    lengths = np.sqrt(np.einsum("ij,ij->i", d, d))
+    lengths = chord_lengths(d)
     t0 = np.full((n, 3), np.nan)
     t1 = np.full((n, 3), np.nan)
     ok = is_line & (lengths > ZERO_LENGTH)

@@ -42,7 +42,8 @@ from jerkpost.planner.tolerances import CLOCK_RTOL
 
 from .. import collector
 from ..gcode.lexer import code_spans
-from ..gcode.program import Motion
+from ..gcode.program import Line, Motion
+from ..geometry.sampling import block_length
 from ..units import LENGTH_SCALE
 
 MODES = ("blocks", "inverse-time")
@@ -121,28 +122,37 @@ def _units_scale(block) -> float:
     return LENGTH_SCALE[block.modal.units]
 
 
-def planned_feeds(job) -> dict:
-    """The F each timed feed move gets (id(block) -> value in the program's units per
-    minute, or 1/min under G93): its programmed length L over the time dt the plan
-    spends on it, F = 60 L / dt (G93: F = 60 / dt).  Moves without a planned time or
-    without length get none.  All blocks at once (lengths as in
-    :func:`jerkpost.postproc.geometry.sampling.run_geometry`)."""
-    from ..geometry.sampling import run_geometry
+def planned_feed(block, timing: dict) -> float | None:
+    """The F a feed move gets (in the program's units per minute, or 1/min under G93):
+    its programmed length L over the time dt the plan spends on it, F = 60 L / dt
+    (G93: F = 60 / dt).  ``timing`` is the job's id(block) -> (start, end) of the plan
+    (``JobResult.block_index``).  None for a rapid, a move without a planned time or
+    without length.  L is :func:`jerkpost.postproc.geometry.sampling.block_length`,
+    the lengths the fit works from."""
+    if block.kind == "rapid":
+        return None
+    t = timing.get(id(block))
+    if t is None:
+        return None
+    dt = t[1] - t[0]
+    if not dt > 0:
+        return None
+    modal = block.modal
+    if modal.feed_mode == "inverse_time":
+        return 60.0 / dt
+    g = block.geometry
+    length = g.length if g.__class__ is Line else block_length(block)
+    if not length > 0:
+        return None
+    return length / LENGTH_SCALE[modal.units] / dt * 60.0
 
-    timed = [(b, job.block_timing(b)) for b in job.program.blocks if isinstance(b, Motion) and b.kind != "rapid"]
-    timed = [(b, t) for b, t in timed if t is not None]
-    if not timed:
-        return {}
-    blocks = [b for b, _ in timed]
-    times = np.array([t for _, t in timed], dtype=float).reshape(-1, 2)
-    dt = times[:, 1] - times[:, 0]
-    inverse = np.fromiter((b.modal.feed_mode == "inverse_time" for b in blocks), bool, count=len(blocks))
-    scale = np.fromiter((LENGTH_SCALE[b.modal.units] for b in blocks), float, count=len(blocks))
-    length = run_geometry(blocks).lengths
-    ok = (dt > 0) & (inverse | (length > 0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        feed = np.where(inverse, 60.0 / dt, length / scale / dt * 60.0)
-    return {id(b): float(f) for b, f, good in zip(blocks, feed, ok) if good}
+
+def _feed_in(text: str, before: str | None) -> str | None:
+    """The F in force after a line of ``text`` is run (as printed), ``before`` it."""
+    if "F" not in text and "f" not in text:
+        return before
+    words = find_feed_words(text)
+    return format_feed(float(words[-1].group(1))) if words else before
 
 
 class _FeedState:
@@ -152,32 +162,15 @@ class _FeedState:
         self.text: str | None = None
 
     def observe(self, text: str):
-        words = find_feed_words(text)
-        if words:
-            self.text = format_feed(float(words[-1].group(1)))
+        self.text = _feed_in(text, self.text)
 
 
-def _line_groups(blocks):
-    """Consecutive blocks read from the same source line (the reader splits a line
-    such as ``M3 S1000 G1 X1`` into a Verbatim and a Motion sharing its Source):
-    list of (first index, last index + 1)."""
-    groups, i = [], 0
-    while i < len(blocks):
-        j = i + 1
-        src = blocks[i].source
-        # the same Source: one execution of one line (loops give each pass its own visit)
-        while j < len(blocks) and blocks[j].source == src:
-            j += 1
-        groups.append((i, j))
-        i = j
-    return groups
-
-
-def _new_feed_text(block, text: str, feeds: dict, feed: "_FeedState") -> tuple[str, str | None]:
-    """``text`` with the F the plan gives ``block`` (``feeds``: :func:`planned_feeds`),
-    unchanged when the F in force already is that value; and the F written (None when
-    the text is unchanged).  An F written is the line's last F word (set_feed)."""
-    f = feeds.get(id(block))
+def _refed(text: str, block, timing: dict, in_force: str | None) -> tuple[str, str | None]:
+    """``text`` with the F the plan gives ``block`` (:func:`planned_feed`), unchanged
+    when the F in force (``in_force``, or the line's own F word) already is that
+    value; and the F written (None when the text is unchanged).  An F written is the
+    line's last F word (set_feed)."""
+    f = planned_feed(block, timing)
     if f is None:
         return text, None
     f_text = format_feed(f)
@@ -185,32 +178,53 @@ def _new_feed_text(block, text: str, feeds: dict, feed: "_FeedState") -> tuple[s
     if own:
         change = format_feed(float(own[-1].group(1))) != f_text
     else:
-        change = block.modal.feed_mode == "inverse_time" or feed.text != f_text
+        change = block.modal.feed_mode == "inverse_time" or in_force != f_text
     return (set_feed(text, f_text), f_text) if change else (text, None)
 
 
+#: lines written to the output at once by write_blocks
+_CHUNK_LINES = 8192
+
+
 def write_blocks(job, out: TextIO) -> None:
-    """Mode ``blocks``: see the module docstring."""
-    feed = _FeedState()
-    feeds = planned_feeds(job)
+    """Mode ``blocks``: see the module docstring.  The blocks read from one source
+    line (the reader splits a line such as ``M3 S1000 G1 X1`` into a Verbatim and a
+    Motion sharing its Source; a loop gives each pass its own visit, so its own
+    Source) give one output line, followed by their extra lines (a multi-line
+    spline's)."""
+    timing = job.block_index
     blocks = job.program.blocks
-    for i, j in _line_groups(blocks):
-        text = blocks[i].source.text
-        extra = []
+    n = len(blocks)
+    in_force = None  # the F in force in the output, as printed
+    lines: list[str] = []
+    i = 0
+    while i < n:
+        b = blocks[i]
+        src = b.source
+        j = i + 1
+        while j < n and (blocks[j].source is src or blocks[j].source == src):
+            j += 1
+        text = src.text
         written = None
-        for b in blocks[i:j]:
-            text, f_text = _new_feed_text(b, text, feeds, feed)
-            written = f_text or written
-            if isinstance(b, Motion):
-                extra.extend(s.text for s in b.extra_lines)
-        if written is not None:
-            feed.text = written
-        else:
-            feed.observe(text)
-        out.write(text + "\n")
+        extra = []
+        for k in range(i, j):
+            b = blocks[k]
+            if b.__class__ is Motion:
+                text, f_text = _refed(text, b, timing, in_force)
+                written = f_text or written
+                if b.extra_lines:
+                    extra.extend(s.text for s in b.extra_lines)
+        in_force = written if written is not None else _feed_in(text, in_force)
+        lines.append(text)
         for e in extra:
-            feed.observe(e)
-            out.write(e + "\n")
+            in_force = _feed_in(e, in_force)
+            lines.append(e)
+        if len(lines) >= _CHUNK_LINES:
+            out.write("\n".join(lines) + "\n")
+            lines.clear()
+        i = j
+    if lines:
+        out.write("\n".join(lines) + "\n")
 
 
 _MOTION_WORD = re.compile(r"^[Gg]0*(?:0|1|2|3|5|5\.1|5\.2|5\.3|6\.2)$")

@@ -580,6 +580,13 @@ def _random_program(rng):
             lines.append(f"G1{coords}F{rng.randint(1, 99)}")
         elif r < 0.85:
             lines.append(f"/{coords}")
+        elif r < 0.87:
+            lines.append(rng.choice(["", "  ", "(a comment)", "G1 (comment) " + coords, "G1", "%"]))
+        elif r < 0.88:
+            lines.append(rng.choice([f"G1{coords}F0", f"G1{coords}F-5", f"G0{coords}F-5", f"G1{coords}F.5",
+                                     "G2 X1 I1 F10"]))
+        elif r < 0.885:
+            lines.append(rng.choice(["M2", "M30", "G61.1", "G64 P0.01"]))
         else:
             lines.append(f"G1 {coords} F{rng.randint(1, 3000)}")
     return "\n".join(lines) + "\n"
@@ -600,26 +607,64 @@ def _signature(text):
     return out
 
 
+_LOOPS = HEAD + """G0 X0 Y0 Z0
+G1 X1 F100
+o100 repeat [2]
+  G1 X2 Y1
+  X3
+  o200 call
+o100 endrepeat
+G1 X4 Y4
+o200 sub
+  G1 Z-1
+  G0 Z1
+o200 endsub
+G1 X5
+M2
+G1 X9
+"""
+
+
 def test_fast_path_gives_the_general_result(monkeypatch):
+    """The same blocks, the same warnings and the same errors whether the plain lines
+    are read in one loop (run_lines), one by one (_fast), or by the general path."""
     rng = random.Random(1234)
-    texts = [_random_program(rng) for _ in range(40)]
-    fast = [_signature(t) for t in texts]
+    texts = [_random_program(rng) for _ in range(60)] + [_LOOPS]
+    batch = [_signature(t) for t in texts]
+    monkeypatch.setattr(gr._Reader, "run_lines", lambda self, code, k, end, owords: k)
+    one_by_one = [_signature(t) for t in texts]
     monkeypatch.setattr(gr._Reader, "_fast", lambda self, src, m: False)
     general = [_signature(t) for t in texts]
-    assert fast == general
-    assert sum(1 for f in fast if f[0] != "error") >= 10  # not all errors
+    assert batch == one_by_one == general
+    assert sum(1 for f in batch if f[0] != "error") >= 10  # not all errors
+    assert sum(1 for f in batch if f[0] == "error") >= 5  # and not none: the errors are compared too
+    loops = batch[-1]
+    assert [b[7].visit for b in loops if b[0] == "line" and b[7].line == 6] == [0, 1]  # each pass its own
 
 
-def test_fast_path_is_taken(monkeypatch):
-    calls = []
-    orig = gr._Reader._fast
+def test_fast_paths_are_taken(monkeypatch):
+    """The plain lines go through run_lines, those after a line it left through _fast."""
+    batch, calls = [], []
+    orig_run, orig_fast = gr._Reader.run_lines, gr._Reader._fast
 
-    def spy(self, src, m):
-        r = orig(self, src, m)
+    def run_spy(self, code, k, end, owords):
+        r = orig_run(self, code, k, end, owords)
+        batch.append(r - k)
+        return r
+
+    def fast_spy(self, src, m):
+        r = orig_fast(self, src, m)
         calls.append(r)
         return r
-    monkeypatch.setattr(gr._Reader, "_fast", spy)
-    read_program(HEAD + "G1X1Y2F100\nX3\nG0Z1\n", "f.ngc")
+    monkeypatch.setattr(gr._Reader, "run_lines", run_spy)
+    monkeypatch.setattr(gr._Reader, "_fast", fast_spy)
+    read_program(HEAD + "G0 X0 Y0 Z0\nG1X1Y2F100\nX3\nG0Z1\nM3 S100\nG1 X5\n", "f.ngc")
+    # the first two lines set the modes and the start (general path); then four lines at
+    # once, up to the M3; then the line after it
+    assert batch == [0, 0, 4, 1]
+    assert calls == [True]  # the G0 that sets the start: _fast, before the state is settled
+    monkeypatch.setattr(gr._Reader, "run_lines", lambda self, code, k, end, owords: k)
+    read_program(HEAD + "G0 X0 Y0 Z0\nG1X1Y2F100\nX3\nG0Z1\n", "f.ngc")
     assert calls.count(True) >= 3
 
 
