@@ -23,6 +23,7 @@ import traceback
 from collections import deque
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from itertools import repeat
 from typing import Callable
 
 import numpy as np
@@ -606,8 +607,8 @@ class _Clock:
         span_t[1:-1] = plan.time_at(u_blocks[1:-1]) if u_blocks.size > 2 else ()
         span_t[0], span_t[-1] = 0.0, plan.duration
         span_t = np.minimum(np.maximum.accumulate(span_t), plan.duration)
-        ids = [id(b) for b in seg.blocks]
-        pos = np.array([self._pos.get(i, -1) for i in ids], dtype=np.int64)
+        ids = list(map(id, seg.blocks))
+        pos = np.fromiter(map(self._pos.get, ids, repeat(-1)), np.int64, count=len(ids))
         at = (self.t + span_t).tolist()
         # a block's verbatim blocks not placed yet (between the last placed and it) happen
         # as the motion reaches it: only where its position jumps past the last placed + 1
@@ -701,7 +702,7 @@ def retime(
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       path_speed=path_speed, path_acceleration=path_acceleration, path_jerk=path_jerk)
     order = []  # the program's items: a Pause, or the index of a run or rapid among the planned
-    position = {id(b): i for i, b in enumerate(prog.blocks)}
+    position = dict(zip(map(id, prog.blocks), range(len(prog.blocks))))
     with _Planning(jobs, prog.blocks, limits, options, position) as planning:
         planned = 0
         for item in toolpath.iter_work(prog, tolerance):

@@ -230,11 +230,24 @@ def iter_work(program: Program, tolerance: float | None = None):
         yield pause
 
 
-def _block_tolerance(m: Motion, override: float | None) -> float:
+def _modal_tolerance(modal, override: float | None) -> float:
+    """The fit tolerance (mm) under ``modal``: the caller's, else G64 P, else the default."""
     if override is not None:
         return float(override)
-    p = m.modal.blend_tolerance
+    p = modal.blend_tolerance
     return float(p) if p is not None and p > 0 else DEFAULT_TOLERANCE
+
+
+def _per_modal(blocks, value) -> np.ndarray:
+    """``value(modal)`` of each block, computed once per stretch of blocks that share
+    one Modal object (the reader gives consecutive blocks the same Modal until a mode
+    changes): a run of 20,000 blocks costs a few stretches, not 20,000 calls."""
+    n = len(blocks)
+    modals = [m.modal for m in blocks]
+    ids = np.fromiter(map(id, modals), np.int64, count=n)
+    starts = np.flatnonzero(np.concatenate([[True], ids[1:] != ids[:-1]])) if n else np.zeros(0, np.int64)
+    values = np.array([value(modals[i]) for i in starts.tolist()])
+    return np.repeat(values, np.diff(np.append(starts, n)))
 
 
 def _rapid_segment(m: Motion, override) -> Segment | None:
@@ -250,7 +263,7 @@ def _rapid_segment(m: Motion, override) -> Segment | None:
         block_u=_ro(np.array([0.0, 1.0])),
         feed_breaks=None,
         feed=None,
-        tolerance=_block_tolerance(m, override),
+        tolerance=_modal_tolerance(m.modal, override),
     )
 
 
@@ -263,14 +276,16 @@ def _ro(a: np.ndarray) -> np.ndarray:
 def _feeds(blocks, lengths) -> np.ndarray:
     """Programmed feed (mm/s) per block; G93 blocks: length / inverse-time duration.
     Zero-length blocks without a feed take their neighbour's."""
-    f = np.full(len(blocks), np.nan)
-    for i, m in enumerate(blocks):
-        if m.feed is not None and m.feed > 0:
-            f[i] = m.feed
-        elif m.inverse_time is not None and m.inverse_time > 0 and lengths[i] > ZERO_LENGTH:
-            f[i] = lengths[i] / m.inverse_time
-        elif lengths[i] > ZERO_LENGTH:
-            src = m.source
+    n = len(blocks)
+    given = np.array([m.feed for m in blocks], dtype=float).reshape(n)  # None -> NaN
+    f = np.where(given > 0, given, np.nan)
+    timed = np.flatnonzero(~(given > 0) & (lengths > ZERO_LENGTH))  # moving without a feed
+    if timed.size:
+        inverse = np.array([blocks[i].inverse_time for i in timed.tolist()], dtype=float).reshape(-1)
+        ok = inverse > 0
+        f[timed[ok]] = lengths[timed[ok]] / inverse[ok]
+        if not ok.all():
+            src = blocks[int(timed[~ok][0])].source
             raise GCodeError(src.file, src.line, "feed move without a feed rate (F)")
     if np.isnan(f).all():
         f[:] = np.inf
@@ -295,9 +310,9 @@ def _feed_work(blocks: tuple[Motion, ...], override):
         return
     prev, nxt = live[:-1], live[1:]
     theta = corners.turn_angles(t1[prev], t0[nxt]) if prev.size else np.zeros(0)
-    mode = np.fromiter((m.modal.path_mode == "exact_path" for m in blocks), bool, count=n)
+    mode = _per_modal(blocks, lambda modal: modal.path_mode == "exact_path").astype(bool)
     exact = mode[prev] | mode[nxt]
-    tol = np.fromiter((_block_tolerance(m, override) for m in blocks), float, count=n)
+    tol = _per_modal(blocks, lambda modal: _modal_tolerance(modal, override)).astype(float)
     limit = corners.stop_angle(np.minimum(tol[prev], tol[nxt]))
     limit = np.where(geo.is_line[prev] & geo.is_line[nxt], limit, np.minimum(limit, corners.CURVED_STOP_ANGLE))
     split = (theta > limit) | (exact & (theta > corners.TANGENT_ANGLE))
@@ -394,7 +409,7 @@ def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
     a smaller share of it, and their blocks are fitted, in turn; a parameter far from
     arc length is re-parametrised by the curve's own arc length."""
     lengths = geo.lengths
-    tol = min(_block_tolerance(m, override) for m in blocks)
+    tol = float(_per_modal(blocks, lambda modal: _modal_tolerance(modal, override)).min())
     feeds = _feeds(blocks, lengths)
     live = np.nonzero(lengths > ZERO_LENGTH)[0]
     if _straight(geo, live, prev, nxt, theta):

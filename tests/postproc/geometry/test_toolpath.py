@@ -602,3 +602,40 @@ def test_run_whose_fit_was_uneven_in_u_is_one_even_segment():
     for seg in segs:
         check_within(seg)
         check_speed(seg)
+
+
+# ------------------------------------------------------------------ per-block feeds and modes
+def test_feeds_per_block_given_inverse_time_and_zero_length():
+    """Each block's programmed feed (mm/s); a G93 block's length over its duration; a
+    zero-length block without one takes its neighbour's; a moving block with neither
+    is an error naming its line."""
+    from jerkpost.postproc.gcode.program import Line, Source
+    from jerkpost.postproc.geometry import toolpath
+
+    def mv(i, a, b, feed=None, inverse=None):
+        m = Motion("line", Line(np.asarray(a, float), np.asarray(b, float)), feed, Source("f.ngc", i, ""), Modal())
+        return Motion(m.kind, m.geometry, m.feed, m.source, m.modal, inverse_time=inverse)
+
+    blocks = (mv(1, [0, 0, 0], [0, 0, 0]), mv(2, [0, 0, 0], [3, 4, 0], feed=10.0),
+              mv(3, [3, 4, 0], [3, 4, 0]), mv(4, [3, 4, 0], [3, 4, 2], inverse=0.5), mv(5, [3, 4, 2], [3, 4, 3], 7.0))
+    lengths = np.array([0.0, 5.0, 0.0, 2.0, 1.0])
+    assert toolpath._feeds(blocks, lengths).tolist() == [10.0, 10.0, 10.0, 4.0, 7.0]
+    bad = blocks[:4] + (mv(9, [3, 4, 2], [3, 4, 3]),)
+    with pytest.raises(GCodeError, match=r"^f.ngc:9: feed move without a feed rate"):
+        toolpath._feeds(bad, lengths)
+
+
+def test_per_modal_values_follow_the_modes():
+    """A mode's value per block, one stretch per shared Modal object, as block by block."""
+    from jerkpost.postproc.gcode.reader import read_program
+    from jerkpost.postproc.geometry import toolpath
+
+    text = ("G21 G90 G17\nG0 X0 Y0 Z0\nG64 P0.05\nG1 X1 F100\nX2\nG61\nX3\nG64 P0.02\nX4\nG64\nX5\nG61\nX6\n")
+    blocks = [b for b in read_program(text, "m.ngc").motions if b.kind == "line"]
+    assert len({id(b.modal) for b in blocks}) == 5  # one stretch per mode line
+    for override in (None, 0.3):
+        got = toolpath._per_modal(blocks, lambda md: toolpath._modal_tolerance(md, override))
+        assert got.tolist() == [toolpath._modal_tolerance(b.modal, override) for b in blocks]
+    exact = toolpath._per_modal(blocks, lambda md: md.path_mode == "exact_path").tolist()
+    assert exact == [b.modal.path_mode == "exact_path" for b in blocks] == [False, False, True, False, False, True]
+    assert toolpath._per_modal([], lambda md: 1.0).size == 0
