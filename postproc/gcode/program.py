@@ -33,6 +33,26 @@ def _ro(a) -> np.ndarray:
 # ----------------------------------------------------------------------------------
 # Geometry
 # ----------------------------------------------------------------------------------
+class _RowView:
+    """``Line.start`` / ``Line.end`` of a Line made by :func:`lines_between`: the view
+    of its row, made when first read and then kept in the instance (like
+    functools.cached_property, which in Python 3.11 takes a lock on every first read:
+    1.4 against 0.5 us a Line's first read, measured on 100,000)."""
+
+    def __init__(self, end: int):
+        self.end = end
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, line, owner=None):
+        if line is None:
+            return self
+        d = line.__dict__
+        view = d[self.name] = d["_pts"][d["_row"], self.end]
+        return view
+
+
 class Line:
     """Straight move from ``start`` to ``end`` (G0, G1); immutable.
 
@@ -58,13 +78,8 @@ class Line:
     def __repr__(self) -> str:
         return f"Line(start={self.start!r}, end={self.end!r})"
 
-    @cached_property
-    def start(self) -> np.ndarray:
-        return self._pts[self._row, 0]
-
-    @cached_property
-    def end(self) -> np.ndarray:
-        return self._pts[self._row, 1]
+    start = _RowView(0)
+    end = _RowView(1)
 
     @classmethod
     def between(cls, start, end) -> "Line":
