@@ -490,6 +490,85 @@ def barrier_solve(x, base, B, w, L, Jl, A, Al, U, T_, Ut, m, mu0, gap, max_steps
     return 0, T, steps, mu
 
 
+# --------------------------------------------------------------------- timing law
+#: |z| below which S(z) and C(z) are summed as power series (:func:`_stumpff`)
+SERIES_Z = 0.05
+
+
+@njit(inline="always")
+def _stumpff(z):
+    """S(z) = sinh(sqrt z)/sqrt z, C(z) = (cosh(sqrt z) - 1)/z, Ch(z) = cosh(sqrt z)
+    (their trigonometric continuations for z < 0, Taylor series S = sum z^n/(2n+1)!,
+    C = sum z^n/(2n+2)! for |z| < SERIES_Z): the functions of the interior intervals'
+    closed form, :mod:`.phase_timing`'s module docstring.  Not fastmath: the same
+    operations, in the same order, as written."""
+    if abs(z) < SERIES_Z:
+        S = 1 + z / 6 * (1 + z / 20 * (1 + z / 42 * (1 + z / 72 * (1 + z / 110))))
+        C = 0.5 * (1 + z / 12 * (1 + z / 30 * (1 + z / 56 * (1 + z / 90 * (1 + z / 132)))))
+    elif z > 0:
+        q = np.sqrt(z)
+        S = np.sinh(q) / q
+        C = (np.cosh(q) - 1) / z
+    else:
+        q = np.sqrt(-z)
+        S = np.sin(q) / q
+        C = (1 - np.cos(q)) / -z
+    return S, C, 1 + z * C
+
+
+@njit(inline="always")
+def _interior(v0, a0, k, tau):
+    """(w, v, a, s) at time tau into an interior interval from its start state (v0,
+    a0) with k = b''/2: w = v0 tau S + a0 tau^2 C, v = v0 Ch + a0 tau S,
+    a = a0 Ch + k v0 tau S, s = k v (:mod:`.phase_timing`'s module docstring)."""
+    S, C, Ch = _stumpff(k * tau**2)
+    v = v0 * Ch + a0 * tau * S
+    return v0 * tau * S + a0 * tau**2 * C, v, a0 * Ch + k * v0 * tau * S, k * v
+
+
+@njit(cache=True, error_model="numpy")
+def interior_states(v0, a0, k, tau):
+    """:func:`_interior` of every element of the 1-D arrays v0, a0, k, tau."""
+    n = tau.size
+    w = np.empty(n)
+    v = np.empty(n)
+    a = np.empty(n)
+    s = np.empty(n)
+    for j in range(n):
+        w[j], v[j], a[j], s[j] = _interior(v0[j], a0[j], k[j], tau[j])
+    return w, v, a, s
+
+
+@njit(cache=True, error_model="numpy")
+def time_states(t, i, n, t_node, u_node, v_node, a_node, k, sigma0, sigma1, T):
+    """(u, v, a, s) at times t (within [0, T]), each in its interval i (0 .. n - 1):
+    the start piece u = sigma0 t^3 / 6 from rest, the interior closed form
+    (:func:`_interior`) from the interval's start node, the end piece mirrored
+    (:mod:`.phase_timing`'s module docstring); u clipped to [0, 1] (u(T) = 1 exactly)."""
+    m = t.size
+    u = np.empty(m)
+    v = np.empty(m)
+    a = np.empty(m)
+    s = np.empty(m)
+    for j in range(m):
+        p = i[j]
+        if p == 0:
+            x = t[j]
+            uj, v[j], a[j], s[j] = sigma0 * x**3.0 / 6, sigma0 * x**2 / 2, sigma0 * x, sigma0
+        elif p == n - 1:
+            x = T - t[j]
+            uj, v[j], a[j], s[j] = 1.0 - sigma1 * x**3.0 / 6, sigma1 * x**2 / 2, -sigma1 * x, sigma1
+        else:
+            w, v[j], a[j], s[j] = _interior(v_node[p], a_node[p], k[p], t[j] - t_node[p])
+            uj = u_node[p] + w
+        if uj < 0.0:
+            uj = 0.0
+        elif uj > 1.0:
+            uj = 1.0
+        u[j] = uj
+    return u, v, a, s
+
+
 @njit(cache=True, error_model="numpy")
 def _gather(x, i0, out):
     n = x.size

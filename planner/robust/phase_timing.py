@@ -25,6 +25,10 @@ a = dv/dt = v dv/du = b'/2).  Three kinds of interval:
 b and b' are continuous at every node, so u(t) is C2 in time (continuous acceleration);
 s may jump at nodes.  Every interval is evaluated from its own start state, and node
 times are a cumulative sum of interval durations, so nothing drifts over long plans.
+
+The closed forms are evaluated by compiled loops (:mod:`.kernels`: ``_stumpff``,
+``_interior``, ``time_states``), which every sampling of a plan goes through (the
+self-check of blocks-mode G-code samples 524,000 times on the 100,000-block program).
 """
 
 from __future__ import annotations
@@ -32,30 +36,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..plan import ParamState
-
-_SERIES_Z = 0.05
-
-
-def _stumpff(z):
-    """S(z), C(z), Ch(z) as defined in the module docstring, vectorised."""
-    z = np.asarray(z, dtype=float)
-    S = np.empty_like(z); C = np.empty_like(z); Ch = np.empty_like(z)
-    small = np.abs(z) < _SERIES_Z
-    zs = z[small]
-    # Taylor series: S = sum z^n/(2n+1)!, C = sum z^n/(2n+2)!
-    S[small] = 1 + zs / 6 * (1 + zs / 20 * (1 + zs / 42 * (1 + zs / 72 * (1 + zs / 110))))
-    C[small] = 0.5 * (1 + zs / 12 * (1 + zs / 30 * (1 + zs / 56 * (1 + zs / 90 * (1 + zs / 132)))))
-    pos = (~small) & (z > 0)
-    q = np.sqrt(z[pos])
-    S[pos] = np.sinh(q) / q
-    C[pos] = (np.cosh(q) - 1) / z[pos]
-    neg = (~small) & (z < 0)
-    q = np.sqrt(-z[neg])
-    S[neg] = np.sin(q) / q
-    C[neg] = (1 - np.cos(q)) / -z[neg]
-    Ch[:] = 1 + z * C
-    return S, C, Ch
-
 
 #: Newton/bisection steps of :meth:`PhaseTiming._interval_time` at most.  The bracket
 #: at least halves every second step, so 2 x 64 steps reach the rounding of any float
@@ -177,12 +157,15 @@ class PhaseTiming:
 
     # -- time domain ----------------------------------------------------------------
     def _interior_state(self, i, tau):
-        v0, a0, k = self.v_node[i], self.a_node[i], self._k[i]
-        S, C, Ch = _stumpff(k * tau**2)
-        w = v0 * tau * S + a0 * tau**2 * C
-        v = v0 * Ch + a0 * tau * S
-        a = a0 * Ch + k * v0 * tau * S
-        return w, v, a, k * v
+        """(w, v, a, s) at time tau into interior interval(s) i (kernels._interior)."""
+        from . import kernels  # here: a plan of straight lines never loads numba
+
+        i = np.asarray(i)
+        tau = np.asarray(tau, dtype=float)
+        shape = np.broadcast_shapes(i.shape, tau.shape)
+        i, tau = np.broadcast_to(i, shape).ravel(), np.broadcast_to(tau, shape).ravel()
+        out = kernels.interior_states(self.v_node[i], self.a_node[i], self._k[i], np.ascontiguousarray(tau))
+        return tuple(x.reshape(shape) for x in out)
 
     def _interval_time(self, i, w_target):
         """tau with w(tau) = w_target on interior interval(s) i.
@@ -277,24 +260,16 @@ class PhaseTiming:
         return float(self.t[-1])
 
     def state(self, t) -> ParamState:
+        """(u, v, a, s) at times t, clipped to [0, T] (kernels.time_states)."""
+        from . import kernels  # here: a plan of straight lines never loads numba
+
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         n = self.n
         i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, n - 1)
-        u = np.empty_like(t); v = np.empty_like(t); a = np.empty_like(t); s = np.empty_like(t)
-        mid = (i > 0) & (i < n - 1)
-        im = i[mid]
-        w, vm, am, sm = self._interior_state(im, t[mid] - self.t[im])
-        u[mid], v[mid], a[mid], s[mid] = self.u[im] + w, vm, am, sm
-        sel = i == 0
-        x = t[sel]
-        g = self._sigma0
-        u[sel], v[sel], a[sel], s[sel] = g * x**3 / 6, g * x**2 / 2, g * x, g
-        sel = i == n - 1
-        x = self.duration - t[sel]
-        g = self._sigma1
-        u[sel], v[sel], a[sel], s[sel] = 1.0 - g * x**3 / 6, g * x**2 / 2, -g * x, g
-        # u(T) = 1 exactly, u(0) = 0 exactly
-        return ParamState(np.clip(u, 0.0, 1.0), v, a, s)
+        flat = np.ascontiguousarray(t).ravel()
+        out = kernels.time_states(flat, i.ravel(), n, self.t, self.u, self.v_node, self.a_node, self._k,
+                                  float(self._sigma0), float(self._sigma1), self.duration)
+        return ParamState(*(x.reshape(t.shape) for x in out))
 
     def time_at(self, u) -> np.ndarray:
         u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)

@@ -142,3 +142,40 @@ def test_stream_of_the_plan_verifies(name):
     rep = verify_stream(Stream("arrays", t, pos, (0, 1, 2), (0.0, 0.0, 0.0), 0.0), limits)
     worst = {q: rep.worst(q) for q in ("velocity", "acceleration", "jerk")}
     assert rep.ok, f"{name}: verify finds ratios {worst} on a plan whose u-domain check holds"
+
+
+def test_time_domain_state_agrees_with_the_u_domain_law():
+    """The compiled time-domain closed forms (kernels.time_states: start piece,
+    interior intervals in both regimes of S and C, end piece) give, at every sampled
+    time, the v, a and s that the u-domain b-form gives at the u they reach: two
+    formulas of one law, written apart."""
+    rng = np.random.default_rng(5)
+    n = 60
+    u = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 1.0, n - 1)), [1.0]])
+    h = np.diff(u)
+    # a C1 law: random node slopes d_i, b chained by b_{i+1} = b_i + h (d_i + d_{i+1}) / 2
+    # (kept above 3), the start and end pieces' slopes from their own nodes
+    b = np.zeros(n + 1)
+    d = np.zeros(n + 1)
+    b[1] = 10.0
+    d[1] = 4.0 * b[1] / (3.0 * h[0])
+    for i in range(1, n - 2):
+        d[i + 1] = 200.0 if b[i] < 5.0 else rng.uniform(-200.0, 200.0)
+        b[i + 1] = b[i] + h[i] * (d[i] + d[i + 1]) / 2.0
+    b[n - 1] = (b[n - 2] + h[n - 2] * d[n - 2] / 2.0) / (1.0 + 2.0 * h[n - 2] / (3.0 * h[n - 1]))
+    d[n - 1] = -4.0 * b[n - 1] / (3.0 * h[n - 1])
+    assert b[1:n].min() > 0
+    tm = PhaseTiming(u, b, d)
+    z = tm._k[1:-1] * tm.durations[1:-1] ** 2
+    assert (np.abs(z) < 0.05).any() and (z > 0.05).any() and (z < -0.05).any()  # every branch of S, C
+    t = np.concatenate([rng.uniform(0.0, tm.duration, 20000), tm.t])
+    st = tm.state(t)
+    i = np.clip(np.searchsorted(tm.u, st.u, side="right") - 1, 0, tm.n - 1)
+    ti = np.clip(np.searchsorted(tm.t, t, side="right") - 1, 0, tm.n - 1)
+    inside = (i == ti) & (st.u > tm.u[i] + 1e-9) & (st.u < tm.u[i + 1] - 1e-9)  # away from the nodes
+    v, a, s = tm.param_state_u(st.u[inside], i[inside])
+    vmax = np.sqrt(b.max())
+    assert np.allclose(st.v[inside], v, rtol=1e-9, atol=1e-9 * vmax)
+    assert np.allclose(st.a[inside], a, rtol=1e-8, atol=1e-8 * np.abs(a).max())
+    assert np.allclose(st.s[inside], s, rtol=1e-7, atol=1e-7 * np.abs(s).max())
+    assert st.u.min() == 0.0 and tm.state(np.array([tm.duration])).u[0] == 1.0
