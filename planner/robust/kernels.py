@@ -539,6 +539,111 @@ def interior_states(v0, a0, k, tau):
     return w, v, a, s
 
 
+@njit(inline="always", error_model="numpy")
+def _time_integral(b0, d0, k, bw, dw, w):
+    """integral_0^w du / sqrt(b), b = b0 + d0 x + k x^2 > 0 on [0, w], in closed form
+    (bw = b(w), dw = b'(w) = d0 + 2 k w); NaN or inf where b is not > 0 throughout or
+    k = 0 (the caller falls back).  Forms without cancellation:
+
+    * k > 0: ln(X(w) / X(0)) / sqrt(k) with X = 2 sqrt(k b) + b' (d ln X / dx =
+      sqrt(k / b)); for b' < 0, X = q / (2 sqrt(k b) - b'), q = 4 k b - b'^2 (the same
+      at every x), so a near-stop (X(0) ~ 0) is not lost to rounding;
+    * k < 0: (theta(w) - theta(0)) / sqrt(-k) with theta = atan2(-b', 2 sqrt(-k b)).
+    """
+    if not w > 0:
+        return 0.0
+    r = np.sqrt(np.abs(k))
+    if k > 0:
+        p0 = 2.0 * np.sqrt(k * b0) + np.abs(d0)
+        pw = 2.0 * np.sqrt(k * bw) + np.abs(dw)
+        if d0 >= 0:  # both b' >= 0
+            ratio = pw / p0
+        elif dw < 0:  # both b' < 0
+            ratio = p0 / pw
+        else:  # b' changes sign
+            ratio = pw * p0 / (4.0 * k * b0 - d0 * d0)
+        return np.log(ratio) / r
+    if k < 0:
+        km = -k
+        return (np.arctan2(-dw, 2.0 * np.sqrt(km * bw)) - np.arctan2(-d0, 2.0 * np.sqrt(km * b0))) / r
+    return np.nan
+
+
+@njit(cache=True, error_model="numpy")
+def interval_times(b0, d0, k, v0, a0, w_target, iterations, unbracketed_iterations, settled_rtol, landing):
+    """tau with w(tau) = w_target on interior intervals with start state (b0, d0 = b',
+    v0 = sqrt(b0), a0 = d0 / 2) and k = b''/2, one element of the 1-D arrays each: the
+    solve of :meth:`.phase_timing.PhaseTiming._interval_time` (see there), its
+    constants given (``iterations``, ``unbracketed_iterations``, ``settled_rtol``,
+    ``landing``).  Started from :func:`_time_integral`, polished by safeguarded Newton
+    (rtsafe) on the closed form :func:`_interior`; inf for a time not found."""
+    n = w_target.size
+    out = np.empty(n)
+    for j in range(n):
+        W = w_target[j]
+        B0 = b0[j]
+        D0 = d0[j]
+        K = k[j]
+        bw = _most(B0 + D0 * W + K * W**2, 0.0)
+        dw = D0 + 2.0 * K * W
+        # least b on [0, W]: an end, or the vertex of the parabola inside
+        wv = -D0 / (2.0 * K)
+        bmin = _least(B0, bw)
+        if K > 0 and wv > 0 and wv < W:
+            bmin = _least(bmin, B0 - D0 * D0 / (4.0 * K))
+        lo = 0.0
+        bracketed = bmin > 0 and W > 0
+        hi = W / np.sqrt(_most(bmin, 1e-300)) if bracketed else np.inf
+        if K < 0:
+            # b'' < 0: the closed form oscillates (period 2 pi / sqrt(-k)); the crossing
+            # lies within half a period
+            hi = _least(hi, np.pi / np.sqrt(_most(-K, 1e-300)))
+        linear = 2.0 * W / (np.sqrt(B0) + np.sqrt(bw))
+        exact = _time_integral(B0, D0, K, bw, dw, W)
+        if bracketed and np.isfinite(exact) and exact > lo and exact < hi:
+            tau = exact
+        elif bracketed:
+            tau = _least(_most(linear, lo), hi)
+        else:
+            tau = linear
+        if not W > 0:
+            tau = 0.0
+        done = not W > 0
+        last = hi - lo  # length of the step before (rtsafe's dxold)
+        for it in range(iterations):
+            if it == unbracketed_iterations and not bracketed:
+                done = True
+            if done or not np.isfinite(tau):
+                break
+            w, v, _, _ = _interior(v0[j], a0[j], K, tau)
+            f = w - W
+            # before the first crossing v > 0; beyond it the closed form may turn
+            # (v < 0) and come back below W: that is "beyond", not "before"
+            if f < 0 and v > 0:
+                lo = _most(lo, tau)
+            else:
+                hi = _least(hi, tau)
+            step = f / _most(v, 1e-300)
+            newton = tau - step
+            inside = newton > lo and newton < hi
+            # converged: the miss, or Newton's next correction, is below settled_rtol
+            settled = v > 0 and (np.abs(f) <= settled_rtol * W or np.abs(step) <= settled_rtol * tau)
+            bis = bracketed and not settled and (not inside or np.abs(step) > 0.5 * last)
+            if settled:
+                new = newton if inside or not bracketed else tau
+            else:
+                new = 0.5 * (lo + hi) if bis else newton
+            last = 0.5 * (hi - lo) if bis else np.abs(step)
+            done = (settled or (bracketed and hi - lo <= 4e-16 * hi)
+                    or (not bracketed and np.abs(new - tau) <= 1e-15 * _most(tau, 1e-300)))
+            tau = new
+        # the time law must land on the node it was solved for (a miss is a jump of u)
+        w, _, _, _ = _interior(v0[j], a0[j], K, tau)
+        miss = bracketed and not (np.abs(w - W) <= landing * W)
+        out[j] = tau if np.isfinite(tau) and not miss else np.inf
+    return out
+
+
 @njit(cache=True, error_model="numpy")
 def time_states(t, i, n, t_node, u_node, v_node, a_node, k, sigma0, sigma1, T):
     """(u, v, a, s) at times t (within [0, T]), each in its interval i (0 .. n - 1):
@@ -744,6 +849,14 @@ def _least(a, b):
     if a != a or b != b:
         return np.nan
     return b if b < a else a
+
+
+@njit(inline="always")
+def _most(a, b):
+    """max(a, b), NaN if either is NaN (as np.maximum)."""
+    if a != a or b != b:
+        return np.nan
+    return b if b > a else a
 
 
 @njit(cache=True, error_model="numpy")

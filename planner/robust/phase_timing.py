@@ -52,34 +52,6 @@ _SETTLED = 1e-14
 _UNBRACKETED_ITERATIONS = 60
 
 
-def _time_integral(b0, d0, k, bw, dw, w):
-    """integral_0^w du / sqrt(b), b = b0 + d0 x + k x^2 > 0 on [0, w], in closed form
-    (bw = b(w), dw = b'(w) = d0 + 2 k w), vectorised; NaN or inf where b is not > 0
-    throughout or k = 0 (the caller falls back).  Forms without cancellation:
-
-    * k > 0: ln(X(w) / X(0)) / sqrt(k) with X = 2 sqrt(k b) + b' (d ln X / dx =
-      sqrt(k / b)); for b' < 0, X = q / (2 sqrt(k b) - b'), q = 4 k b - b'^2 (the same
-      at every x), so a near-stop (X(0) ~ 0) is not lost to rounding;
-    * k < 0: (theta(w) - theta(0)) / sqrt(-k) with theta = atan2(-b', 2 sqrt(-k b)).
-    """
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        r = np.sqrt(np.abs(k))
-        # k > 0
-        kp = np.maximum(k, 0.0)
-        p0 = 2.0 * np.sqrt(kp * b0) + np.abs(d0)
-        pw = 2.0 * np.sqrt(kp * bw) + np.abs(dw)
-        q = 4.0 * kp * b0 - d0 * d0
-        ratio = np.where(d0 >= 0, pw / p0,                      # both b' >= 0
-                         np.where(dw < 0, p0 / pw,              # both b' < 0
-                                  pw * p0 / q))                 # b' changes sign
-        t_pos = np.log(ratio) / r
-        # k < 0
-        km = np.maximum(-k, 0.0)
-        t_neg = (np.arctan2(-dw, 2.0 * np.sqrt(km * bw)) - np.arctan2(-d0, 2.0 * np.sqrt(km * b0))) / r
-        t = np.where(k > 0, t_pos, np.where(k < 0, t_neg, np.nan))
-        return np.where(w > 0, t, 0.0)
-
-
 class PhaseTiming:
     """u(t) from nodes (u_i, b_i, d_i); see the module docstring.
 
@@ -170,7 +142,7 @@ class PhaseTiming:
     def _interval_time(self, i, w_target):
         """tau with w(tau) = w_target on interior interval(s) i.
 
-        Started from the exact time integral_0^w du / sqrt(b) (:func:`_time_integral`)
+        Started from the exact time integral_0^w du / sqrt(b) (:func:`.kernels._time_integral`)
         and polished by Newton on the closed form w(tau) (w' = v > 0), so that
         :meth:`state` at t_i + tau lands on u_i + w_target to rounding.  Safeguarded
         (``rtsafe``): kept in the bracket [0, w_target / sqrt(b_min)] (b_min the least b
@@ -186,74 +158,15 @@ class PhaseTiming:
         starts at rest or is never crossed (inf: the planner refuses it, or its b < 0
         fails the dense check).  A bracketed time whose closed form misses w_target
         by more than _LANDING is returned as inf (see there)."""
+        from . import kernels  # here: a plan of straight lines never loads numba
+
         w_target = np.asarray(w_target, dtype=float)
         i = np.asarray(i)
-        b0, d0, k = self.b[i], self.d[i], self._k[i]
-        bw = np.maximum(b0 + d0 * w_target + k * w_target**2, 0.0)
-        dw = d0 + 2.0 * k * w_target
-        # least b on [0, w_target]: an end, or the vertex of the parabola inside
-        with np.errstate(divide="ignore", invalid="ignore"):
-            wv = -d0 / (2.0 * k)
-            inside = (k > 0) & (wv > 0) & (wv < w_target)
-            bmin = np.minimum(b0, bw)
-            bmin = np.where(inside, np.minimum(bmin, b0 - d0 * d0 / (4.0 * k)), bmin)
-        # An interval that starts and ends at rest (b = 0 at both nodes) is never
-        # crossed: its time is inf, and the planner refuses a timing law whose duration
-        # is not finite (robust.py).  Silence the inf/NaN arithmetic that leads there.
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            lo = np.zeros_like(w_target)
-            bracketed = (bmin > 0) & (w_target > 0)
-            hi = np.where(bracketed, w_target / np.sqrt(np.maximum(bmin, 1e-300)), np.inf)
-            # b'' < 0: the closed form oscillates (period 2 pi / sqrt(-k)) and comes back
-            # below w_target with v > 0 a period later; the crossing lies within half a
-            # period, where every point past it has w > w_target or v <= 0
-            hi = np.where(k < 0, np.minimum(hi, np.pi / np.sqrt(np.maximum(-k, 1e-300))), hi)
-            linear = 2.0 * w_target / (np.sqrt(b0) + np.sqrt(bw))
-            exact = _time_integral(b0, d0, k, bw, dw, w_target)
-            good = bracketed & np.isfinite(exact) & (exact > lo) & (exact < hi)
-            tau = np.where(good, exact, np.where(bracketed, np.clip(linear, lo, hi), linear))
-            tau = np.where(w_target > 0, tau, 0.0)
-            done = w_target <= 0
-            last = hi - lo  # length of the step before (rtsafe's dxold)
-            for it in range(_ITERATIONS):
-                if it == _UNBRACKETED_ITERATIONS:
-                    done = done | ~bracketed
-                w, v, _, _ = self._interior_state(i, tau)
-                f = w - w_target
-                # before the first crossing v > 0 (b > 0 on the interval); beyond it the
-                # closed form may turn (v < 0) and come back below w_target: that is
-                # "beyond", not "before"
-                below = (f < 0) & (v > 0)
-                lo = np.where(~done & below, np.maximum(lo, tau), lo)
-                hi = np.where(~done & ~below, np.minimum(hi, tau), hi)
-                step = f / np.maximum(v, 1e-300)
-                newton = tau - step
-                inside_ = (newton > lo) & (newton < hi)
-                # converged: the miss, or Newton's next correction, is below _SETTLED
-                # of the interval (the closed form's own rounding can be a few ulps of
-                # w_target: a tighter test would never settle and would bisect away
-                # from the root); the last step is taken if it stays in the bracket
-                settled = (v > 0) & ((np.abs(f) <= _SETTLED * w_target) | (np.abs(step) <= _SETTLED * tau))
-                bis = bracketed & ~settled & (~inside_ | (np.abs(step) > 0.5 * last))
-                new = np.where(settled, np.where(inside_ | ~bracketed, newton, tau),
-                               np.where(bis, 0.5 * (lo + hi), newton))
-                last = np.where(bis, 0.5 * (hi - lo), np.abs(step))
-                # also converged: a bracket collapsed to the rounding of its ends, or
-                # (no bracket) a step at the rounding of tau, as before
-                conv = (settled | (bracketed & (hi - lo <= 4e-16 * hi))
-                        | (~bracketed & (np.abs(new - tau) <= 1e-15 * np.maximum(tau, 1e-300))))
-                tau = np.where(done, tau, new)
-                done = done | conv
-                if np.all(done | ~np.isfinite(tau)):
-                    break
-            # The time law must land on the node it was solved for: state(t_i + tau)
-            # is this same closed form, and a miss is a jump of u at the next node that
-            # no check in the u domain sees.  A miss over _LANDING x w_target is a time
-            # not found: inf, which the planner refuses, rather than a stream that
-            # jumps.
-            w, _, _, _ = self._interior_state(i, tau)
-            miss = bracketed & ~(np.abs(w - w_target) <= _LANDING * w_target)
-            return np.where(np.isfinite(tau) & ~miss, tau, np.inf)
+        shape = np.broadcast_shapes(i.shape, w_target.shape)
+        i, w = np.broadcast_to(i, shape).ravel(), np.ascontiguousarray(np.broadcast_to(w_target, shape).ravel())
+        tau = kernels.interval_times(self.b[i], self.d[i], self._k[i], self.v_node[i], self.a_node[i], w,
+                                     _ITERATIONS, _UNBRACKETED_ITERATIONS, _SETTLED, _LANDING)
+        return tau.reshape(shape)
 
     @property
     def duration(self) -> float:

@@ -179,3 +179,42 @@ def test_time_domain_state_agrees_with_the_u_domain_law():
     assert np.allclose(st.a[inside], a, rtol=1e-8, atol=1e-8 * np.abs(a).max())
     assert np.allclose(st.s[inside], s, rtol=1e-7, atol=1e-7 * np.abs(s).max())
     assert st.u.min() == 0.0 and tm.state(np.array([tm.duration])).u[0] == 1.0
+
+
+def test_interval_times_of_random_intervals():
+    """The compiled solve (kernels.interval_times) on random interior intervals, both
+    signs of b'', near-stops and intervals where b reaches 0: a crossed interval's
+    time is integral du / sqrt(b) (adaptive quadrature) and its closed form lands on
+    the next node; one that b does not cross is inf."""
+    rng = np.random.default_rng(11)
+    n = 300
+    h = 10 ** rng.uniform(-4, -1, n)
+    b0 = 10 ** rng.uniform(-6, 2, n)
+    b1 = 10 ** rng.uniform(-6, 2, n)
+    d0 = rng.normal(0.0, 1.0, n) * 10 ** rng.uniform(-2, 4, n)
+    d1 = 2.0 * (b1 - b0) / h - d0
+    k = 0.5 * (d1 - d0) / h
+    tm = object.__new__(PhaseTiming)
+    tm.b, tm.d, tm._k = b0, d0, k
+    tm.v_node, tm.a_node = np.sqrt(b0), 0.5 * d0
+    tau = tm._interval_time(np.arange(n), h)
+    # b's least value on the interval: the ends, or the vertex of the parabola inside
+    wv = -d0 / (2.0 * k)
+    vertex = np.where((k > 0) & (wv > 0) & (wv < h), b0 - d0 * d0 / (4.0 * k), np.inf)
+    crossed = np.minimum(np.minimum(b0, b1), vertex) > 0
+    assert crossed.sum() > 100 and (~crossed).sum() > 20 and (k < 0).sum() > 50 and (k > 0).sum() > 50
+    assert np.all(np.isinf(tau[~crossed]))
+    assert np.all(np.isfinite(tau[crossed]))
+    w, _, _, _ = tm._interior_state(np.arange(n)[crossed], tau[crossed])
+    assert np.all(np.abs(w - h[crossed]) <= 1e-10 * h[crossed])
+    compared = 0
+    for j in np.nonzero(crossed)[0][:150]:
+        pts = [p for p in (wv[j],) if 0 < p < h[j]]
+        res = quad(lambda x: 1.0 / np.sqrt(b0[j] + d0[j] * x + k[j] * x * x), 0.0, h[j],
+                   points=pts or None, epsabs=0.0, epsrel=1e-12, limit=500, full_output=True)
+        ref, err = res[0], res[1]
+        if len(res) > 3 or not err <= 1e-11 * ref:  # a message: the quadrature itself did not converge
+            continue
+        assert tau[j] == pytest.approx(ref, rel=1e-8)
+        compared += 1
+    assert compared >= 100
