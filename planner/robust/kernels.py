@@ -2,7 +2,9 @@
 
 Everything here is scalar loops over arrays prepared by :mod:`.rows`; the mathematics
 is documented where the arrays are built (:mod:`.rows`, :mod:`.interior_point`,
-:mod:`.warm_start`, :mod:`.lower_bound`) and in docs/design/robust-engine.md.
+:mod:`.warm_start`, :mod:`.lower_bound`) and in docs/design/robust-engine.md.  The
+timing law's closed forms (:mod:`.phase_timing`'s module docstring) are written here
+only: the time-domain state and the interval-time solve (the "timing law" section).
 
 A *point* p carries three consecutive unknowns x[base[p]], x[base[p] + 1],
 x[base[p] + 2] (slots outside 0..n-1 have zero coefficients), and
@@ -591,12 +593,15 @@ def interval_times(b0, d0, k, v0, a0, w_target, iterations, unbracketed_iteratio
         bmin = _least(B0, bw)
         if K > 0 and wv > 0 and wv < W:
             bmin = _least(bmin, B0 - D0 * D0 / (4.0 * K))
+        # an interval where b reaches 0 (one that starts and ends at rest, say) has no
+        # bracket; one never crossed gets inf, which the planner refuses
         lo = 0.0
         bracketed = bmin > 0 and W > 0
         hi = W / np.sqrt(_most(bmin, 1e-300)) if bracketed else np.inf
         if K < 0:
-            # b'' < 0: the closed form oscillates (period 2 pi / sqrt(-k)); the crossing
-            # lies within half a period
+            # b'' < 0: the closed form oscillates (period 2 pi / sqrt(-k)) and comes back
+            # below W with v > 0 a period later; the crossing lies within half a period,
+            # where every point past it has w > W or v <= 0
             hi = _least(hi, np.pi / np.sqrt(_most(-K, 1e-300)))
         linear = 2.0 * W / (np.sqrt(B0) + np.sqrt(bw))
         exact = _time_integral(B0, D0, K, bw, dw, W)
@@ -626,7 +631,10 @@ def interval_times(b0, d0, k, v0, a0, w_target, iterations, unbracketed_iteratio
             step = f / _most(v, 1e-300)
             newton = tau - step
             inside = newton > lo and newton < hi
-            # converged: the miss, or Newton's next correction, is below settled_rtol
+            # converged: the miss, or Newton's next correction, is below settled_rtol of
+            # the interval (the closed form's own rounding can be a few ulps of W: a
+            # tighter test would never settle and would bisect away from the root); the
+            # last step is taken if it stays in the bracket
             settled = v > 0 and (np.abs(f) <= settled_rtol * W or np.abs(step) <= settled_rtol * tau)
             bis = bracketed and not settled and (not inside or np.abs(step) > 0.5 * last)
             if settled:
@@ -634,6 +642,8 @@ def interval_times(b0, d0, k, v0, a0, w_target, iterations, unbracketed_iteratio
             else:
                 new = 0.5 * (lo + hi) if bis else newton
             last = 0.5 * (hi - lo) if bis else np.abs(step)
+            # also converged: a bracket collapsed to the rounding of its ends, or (no
+            # bracket) a step at the rounding of tau
             done = (settled or (bracketed and hi - lo <= 4e-16 * hi)
                     or (not bracketed and np.abs(new - tau) <= 1e-15 * _most(tau, 1e-300)))
             tau = new
