@@ -1,4 +1,6 @@
-"""The robust engine's hot loops, compiled with numba (``@njit(cache=True)``).
+"""The robust engine's hot loops, compiled with numba (``@njit(cache=True, nogil=True)``).
+``nogil``: with ``--jobs`` the pool's threads (which submit the next task when a worker
+is free and receive the results) run while the main process is in a kernel.
 
 Everything here is scalar loops over arrays prepared by :mod:`.rows`; the mathematics
 is documented where the arrays are built (:mod:`.rows`, :mod:`.interior_point`,
@@ -46,7 +48,7 @@ def _rank_one(q0, q1, q2, h00, h01, h02, h11, h12, h22, gv, hv, a0, a1, a2):
             h02 + hv * a0 * a2, h11 + hv * a1 * a1, h12 + hv * a1 * a2, h22 + hv * a2 * a2)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
     """Time proxy T(x), and the gradient g and banded Hessian (H0 diagonal, H1 and H2
     the first and second super-diagonals) of T - mu sum log(slack) with every jerk
@@ -179,7 +181,7 @@ def assemble(x, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, g, H0, H1, H2):
     return T
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def _coefficient_rows(x, mu, g, H0):
     """The rows x_i > 0 (every B-spline coefficient of b positive, so b > 0 on the
     whole of (0, 1) by the convex hull, :mod:`.profile`) into the gradient and the
@@ -197,7 +199,7 @@ def _coefficient_rows(x, mu, g, H0):
     return True
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_FAST)
 def line_rows(x, dx, base, B, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, roff, store):
     """Along dx from x, with every jerk row linearised at x: the slack s0[r] and its
     rate de[r] of every row (slack(alpha) = s0 - alpha de; written only if
@@ -294,7 +296,7 @@ def line_rows(x, dx, base, B, L, Jl, A, Al, U, T_, Ut, s0, de, c, dc, roff, stor
     return r, amax
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _row_derivs(alpha, nr, s0, de):
     d1 = 0.0
     d2 = 0.0
@@ -305,7 +307,7 @@ def _row_derivs(alpha, nr, s0, de):
     return d1, d2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def line_derivs(alpha, nr, s0, de, w, c, dc, mu):
     """phi'(alpha) and phi''(alpha) from the arrays of :func:`line_rows` (phi is
     convex along the line; every row has the barrier weight mu)."""
@@ -321,7 +323,7 @@ def line_derivs(alpha, nr, s0, de, w, c, dc, mu):
     return d1 + mu * r1, d2 + mu * r2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def solve_penta(H0, H1, H2, rhs, out):
     """Solve H out = rhs for the symmetric positive definite pentadiagonal H
     (LDL^T, O(n)).  A pivot that is not positive is lifted to a small multiple of
@@ -333,7 +335,7 @@ def solve_penta(H0, H1, H2, rhs, out):
     _penta(H0, H1, H2, rhs, out, d, a, bb)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _penta(H0, H1, H2, rhs, out, d, a, bb):
     """:func:`solve_penta` with its work arrays given; ``out`` may be ``rhs``."""
     n = H0.size
@@ -371,7 +373,7 @@ def _penta(H0, H1, H2, rhs, out, d, a, bb):
         out[i] = t
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _newton_direction(g, H0, H1, H2, dx, d, a, bb):
     """dx = -H^-1 g and the decrement -g.dx.  Near the end of a solve H can be
     positive definite in exact arithmetic but not in the LDL^T's rounding (rows with
@@ -404,7 +406,7 @@ DAMPING_GROWTH = 100.0
 DAMPING_TRIES = 6
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _line_search(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, step_back, s0, de, c, dc, roff):
     """alpha in (0, 1]: the minimiser of phi along dx within step_back of the
     boundary (phi' is increasing: phi is convex along a line), by safeguarded Newton
@@ -430,7 +432,7 @@ def _line_search(x, dx, base, B, w, L, Jl, A, Al, U, T_, Ut, mu, step_back, s0, 
     return a if d1 <= 0 or lo == 0.0 else lo
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def barrier_solve(x, base, B, w, L, Jl, A, Al, U, T_, Ut, m, mu0, gap, max_steps, centred, mu_factor,
                   step_back):
     """The path-following barrier method of :mod:`.interior_point`, every step in
@@ -528,7 +530,7 @@ def _interior(v0, a0, k, tau):
     return v0 * tau * S + a0 * tau**2 * C, v, a0 * Ch + k * v0 * tau * S, k * v
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def interior_states(v0, a0, k, tau):
     """:func:`_interior` of every element of the 1-D arrays v0, a0, k, tau."""
     n = tau.size
@@ -571,7 +573,7 @@ def _time_integral(b0, d0, k, bw, dw, w):
     return np.nan
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def interval_times(b0, d0, k, v0, a0, w_target, iterations, unbracketed_iterations, settled_rtol, landing):
     """tau with w(tau) = w_target on interior intervals with start state (b0, d0 = b',
     v0 = sqrt(b0), a0 = d0 / 2) and k = b''/2, one element of the 1-D arrays each: the
@@ -654,7 +656,7 @@ def interval_times(b0, d0, k, v0, a0, w_target, iterations, unbracketed_iteratio
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def time_states(t, i, n, t_node, u_node, v_node, a_node, k, sigma0, sigma1, T):
     """(u, v, a, s) at times t (within [0, T]), each in its interval i (0 .. n - 1):
     the start piece u = sigma0 t^3 / 6 from rest, the interior closed form
@@ -684,7 +686,7 @@ def time_states(t, i, n, t_node, u_node, v_node, a_node, k, sigma0, sigma1, T):
     return u, v, a, s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _gather(x, i0, out):
     n = x.size
     for q in range(3):
@@ -692,7 +694,7 @@ def _gather(x, i0, out):
         out[q] = x[j] if 0 <= j < n else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def point_scale(x, base, B, L, Jl, A, Al, U, T_, Ut):
     """Per point, the largest lam <= 1 such that lam x holds every row at that point
     (jerk scales with lam^1.5, acceleration and b with lam); 0 where b_p <= 0."""
@@ -726,7 +728,7 @@ def point_scale(x, base, B, L, Jl, A, Al, U, T_, Ut):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def touching_min(base, B, lam, n):
     """Per unknown i < n, the least lam[p] over the points p whose coefficient on it
     is not zero (B[p, q] != 0 for i = base[p] + q); 1 where none is below 1
@@ -740,7 +742,7 @@ def touching_min(base, B, lam, n):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def node_pass(h, upper, fa, fb, fc, ba, bb, bc):
     """Forward/backward pass on node values b_0..b_N (b_0 = b_N = 0) of the
     acceleration-only problem (:mod:`.warm_start`): b_i <= upper_i; forward rows
@@ -767,7 +769,7 @@ def node_pass(h, upper, fa, fb, fc, ba, bb, bc):
     return b
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def envelope(h, box, slope_a, slope_c):
     """Certified upper bound per interval on any feasible b (:mod:`.lower_bound`):
     going forward from w_0 = 0,
@@ -788,12 +790,12 @@ def envelope(h, box, slope_a, slope_c):
     return W
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _within(t, w, i, j):
     return abs(t[j] - t[i]) <= min(w[i], w[j])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def open_in_time(t, b, w):
     """Erosion then mean over the symmetric windows |t_j - t_i| <= min(w_i, w_j),
     over the nodes 1..N-1 (b_0 = b_N = 0 stay).  j is in i's window iff i is in
@@ -839,7 +841,7 @@ def open_in_time(t, b, w):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def cone_min(t, s, kappa):
     """sigma_i = min_j s_j exp(kappa |t_i - t_j|) (s > 0): the largest function
     below s whose logarithm changes by at most kappa per unit of t, in two passes."""
@@ -869,7 +871,7 @@ def _most(a, b):
     return b if b > a else a
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _box_at(r1, r2, i, feed, V, chord8, Ts2):
     """:func:`.rows.box_b` at point i with feed ``feed``: min over the axes of
     (V_k / |r_k'|)^2, F^2 / |r'|^2 and, if ``chord8`` (8 eps) is finite,
@@ -891,7 +893,7 @@ def _box_at(r1, r2, i, feed, V, chord8, Ts2):
     return np.inf if out != out else out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def boxes(r1, r2, feed, V, chord8, Ts2):
     """:func:`_box_at` at every point (``feed`` per point)."""
     n = r1.shape[0]
@@ -901,7 +903,7 @@ def boxes(r1, r2, feed, V, chord8, Ts2):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def box_rows(r1, r2, m1, m2, inside, feed, V, chord8, Ts2):
     """:func:`.rows._box_rows` in one pass: the box at each point, and the least of the
     boxes at the point, at its stretch's middle (derivatives ``m1``, ``m2``) and at the
@@ -919,7 +921,7 @@ def box_rows(r1, r2, m1, m2, inside, feed, V, chord8, Ts2):
 
 
 # -- the dense check (:mod:`.dense_check`) ------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
     """r', r'', r''' at u on polynomial ``piece`` (ascending powers of u - breaks[piece])."""
     w = u - breaks[piece]
@@ -940,7 +942,7 @@ def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
         r3[k] = d3
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def path_jets(coeffs, breaks, piece, u):
     """r', r'', r''' at every u (each on its polynomial ``piece``): shape (3, n, 3), the
     values of ``PiecewisePolyPath.__call__(u, nu, piece=piece)`` for nu = 1, 2, 3 bit
@@ -960,7 +962,7 @@ def path_jets(coeffs, breaks, piece, u):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, iJ, iA, iV, iF, eps, Ts, out,
                r1, r2, r3):
     """Worst |quantity| / limit of each kind (jerk, acceleration, velocity, feed,
@@ -1016,7 +1018,7 @@ def _ratios_at(coeffs, breaks, piece, i, N, u, ui, bi, di, ki, K0, K1, s0, s1, i
         out[4] = 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, iJ, iA, iV, iF, eps, Ts,
                  points, zoom_from, zooms):
     """Per interval in ``ivs``, the worst ratio of each kind (shape (len(ivs), 5)) over
@@ -1106,7 +1108,7 @@ def dense_ratios(coeffs, breaks, pieces, ivs, u, b, d, k, K0, K1, s0, s1, iJ, iA
 
 
 # -- the refinement indicator (:mod:`.refinement`) ----------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def utilisation(coeffs, breaks, pieces, u, b, d, k, K0, K1, s0, s1, iJ, iA, iV, iF, eps, Ts, points, power, out):
     """Per interval i, out[i] = (largest, mean) over ``points`` even samples of the
     utilisation of the point: the largest over the kinds c of ratio_c^(1 / power_c),

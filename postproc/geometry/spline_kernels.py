@@ -1,4 +1,6 @@
-"""The curve fit's hot loops, compiled with numba (``@njit(cache=True)``).
+"""The curve fit's hot loops, compiled with numba (``@njit(cache=True, nogil=True)``).
+``nogil``: with ``--jobs`` the pool's threads (which submit the next task when a worker
+is free and receive the results) run while the main process is in a kernel.
 
 The mathematics is the fit's (:mod:`jerkpost.postproc.geometry.fit`, steps 2 and 3);
 here it is written as one scalar loop per point so that a point's span is found once,
@@ -21,7 +23,7 @@ from numba import njit
 K = 3  # cubic
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _span(t, n, x, hint):
     """i in [K, n - 1] with t[i] <= x < t[i + 1] (the last span for x >= t[n]), like
     ``clip(searchsorted(t, x, 'right') - 1, K, n - 1)``: ``hint`` (the previous point's
@@ -43,7 +45,7 @@ def _span(t, n, x, hint):
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _triangle(t, i, x, ndu, left, right):
     """ndu[r, j] = B_{i-j+r, j}(x), the non-zero B-splines of every degree j <= K on the
     knots t at x in span i, r = 0..j: the Cox-de Boor triangle (The NURBS Book, Piegl
@@ -61,14 +63,14 @@ def _triangle(t, i, x, ndu, left, right):
         ndu[j, j] = saved
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scratch():
     """Work arrays of :func:`_triangle`: the triangle, and the knot distances left and
     right of x."""
     return np.empty((K + 1, K + 1)), np.empty(K + 1), np.empty(K + 1)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def derivative_points(t, c):
     """Control points of r' and r'': r' is the quadratic spline on t[1:-1] with
     Q_j = K (c_{j+1} - c_j) / (t_{j+K+1} - t_{j+1}), r'' the linear one on t[2:-2] with
@@ -90,7 +92,7 @@ def derivative_points(t, c):
     return q, r
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def evaluate(t, c, u, nu):
     """The nu-th derivative (0, 1 or 2) of the curve at every u: (m, 3)."""
     n = c.shape[0]
@@ -113,7 +115,7 @@ def evaluate(t, c, u, nu):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right):
     """One Newton step towards the foot of the point p on the curve, from u = x in span
     i: on f(u) = (r(u) - p) . r'(u), f' = |r'|^2 + (r - p) . r'' (|r'|^2 where that is
@@ -140,7 +142,7 @@ def _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right):
     return min(max(x, 0.0), 1.0), i
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _point(t, c, n, x, i, ndu, left, right):
     """r(x) = (x0, x1, x2) and x's span (``i`` the hint)."""
     i = _span(t, n, x, i)
@@ -155,7 +157,7 @@ def _point(t, c, n, x, i, ndu, left, right):
     return x0, x1, x2, i
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def project(t, c, p, u0, steps):
     """Feet of the points p on the curve: ``steps`` Newton steps (_newton_step) from u0."""
     n = c.shape[0]
@@ -171,7 +173,7 @@ def project(t, c, p, u0, steps):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def program_to_curve(t, c, ref, feet, dense, bound):
     """The program -> curve half of fit.deviation: every chord ref[k]..ref[k + 1] cut
     into max(1, ceil(length / dense)) equal pieces, each point started at the linear
@@ -213,7 +215,7 @@ def program_to_curve(t, c, ref, feet, dense, bound):
     return best, np.array(bad, dtype=np.float64)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _to_chord(x0, x1, x2, ref, k):
     """Distance from the point x to the chord ref[k]..ref[k + 1] (ref[k] alone for the
     last point)."""
@@ -232,7 +234,7 @@ def _to_chord(x0, x1, x2, ref, k):
     return np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def curve_to_program(t, c, us, feet, ref, bound, window):
     """The curve -> program half of fit.deviation: each curve sample's distance to the
     chord of ref whose end points' feet (non-decreasing) bracket it, and where that is
@@ -262,7 +264,7 @@ def curve_to_program(t, c, us, feet, ref, bound, window):
     return best, np.array(bad, dtype=np.float64)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _accumulate(ab, rhs, i, ndu, w, p0, p1, p2):
     """One node's share of the banded normal equations B^T W B c = B^T W p (fit step 2):
     ab[K + r - c, c] += w B_r B_c (upper band), rhs[r] += w B_r p, rows r, c in
@@ -277,7 +279,7 @@ def _accumulate(ab, rhs, i, ndu, w, p0, p1, p2):
             ab[K - (b_ - a_), i - K + b_] += wa * ndu[b_, K]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def normal_equations(t, u, w, p):
     """The banded normal equations of the weighted least squares at nodes u (any order),
     weights w, values p (m, 3): (ab (K + 1, n), rhs (n, 3)) as fit.lsq_spline solves them."""
@@ -294,7 +296,7 @@ def normal_equations(t, u, w, p):
     return ab, rhs
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def polyline_normal_equations(t, data_u, data, xg, wg):
     """The normal equations of the continuous least squares of fit step 2, integrated
     by the Gauss-Legendre rule (xg, wg on [-1, 1]) on every interval between the sorted,
