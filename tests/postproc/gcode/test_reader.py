@@ -693,3 +693,36 @@ def test_g80_without_a_cycle_is_a_mode_change():
     assert not p.opaque
     with pytest.raises(GCodeError, match=r"g\.ngc:3: axis words with G80"):
         read_program(HEAD + "G80 X1\n", "g.ngc")
+
+
+def test_word_patterns_match_what_the_backtracking_ones_do():
+    """The possessive number quantifiers of the reader's patterns change no match and
+    no group: the same patterns with ordinary quantifiers (the oracles) on random
+    strings of their alphabet and on plausible lines."""
+    import re
+
+    num = r"([+-]?(?:\d+\.?\d*|\.\d+))"
+    oracle = re.compile(rf"(?:G0?([01])(?![\d.]))?(?:X{num})?(?:Y{num})?(?:Z{num})?(?:F{num})?")
+    words = re.compile(r"(?:[A-Z][+-]?(?:\d+\.?\d*|\.\d+))*")
+    word = re.compile(rf"([A-Z]){num}")
+    rng = random.Random(3)
+    alpha = "GXYZFMN0123456789..+-"
+    matched = 0
+    for _ in range(40000):
+        if rng.random() < 0.5:
+            s = "".join(rng.choice(alpha) for _ in range(rng.randint(0, 14)))
+        else:
+            parts = [rng.choice(["G0", "G1", "G00", "G01", "G10", "G0.", "G1.5"])] if rng.random() < 0.7 else []
+            for a in "XYZF":
+                if rng.random() < 0.6:
+                    parts.append(a + rng.choice(["", "+", "-"])
+                                 + rng.choice(["1", "12.5", ".5", "3.", "1.2.3", ".", "0.0001", "-.", "7..", "42"]))
+            if rng.random() < 0.2:
+                rng.shuffle(parts)
+            s = "".join(parts)
+        a, b = oracle.fullmatch(s), gr._FAST_RE.fullmatch(s)
+        assert (a and a.groups()) == (b and b.groups()), s
+        assert (words.fullmatch(s) is None) == (gr._WORDS_RE.fullmatch(s) is None), s
+        assert word.findall(s) == gr._WORD_RE.findall(s), s
+        matched += a is not None
+    assert matched > 4000
