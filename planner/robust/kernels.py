@@ -657,11 +657,14 @@ def interval_times(b0, d0, k, v0, a0, w_target, iterations, unbracketed_iteratio
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def time_states(t, i, n, t_node, u_node, v_node, a_node, k, sigma0, sigma1, T):
-    """(u, v, a, s) at times t (within [0, T]), each in its interval i (0 .. n - 1):
-    the start piece u = sigma0 t^3 / 6 from rest, the interior closed form
-    (:func:`_interior`) from the interval's start node, the end piece mirrored
-    (:mod:`.phase_timing`'s module docstring); u clipped to [0, 1] (u(T) = 1 exactly)."""
+def time_states(t, i, t_node, u_node, v_node, a_node, k, sigma0, sigma1):
+    """(u, v, a, s) at times t (within [0, T], T = t_node[-1]), each in its interval i
+    (0 .. n - 1 of the n = t_node.size - 1): the start piece u = sigma0 t^3 / 6 from
+    rest, the interior closed form (:func:`_interior`) from the interval's start node,
+    the end piece mirrored (:mod:`.phase_timing`'s module docstring); u clipped to
+    [0, 1] (u(T) = 1 exactly)."""
+    n = t_node.size - 1
+    T = t_node[n]
     m = t.size
     u = np.empty(m)
     v = np.empty(m)

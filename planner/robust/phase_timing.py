@@ -129,18 +129,16 @@ class PhaseTiming:
 
     # -- time domain ----------------------------------------------------------------
     def _interior_state(self, i, tau):
-        """(w, v, a, s) at time tau into interior interval(s) i (kernels._interior)."""
+        """(w, v, a, s) at times tau into interior intervals i, 1-D arrays of one length
+        (kernels._interior)."""
         from . import kernels  # here: a plan of straight lines never loads numba
 
         i = np.asarray(i)
-        tau = np.asarray(tau, dtype=float)
-        shape = np.broadcast_shapes(i.shape, tau.shape)
-        i, tau = np.broadcast_to(i, shape).ravel(), np.broadcast_to(tau, shape).ravel()
-        out = kernels.interior_states(self.v_node[i], self.a_node[i], self._k[i], np.ascontiguousarray(tau))
-        return tuple(x.reshape(shape) for x in out)
+        return kernels.interior_states(self.v_node[i], self.a_node[i], self._k[i],
+                                       np.ascontiguousarray(tau, dtype=float))
 
     def _interval_time(self, i, w_target):
-        """tau with w(tau) = w_target on interior interval(s) i.
+        """tau with w(tau) = w_target on interior intervals i (1-D arrays of one length).
 
         Started from the exact time integral_0^w du / sqrt(b) (:func:`.kernels._time_integral`)
         and polished by Newton on the closed form w(tau) (w' = v > 0), so that
@@ -160,13 +158,10 @@ class PhaseTiming:
         by more than _LANDING is returned as inf (see there)."""
         from . import kernels  # here: a plan of straight lines never loads numba
 
-        w_target = np.asarray(w_target, dtype=float)
         i = np.asarray(i)
-        shape = np.broadcast_shapes(i.shape, w_target.shape)
-        i, w = np.broadcast_to(i, shape).ravel(), np.ascontiguousarray(np.broadcast_to(w_target, shape).ravel())
-        tau = kernels.interval_times(self.b[i], self.d[i], self._k[i], self.v_node[i], self.a_node[i], w,
-                                     _ITERATIONS, _UNBRACKETED_ITERATIONS, _SETTLED, _LANDING)
-        return tau.reshape(shape)
+        return kernels.interval_times(self.b[i], self.d[i], self._k[i], self.v_node[i], self.a_node[i],
+                                      np.ascontiguousarray(w_target, dtype=float),
+                                      _ITERATIONS, _UNBRACKETED_ITERATIONS, _SETTLED, _LANDING)
 
     @property
     def duration(self) -> float:
@@ -177,11 +172,9 @@ class PhaseTiming:
         from . import kernels  # here: a plan of straight lines never loads numba
 
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
-        n = self.n
-        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, n - 1)
-        flat = np.ascontiguousarray(t).ravel()
-        out = kernels.time_states(flat, i.ravel(), n, self.t, self.u, self.v_node, self.a_node, self._k,
-                                  float(self._sigma0), float(self._sigma1), self.duration)
+        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.n - 1)
+        out = kernels.time_states(np.ascontiguousarray(t).ravel(), i.ravel(), self.t, self.u, self.v_node, self.a_node, self._k,
+                                  float(self._sigma0), float(self._sigma1))
         return ParamState(*(x.reshape(t.shape) for x in out))
 
     def time_at(self, u) -> np.ndarray:
