@@ -67,6 +67,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from jerkpost.planner.path import PiecewisePolyPath
 from jerkpost.planner.quadrature import gauss_legendre, legendre_rule
 from .exact import control_points, gap_knots, inside_pieces
 
@@ -114,15 +115,26 @@ def _f64(a) -> np.ndarray:
 class Curve:
     """A clamped cubic B-spline (t, c) evaluated by the compiled loops: ``curve(u, nu)``
     is its nu-th derivative (nu <= 2) at the points u, shape (len(u), 3), like
-    ``scipy.interpolate.BSpline(t, c, 3)(u, nu)`` on [0, 1]."""
+    ``scipy.interpolate.BSpline(t, c, 3)(u, nu)`` on [0, 1].  The loops evaluate its
+    pieces in ascending powers (:attr:`pieces`)."""
 
-    __slots__ = ("t", "c")
+    __slots__ = ("t", "c", "_pieces")
 
     def __init__(self, t: np.ndarray, c: np.ndarray):
         self.t, self.c = _f64(t), _f64(c)
+        self._pieces = None
+
+    @property
+    def pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        """(breaks, coefficients) of ``PiecewisePolyPath.from_bspline(t, c, 3)``: the
+        path the planner is given from this curve (computed once)."""
+        if self._pieces is None:
+            path = PiecewisePolyPath.from_bspline(self.t, self.c, K)
+            self._pieces = (path.breaks, path.coeffs)
+        return self._pieces
 
     def __call__(self, u, nu: int = 0) -> np.ndarray:
-        return _kernels().evaluate(self.t, self.c, _f64(np.atleast_1d(u)), nu)
+        return _kernels().evaluate(*self.pieces, _f64(np.atleast_1d(u)), nu)
 
 
 @dataclass(frozen=True, eq=False)
@@ -275,12 +287,11 @@ def _hold(ab: np.ndarray, rhs: np.ndarray, idx: np.ndarray, vals: np.ndarray) ->
 # ----------------------------------------------------------------------------------
 # projection and distances
 # ----------------------------------------------------------------------------------
-def project(spl, p: np.ndarray, u0: np.ndarray, steps: int = NEWTON_STEPS) -> np.ndarray:
-    """Feet of the points p on the curve ``spl`` (a :class:`Curve` or a BSpline: its t
-    and c), by Newton's method on f(u) = (r - p) . r' from u0
-    (f' = |r'|^2 + (r - p) . r'', |r'|^2 where that is not positive), clamped to [0, 1]
-    (spline_kernels.project)."""
-    return _kernels().project(_f64(spl.t), _f64(spl.c), _f64(p), _f64(u0), steps)
+def project(spl: Curve, p: np.ndarray, u0: np.ndarray, steps: int = NEWTON_STEPS) -> np.ndarray:
+    """Feet of the points p on the curve ``spl``, by Newton's method on
+    f(u) = (r - p) . r' from u0 (f' = |r'|^2 + (r - p) . r'', |r'|^2 where that is not
+    positive), clamped to [0, 1] (spline_kernels.project)."""
+    return _kernels().project(*spl.pieces, _f64(p), _f64(u0), steps)
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,10 +322,10 @@ def deviation(spl: Curve, ref: np.ndarray, ref_u: np.ndarray, length: float, den
     k = _kernels()
     # program -> curve
     feet = np.maximum.accumulate(project(spl, ref, ref_u))
-    from_program, bad_in = k.program_to_curve(_f64(spl.t), _f64(spl.c), _f64(ref), feet, float(dense), float(bound))
+    from_program, bad_in = k.program_to_curve(*spl.pieces, _f64(ref), feet, float(dense), float(bound))
     # curve -> program
     us = curve_samples(spl.t, length, dense)
-    to_program, bad_out = k.curve_to_program(_f64(spl.t), _f64(spl.c), us, feet, _f64(ref), float(bound), WINDOW)
+    to_program, bad_out = k.curve_to_program(*spl.pieces, us, feet, _f64(ref), float(bound), WINDOW)
     return Deviation(to_program=to_program, from_program=from_program, bad_u=np.concatenate([bad_in, bad_out]),
                      ref_feet=feet)
 

@@ -3,11 +3,16 @@
 is free and receive the results) run while the main process is in a kernel.
 
 The mathematics is the fit's (:mod:`jerkpost.postproc.geometry.fit`, steps 2 and 3);
-here it is written as one scalar loop per point so that a point's span is found once,
-its basis functions and their derivatives computed once, and nothing of size
-(points, 4, 3) is materialised.  Every function works on a clamped cubic B-spline given
-by its knots ``t`` (n + 4) and control points ``c`` (n, 3), like
-``scipy.interpolate.BSpline(t, c, 3)``.
+here it is written as one scalar loop per point so that a point's span is found once
+and nothing of size (points, 4, 3) is materialised.  The least squares (step 2:
+``normal_equations``, ``polyline_normal_equations``) work on the B-spline basis of a
+clamped cubic given by its knots ``t`` (n + 4), its basis functions computed once per
+point.  Everything that evaluates the curve (``evaluate``, ``project``, both halves of
+the deviation) works on its pieces in ascending powers, breaks ``b`` (m + 1) and
+coefficients ``a`` (m, 4, 3): ``PiecewisePolyPath.from_bspline``'s form, the path the
+planner is given, so the curve measured is the one planned.  Horner on a piece costs
+a fraction of de Boor's triangle: the 100,000-block program's projections and
+program -> curve half 3.5x faster (``Curve.pieces``, docs/results/geometry.md).
 
 Against the numpy/scipy version they replace (``benchmarks/compare_fits.py``,
 docs/results/geometry.md): the same knots on every program measured, control points equal
@@ -71,67 +76,67 @@ def _scratch():
 
 
 @njit(cache=True, nogil=True)
-def derivative_points(t, c):
-    """Control points of r' and r'': r' is the quadratic spline on t[1:-1] with
-    Q_j = K (c_{j+1} - c_j) / (t_{j+K+1} - t_{j+1}), r'' the linear one on t[2:-2] with
-    R_j = (K - 1) (Q_{j+1} - Q_j) / (t_{j+K+1} - t_{j+2}) (de Boor, A Practical Guide to
-    Splines, ch. X (12)).  In span i of t, with ndu from :func:`_triangle`:
-    r = sum_r ndu[r, 3] c_{i-3+r}, r' = sum_r ndu[r, 2] Q_{i-3+r}, r'' = sum_r ndu[r, 1] R_{i-3+r}."""
-    n = c.shape[0]
-    dim = c.shape[1]
-    q = np.zeros((max(n - 1, 1), dim))
-    r = np.zeros((max(n - 2, 1), dim))
-    for j in range(n - 1):
-        h = K / (t[j + K + 1] - t[j + 1])
-        for d in range(dim):
-            q[j, d] = h * (c[j + 1, d] - c[j, d])
-    for j in range(n - 2):
-        h = (K - 1) / (t[j + K + 1] - t[j + 2])
-        for d in range(dim):
-            r[j, d] = h * (q[j + 1, d] - q[j, d])
-    return q, r
+def _piece(b, x, hint):
+    """i in [0, m - 1] with b[i] <= x < b[i + 1] on the m pieces of the breaks b (the
+    last piece for x >= b[m - 1], the first for x < b[0]): ``hint`` (the previous
+    point's piece) first, then bisection (the points come nearly sorted)."""
+    m = b.size - 1
+    if x >= b[m - 1]:
+        return m - 1
+    if b[hint] <= x < b[hint + 1]:
+        return hint
+    if hint + 2 <= m and b[hint + 1] <= x < b[hint + 2]:
+        return hint + 1
+    lo = 0
+    hi = m
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if b[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 @njit(cache=True, nogil=True)
-def evaluate(t, c, u, nu):
-    """The nu-th derivative (0, 1 or 2) of the curve at every u: (m, 3)."""
-    n = c.shape[0]
-    q, r = derivative_points(t, c)
-    cc = c if nu == 0 else (q if nu == 1 else r)
-    deg = K - nu
-    dim = c.shape[1]
-    out = np.empty((u.size, dim))
-    ndu, left, right = _scratch()
-    i = K
+def evaluate(b, a, u, nu):
+    """The nu-th derivative (0, 1 or 2) of the curve at every u: (m, 3).  Piece i is
+    sum_p a[i, p] w^p, w = u - b[i] (Horner)."""
+    out = np.empty((u.size, 3))
+    i = 0
     for m in range(u.size):
         x = u[m]
-        i = _span(t, n, x, i)
-        _triangle(t, i, x, ndu, left, right)
-        for d in range(dim):
-            s = 0.0
-            for j in range(deg + 1):
-                s += ndu[j, deg] * cc[i - K + j, d]
-            out[m, d] = s
+        i = _piece(b, x, i)
+        w = x - b[i]
+        for d in range(3):
+            if nu == 0:
+                out[m, d] = ((a[i, 3, d] * w + a[i, 2, d]) * w + a[i, 1, d]) * w + a[i, 0, d]
+            elif nu == 1:
+                out[m, d] = (3.0 * a[i, 3, d] * w + 2.0 * a[i, 2, d]) * w + a[i, 1, d]
+            else:
+                out[m, d] = 6.0 * a[i, 3, d] * w + 2.0 * a[i, 2, d]
     return out
 
 
 @njit(cache=True, nogil=True)
-def _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right):
-    """One Newton step towards the foot of the point p on the curve, from u = x in span
-    i: on f(u) = (r(u) - p) . r'(u), f' = |r'|^2 + (r - p) . r'' (|r'|^2 where that is
-    not positive), clamped to [0, 1] (fit.project); q, r from :func:`derivative_points`.
-    Returns (u, its span)."""
-    i = _span(t, n, x, i)
-    _triangle(t, i, x, ndu, left, right)
+def _newton_step(b, a, x, i, p0, p1, p2):
+    """One Newton step towards the foot of the point p on the curve, from u = x (its
+    piece ``i`` the hint): on f(u) = (r(u) - p) . r'(u), f' = |r'|^2 + (r - p) . r''
+    (|r'|^2 where that is not positive), clamped to [0, 1] (fit.project).  Returns
+    (u, the piece of the x it started from)."""
+    i = _piece(b, x, i)
+    w = x - b[i]
     f = 0.0
     dd = 0.0
     rd2 = 0.0
     for d in range(3):
-        e0 = -(p0 if d == 0 else (p1 if d == 1 else p2))
-        for j in range(K + 1):
-            e0 += ndu[j, 3] * c[i - K + j, d]
-        e1 = ndu[0, 2] * q[i - K, d] + ndu[1, 2] * q[i - K + 1, d] + ndu[2, 2] * q[i - K + 2, d]
-        e2 = ndu[0, 1] * r[i - K, d] + ndu[1, 1] * r[i - K + 1, d]
+        c0 = a[i, 0, d]
+        c1 = a[i, 1, d]
+        c2 = a[i, 2, d]
+        c3 = a[i, 3, d]
+        e0 = ((c3 * w + c2) * w + c1) * w + c0 - (p0 if d == 0 else (p1 if d == 1 else p2))
+        e1 = (3.0 * c3 * w + 2.0 * c2) * w + c1
+        e2 = 6.0 * c3 * w + 2.0 * c2
         f += e0 * e1
         dd += e1 * e1
         rd2 += e0 * e2
@@ -143,50 +148,40 @@ def _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right):
 
 
 @njit(cache=True, nogil=True)
-def _point(t, c, n, x, i, ndu, left, right):
-    """r(x) = (x0, x1, x2) and x's span (``i`` the hint)."""
-    i = _span(t, n, x, i)
-    _triangle(t, i, x, ndu, left, right)
-    x0 = 0.0
-    x1 = 0.0
-    x2 = 0.0
-    for j in range(K + 1):
-        x0 += ndu[j, 3] * c[i - K + j, 0]
-        x1 += ndu[j, 3] * c[i - K + j, 1]
-        x2 += ndu[j, 3] * c[i - K + j, 2]
+def _point(b, a, x, i):
+    """r(x) = (x0, x1, x2) and x's piece (``i`` the hint)."""
+    i = _piece(b, x, i)
+    w = x - b[i]
+    x0 = ((a[i, 3, 0] * w + a[i, 2, 0]) * w + a[i, 1, 0]) * w + a[i, 0, 0]
+    x1 = ((a[i, 3, 1] * w + a[i, 2, 1]) * w + a[i, 1, 1]) * w + a[i, 0, 1]
+    x2 = ((a[i, 3, 2] * w + a[i, 2, 2]) * w + a[i, 1, 2]) * w + a[i, 0, 2]
     return x0, x1, x2, i
 
 
 @njit(cache=True, nogil=True)
-def project(t, c, p, u0, steps):
+def project(b, a, p, u0, steps):
     """Feet of the points p on the curve: ``steps`` Newton steps (_newton_step) from u0."""
-    n = c.shape[0]
-    q, r = derivative_points(t, c)
     out = np.empty(u0.size)
-    ndu, left, right = _scratch()
-    i = K
+    i = 0
     for m in range(u0.size):
         x = u0[m]
         for _ in range(steps):
-            x, i = _newton_step(t, c, q, r, n, x, i, p[m, 0], p[m, 1], p[m, 2], ndu, left, right)
+            x, i = _newton_step(b, a, x, i, p[m, 0], p[m, 1], p[m, 2])
         out[m] = x
     return out
 
 
 @njit(cache=True, nogil=True)
-def program_to_curve(t, c, ref, feet, dense, bound):
+def program_to_curve(b, a, ref, feet, dense, bound):
     """The program -> curve half of fit.deviation: every chord ref[k]..ref[k + 1] cut
     into max(1, ceil(length / dense)) equal pieces, each point started at the linear
     interpolation of its chord's feet, one Newton step, and its distance to that point
     of the curve (an upper bound of its distance to the curve); the last point of ref
     at its own foot.  Returns (largest distance, the curve parameters where it exceeds
     ``bound``)."""
-    n = c.shape[0]
-    q, r = derivative_points(t, c)
-    ndu, left, right = _scratch()
     bad = []
     best = 0.0
-    i = K
+    i = 0
     m = ref.shape[0]
     for k in range(m):
         if k == m - 1:
@@ -205,8 +200,8 @@ def program_to_curve(t, c, ref, feet, dense, bound):
                 p1 = ref[k, 1] + f * (ref[k + 1, 1] - ref[k, 1])
                 p2 = ref[k, 2] + f * (ref[k + 1, 2] - ref[k, 2])
                 x = feet[k] + f * (feet[k + 1] - feet[k])
-            x, i = _newton_step(t, c, q, r, n, x, i, p0, p1, p2, ndu, left, right)
-            x0, x1, x2, i = _point(t, c, n, x, i, ndu, left, right)
+            x, i = _newton_step(b, a, x, i, p0, p1, p2)
+            x0, x1, x2, i = _point(b, a, x, i)
             d = np.sqrt((x0 - p0) ** 2 + (x1 - p1) ** 2 + (x2 - p2) ** 2)
             if d > best:
                 best = d
@@ -235,22 +230,20 @@ def _to_chord(x0, x1, x2, ref, k):
 
 
 @njit(cache=True, nogil=True)
-def curve_to_program(t, c, us, feet, ref, bound, window):
+def curve_to_program(b, a, us, feet, ref, bound, window):
     """The curve -> program half of fit.deviation: each curve sample's distance to the
     chord of ref whose end points' feet (non-decreasing) bracket it, and where that is
     beyond ``bound``, the least over ``window`` chords either side too (each an upper
     bound of the distance to the program).  Returns (largest distance, the samples
     where it exceeds ``bound``)."""
-    n = c.shape[0]
-    ndu, left, right = _scratch()
     last = max(ref.shape[0] - 2, 0)
     chord = np.clip(np.searchsorted(feet, us, side="right") - 1, 0, last)
     bad = []
     best = 0.0
-    i = K
+    i = 0
     for m in range(us.size):
         x = us[m]
-        x0, x1, x2, i = _point(t, c, n, x, i, ndu, left, right)
+        x0, x1, x2, i = _point(b, a, x, i)
         k = chord[m]
         d = _to_chord(x0, x1, x2, ref, k)
         if d > bound:

@@ -23,7 +23,8 @@ def test_evaluate_matches_scipy_everywhere_including_knots_and_ends(nu):
     t, c = random_spline(rng)
     u = np.concatenate([[0.0, 1.0], t[4:-4], rng.uniform(0, 1, 400)])  # unsorted on purpose
     ref = BSpline(t, c, 3)(u, nu)
-    np.testing.assert_allclose(sk.evaluate(t, c, u, nu), ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(sk.evaluate(*Curve(t, c).pieces, u, nu), ref, rtol=1e-12,
+                               atol=1e-12 * np.abs(ref).max())
     np.testing.assert_allclose(Curve(t, c)(u, nu), ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 
 
@@ -31,8 +32,8 @@ def test_basis_is_a_partition_of_unity():
     rng = np.random.default_rng(2)
     t, _ = random_spline(rng)
     u = np.linspace(0, 1, 501)
-    np.testing.assert_allclose(sk.evaluate(t, np.ones((t.size - 4, 3)), u, 0), 1.0, atol=1e-14)
-    np.testing.assert_allclose(sk.evaluate(t, np.ones((t.size - 4, 3)), u, 1), 0.0, atol=1e-10)
+    np.testing.assert_allclose(Curve(t, np.ones((t.size - 4, 3)))(u, 0), 1.0, atol=1e-14)
+    np.testing.assert_allclose(Curve(t, np.ones((t.size - 4, 3)))(u, 1), 0.0, atol=1e-10)
 
 
 def test_normal_equations_are_the_design_matrix_products():
@@ -77,9 +78,64 @@ def test_project_finds_the_nearest_point_of_a_nearby_curve():
     normal = np.cross(curve(u_true, 1), [0.0, 0.0, 1.0])
     normal /= np.linalg.norm(normal, axis=1)[:, None]
     p = curve(u_true) + 1e-3 * normal  # off the curve along its normal: the foot is u_true
-    feet = sk.project(t, c, p, u_true + 2e-3, 4)
+    feet = sk.project(*Curve(t, c).pieces, p, u_true + 2e-3, 4)
     np.testing.assert_allclose(feet, u_true, atol=1e-9)
     assert np.all((feet >= 0) & (feet <= 1))
     # and from far outside: clamped to the ends
     far = np.array([[-5.0, 0, 0], [20.0, 0, 0]])
-    np.testing.assert_array_equal(sk.project(t, c, far, np.array([0.3, 0.7]), 20), [0.0, 1.0])
+    np.testing.assert_array_equal(sk.project(*Curve(t, c).pieces, far, np.array([0.3, 0.7]), 20), [0.0, 1.0])
+
+
+def _near_polyline(rng, t, c, n=120):
+    """Points near the curve (t, c), in order, with parameters: a program polyline."""
+    u = np.sort(rng.uniform(0.0, 1.0, n))
+    u[0], u[-1] = 0.0, 1.0
+    return BSpline(t, c, 3)(u) + rng.normal(scale=2e-3, size=(n, 3)), u
+
+
+def test_program_to_curve_is_one_newton_step_per_point_from_scipys_curve():
+    rng = np.random.default_rng(6)
+    t, c = random_spline(rng)
+    ref, feet = _near_polyline(rng, t, c)
+    dense, bound = 0.01, 3e-3
+    best, bad = sk.program_to_curve(*Curve(t, c).pieces, ref, feet, dense, bound)
+    # the same points and one Newton step on (r - p) . r', with scipy's B-spline
+    spl = BSpline(t, c, 3)
+    pieces = np.maximum(1, np.ceil(np.linalg.norm(np.diff(ref, axis=0), axis=1) / dense)).astype(int)
+    f = np.concatenate([np.arange(n) / n for n in pieces] + [[0.0]])
+    k = np.concatenate([np.full(n, i) for i, n in enumerate(pieces)] + [[ref.shape[0] - 1]])
+    k1 = np.minimum(k + 1, ref.shape[0] - 1)
+    p = ref[k] + f[:, None] * (ref[k1] - ref[k])
+    x = feet[k] + f * (feet[k1] - feet[k])
+    e0, e1, e2 = spl(x) - p, spl(x, 1), spl(x, 2)
+    fp = np.sum(e1 * e1, 1) + np.sum(e0 * e2, 1)
+    fp = np.where(fp > 0, fp, np.sum(e1 * e1, 1))
+    x = np.clip(x - np.sum(e0 * e1, 1) / fp, 0.0, 1.0)
+    d = np.linalg.norm(spl(x) - p, axis=1)
+    assert (d > bound).sum() > 10 and (d <= bound).sum() > 10  # both kinds of point
+    assert best == pytest.approx(d.max(), rel=1e-12)
+    np.testing.assert_allclose(bad, x[d > bound], rtol=0, atol=1e-12)
+
+
+def test_curve_to_program_is_the_distance_to_the_bracketing_chords():
+    rng = np.random.default_rng(7)
+    t, c = random_spline(rng)
+    ref, feet = _near_polyline(rng, t, c)
+    us = curve_fit.curve_samples(t, 3.0, 0.01)
+    bound = 2e-3
+    best, bad = sk.curve_to_program(*Curve(t, c).pieces, us, feet, ref, bound, 1)
+    q = BSpline(t, c, 3)(us)
+
+    def to_chord(k):
+        a, b = ref[k], ref[np.minimum(k + 1, ref.shape[0] - 1)]
+        w = np.clip(np.sum((q - a) * (b - a), 1) / np.maximum(np.sum((b - a) ** 2, 1), 1e-300), 0, 1)
+        return np.linalg.norm(q - a - w[:, None] * (b - a), axis=1)
+
+    last = ref.shape[0] - 2
+    k = np.clip(np.searchsorted(feet, us, side="right") - 1, 0, last)
+    d = to_chord(k)
+    far = d > bound
+    d = np.where(far, np.minimum.reduce([d] + [to_chord(np.clip(k + o, 0, last)) for o in (-1, 0, 1)]), d)
+    assert (d > bound).sum() > 10 and (d <= bound).sum() > 10
+    assert best == pytest.approx(d.max(), rel=1e-12)
+    np.testing.assert_array_equal(bad, us[d > bound])
