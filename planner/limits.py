@@ -128,6 +128,11 @@ class PathConstraints:
             b.setflags(write=False)
             object.__setattr__(self, "feed", f)
             object.__setattr__(self, "feed_breaks", b)
+            # feed_at's table: consecutive blocks of one feed merged (a boundary between
+            # two equal feeds gives that feed from either side), so that a 20,000-block
+            # run at one F is searched in 2 breaks, not 20,001
+            keep = np.concatenate([[True], f[1:] != f[:-1]])
+            object.__setattr__(self, "_feed_table", (np.append(b[:-1][keep], b[-1]), f[keep]))
         object.__setattr__(self, "chord_error", _positive_or_none("chord_error", self.chord_error))
         object.__setattr__(self, "period", _positive_or_none("period", self.period))
         if (self.chord_error is None) != (self.period is None):
@@ -152,5 +157,6 @@ class PathConstraints:
         u = np.asarray(u, dtype=float)
         if self.feed is None:
             return np.full(u.shape, np.inf)
-        idx = np.minimum(np.maximum(np.searchsorted(self.feed_breaks, u, side=side) - 1, 0), self.feed.size - 1)
-        return self.feed[idx]
+        breaks, feed = self._feed_table
+        idx = np.minimum(np.maximum(np.searchsorted(breaks, u, side=side) - 1, 0), feed.size - 1)
+        return feed[idx]

@@ -161,18 +161,20 @@ def _extrema(path, k):
     return cand[carried[:-1] * sign[1:] < 0]
 
 
-def _piece_time(D, J, A, V, rest0, rest1):
-    if D <= 0:
-        return 0.0
-    if rest0 and rest1:
-        return SCurve.plan(D, V, A, J).duration
-    c = C_ONE_FREE if (rest0 or rest1) else C_BOTH_FREE
+def _piece_times(D, J, A, V) -> np.ndarray:
+    """Least time of each monotone piece (module docstring, T_axes): the first starts
+    from rest, the last ends at rest (a single piece from rest to rest: the S-curve)."""
+    n = D.size
+    if n == 1:
+        return np.array([SCurve.plan(D[0], V, A, J).duration if D[0] > 0 else 0.0])
+    c = np.full(n, C_BOTH_FREE)
+    c[0] = c[-1] = C_ONE_FREE
     t = (D / (c * J)) ** (1.0 / 3.0)
     if np.isfinite(A):
-        t = max(t, 2.0 * np.sqrt(D / A))
+        t = np.maximum(t, 2.0 * np.sqrt(D / A))
     if np.isfinite(V):
-        t = max(t, D / V)
-    return t
+        t = np.maximum(t, D / V)
+    return np.where(D > 0, t, 0.0)
 
 
 def axis_bound(path, limits, constraints) -> float:
@@ -184,10 +186,9 @@ def axis_bound(path, limits, constraints) -> float:
         e = np.concatenate([[0.0], _extrema(path, k), [1.0]])
         x = path(e)[:, k]
         D = np.abs(np.diff(x))
-        n = D.size
         V = min(float(limits.velocity[k]), fmax)
-        T = sum(_piece_time(D[i], limits.jerk[k], limits.acceleration[k], V, i == 0, i == n - 1)
-                for i in range(n))
+        # summed in order, one piece after the other (not numpy's pairwise sum)
+        T = sum(_piece_times(D, limits.jerk[k], limits.acceleration[k], V).tolist())
         best = max(best, T)
     return float(best)
 

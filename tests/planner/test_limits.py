@@ -41,6 +41,22 @@ def test_feed_at_block_boundaries():
     assert np.all(np.isinf(PathConstraints().feed_at([0.1, 0.9])))
 
 
+def test_feed_at_is_the_blocks_feed_with_repeated_feeds_and_zero_length_blocks():
+    # feed_at searches a table with consecutive equal feeds merged: the same value as
+    # the block-by-block search everywhere, boundaries and zero-length blocks included
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        n = int(rng.integers(1, 40))
+        feed = rng.choice([5.0, 10.0, 20.0], size=n, p=[0.6, 0.3, 0.1])
+        inner = np.sort(rng.choice(np.linspace(0.0, 1.0, 11)[1:-1], size=n - 1))  # repeats: zero length
+        breaks = np.concatenate([[0.0], inner, [1.0]])
+        pc = PathConstraints(feed_breaks=breaks, feed=feed)
+        u = np.concatenate([breaks, rng.uniform(-0.1, 1.1, 200)])
+        for side in ("left", "right"):
+            idx = np.clip(np.searchsorted(breaks, u, side=side) - 1, 0, n - 1)
+            np.testing.assert_array_equal(pc.feed_at(u, side), feed[idx])
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
