@@ -75,13 +75,14 @@ def _timed_job(path: Path, jobs: int):
     """read, then retime (fit + plan), with stage times (s); the fit alone is timed
     apart beforehand in this process (not part of the wall time), so ``plan_s`` =
     retime - fit is the planning only with ``jobs`` 1."""
-    from jerkpost.postproc import api
+    from jerkpost.postproc import api, collector
     from jerkpost.postproc.gcode import reader as gcode_reader
     from jerkpost.postproc.geometry import toolpath
 
     start_up = _start_up()
     t0 = time.perf_counter()
-    prog = gcode_reader.read_file(str(path))
+    with collector.paused(freeze=True):  # as the command line reads (cli.plan_job)
+        prog = gcode_reader.read_file(str(path))
     t1 = time.perf_counter()
     segs = toolpath.build_segments(prog, None)
     t2 = time.perf_counter()

@@ -32,7 +32,7 @@ import click
 
 from jerkpost.planner.errors import JerkpostError, LimitError
 
-from . import interrupts
+from . import collector, interrupts
 from .errors import InputError
 from .output.commit import OutputError, OutputSet, make_folder, prepare_folders
 from .units import MM_PER_INCH
@@ -209,7 +209,10 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
             raise InputError(in_path, None, "no such file")
         program, name = Path(in_path), None
     reader = machine_reader_options(machine.profile, settings.reader)
-    program = read_program_input(program, name, reader)
+    # this process plans one program and ends: its objects are left out of every later
+    # collection (collector.paused)
+    with collector.paused(freeze=True):
+        program = read_program_input(program, name, reader)
     if stream:
         from .output.stream_writer import check_streamable
 

@@ -16,12 +16,28 @@ from contextlib import contextmanager
 
 
 @contextmanager
-def paused():
-    """Disable the cyclic collector for the ``with`` block (reference counting goes on)."""
+def paused(freeze: bool = False):
+    """Disable the cyclic collector for the ``with`` block (reference counting goes on).
+
+    ``freeze``: when the block ends without an error, every object that exists then is
+    moved to the collector's permanent generation (``gc.freeze``) before it is
+    re-enabled, so that no later collection walks them again (objects are still freed
+    when their last reference goes; only a reference cycle among them would now live
+    until the process ends).  For a process that reads one program and ends, as the
+    command line does (cli.plan_job): after reading the 100,000-block program the
+    collections that age its 1.6 million objects (a first one of every object made
+    while paused, then the middle and the oldest generation) took 0.26 s of the main
+    process's time, measured with ``gc.callbacks`` (docs/results/planner.md); a library
+    call never freezes the caller's objects."""
     was = gc.isenabled()
     gc.disable()
     try:
         yield
-    finally:
+    except BaseException:
         if was:
             gc.enable()
+        raise
+    if freeze:
+        gc.freeze()
+    if was:
+        gc.enable()
