@@ -36,7 +36,10 @@ def main(argv=None) -> int:
     from jerkpost.postproc.machine_profile import load_profile, merge_limits, resolve_profile_path
 
     limits = merge_limits(load_profile(resolve_profile_path(a.machine)))
-    program = api.read_program_input(Path(a.program))
+    from jerkpost.postproc import collector
+
+    with collector.paused(freeze=True):  # as the command line reads (cli.plan_job)
+        program = api.read_program_input(Path(a.program))
     t0 = [0.0]
 
     def now() -> float:

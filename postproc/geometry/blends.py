@@ -39,11 +39,37 @@ from typing import Callable
 
 import numpy as np
 
-def _fresnel(x):
-    """scipy.special.fresnel, imported on first use (0.2 s of start-up otherwise)."""
-    from scipy.special import fresnel
+#: terms of the Fresnel series in :func:`_fresnel`: the first left out is below 1e-18
+#: of the sum for |x| <= 1
+_FRESNEL_TERMS = 13
+_N = np.arange(_FRESNEL_TERMS)
+_C_SERIES = (-1.0) ** _N / (np.cumprod(np.r_[1.0, np.arange(1.0, 2 * _FRESNEL_TERMS - 1)])[2 * _N] * (4 * _N + 1))
+_S_SERIES = (-1.0) ** _N / (np.cumprod(np.r_[1.0, np.arange(1.0, 2 * _FRESNEL_TERMS)])[2 * _N + 1] * (4 * _N + 3))
 
-    return fresnel(x)
+
+def _fresnel(x):
+    """(S(x), C(x)), the Fresnel integrals S(x) = int_0^x sin(pi t^2 / 2) dt and
+    C(x) = int_0^x cos(pi t^2 / 2) dt, as ``scipy.special.fresnel`` returns them.  For
+    |x| <= 1 (every clothoid blend: x = sqrt(theta / pi) s, theta < pi, s <= 1) by
+    their power series (Abramowitz and Stegun 7.3.11 and 7.3.13)
+
+        C(x) = sum_n (-1)^n (pi/2)^(2n) x^(4n+1) / ((2n)! (4n+1)),
+        S(x) = sum_n (-1)^n (pi/2)^(2n+1) x^(4n+3) / ((2n+1)! (4n+3)),
+
+    in Horner's form in t = (pi/2)^2 x^4 (within 2e-16 of scipy's: tests); beyond,
+    scipy's, which costs 0.12-0.24 s to import (scipy.special)."""
+    x = np.asarray(x, dtype=float)
+    if np.any(np.abs(x) > 1.0):
+        from scipy.special import fresnel
+
+        return fresnel(x)
+    t = (0.5 * np.pi) ** 2 * x**4
+    c = np.zeros_like(x)
+    s = np.zeros_like(x)
+    for a, b in zip(_C_SERIES[::-1], _S_SERIES[::-1]):
+        c = c * t + a
+        s = s * t + b
+    return 0.5 * np.pi * x**3 * s, x * c
 
 
 SHAPES = ("bezier", "quintic", "clothoid", "bspline")
