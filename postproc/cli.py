@@ -642,7 +642,12 @@ def console() -> None:
     every output is written, checked and closed (or removed); Python's own exit would
     go on to free the run's objects one by one: 0.36-0.38 s after the 100,000-block
     program, 0.055-0.072 s after a one-line one (measured 2026-12-21, docs/results/
-    planner.md).  Only the standard streams are left to flush."""
+    planner.md).  Only the standard streams are left to flush.  numba's first compiled
+    call skips its BLAS check (:mod:`.numba_blas`: 0.3-0.4 s in each process that plans
+    a curve)."""
+    from . import numba_blas
+
+    numba_blas.install()
     try:
         main()
         status = 0

@@ -23,7 +23,7 @@ and the fitted curve's speed |r'(u)| stays close to the path length everywhere).
    held (a clamped cubic ends on its end control points, so the segment starts and
    ends exactly on the programmed points).  The normal equations
    B^T W B + lam D2^T D2 (W the quadrature weights) are symmetric positive definite with half
-   bandwidth 3 and are solved by banded Cholesky (``scipy.linalg.solveh_banded``), O(N).
+   bandwidth 3 and are solved by banded Cholesky (``spline_kernels.solve_banded_spd``), O(N).
    lam is ``PENALTY`` times the mean diagonal of B^T W B: a guard for the conditioning,
    too small to move the curve measurably.
 3. Check.  First every point must lie within its own target of the curve (its foot by
@@ -253,9 +253,7 @@ def _solve_normal(ab: np.ndarray, rhs: np.ndarray, ends, fixed) -> np.ndarray:
         idx, first = np.unique(idx[::-1], return_index=True)
         vals = vals[::-1][first]
     _hold(ab, rhs, idx, vals)
-    from scipy.linalg import solveh_banded
-
-    return np.ascontiguousarray(solveh_banded(ab, rhs, check_finite=False))
+    return _kernels().solve_banded_spd(_f64(ab), _f64(rhs))
 
 
 def _hold(ab: np.ndarray, rhs: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> None:

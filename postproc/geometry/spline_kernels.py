@@ -335,3 +335,43 @@ def polyline_normal_equations(t, data_u, data, xg, wg):
             _accumulate(ab, rhs, i, ndu, half * wg[q], p0, p1, p2)
         lo = hi
     return ab, rhs
+
+
+@njit(cache=True, nogil=True)
+def solve_banded_spd(ab, rhs):
+    """x with A x = rhs for A symmetric positive definite of half bandwidth K, given by
+    its upper band ab (K + 1, n) as scipy.linalg.solveh_banded takes it
+    (A[i, j] = ab[K + i - j, j], i <= j), rhs (n, d): the Cholesky factor U^T U = A by
+    columns (U[i, j] = (A[i, j] - sum_{k < i} U[k, i] U[k, j]) / U[i, i], k and i within
+    K of j), then U^T y = rhs and U x = y (Golub and Van Loan, Matrix Computations,
+    4th ed., algorithm 4.3.5, band Cholesky).  O(n K^2); ``ab`` and ``rhs`` are left as
+    they were.  A pivot that is not positive (A not positive definite in rounding)
+    gives NaN, which the fit's checks reject."""
+    n = ab.shape[1]
+    u = np.zeros((K + 1, n))  # U[i, j] = u[K + i - j, j]
+    for j in range(n):
+        lo = max(0, j - K)
+        for i in range(lo, j + 1):
+            v = ab[K + i - j, j]
+            for k in range(max(lo, i - K), i):
+                v -= u[K + k - i, i] * u[K + k - j, j]
+            if i < j:
+                u[K + i - j, j] = v / u[K, i]
+            else:
+                u[K, j] = np.sqrt(v) if v > 0.0 else np.nan
+    d = rhs.shape[1]
+    x = np.empty((n, d))
+    for j in range(n):  # U^T y = rhs: y_j = (rhs_j - sum_{i < j} U[i, j] y_i) / U[j, j]
+        for c in range(d):
+            v = rhs[j, c]
+            for i in range(max(0, j - K), j):
+                v -= u[K + i - j, j] * x[i, c]
+            x[j, c] = v / u[K, j]
+    for j in range(n - 1, -1, -1):  # U x = y: x_j = (y_j - sum_{i > j} U[j, i] x_i) / U[j, j]
+        for c in range(d):
+            v = x[j, c]
+            for i in range(j + 1, min(n, j + K + 1)):
+                v -= u[K + j - i, i] * x[i, c]
+            x[j, c] = v / u[K, j]
+    return x
+

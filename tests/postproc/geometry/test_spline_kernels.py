@@ -139,3 +139,25 @@ def test_curve_to_program_is_the_distance_to_the_bracketing_chords():
     assert (d > bound).sum() > 10 and (d <= bound).sum() > 10
     assert best == pytest.approx(d.max(), rel=1e-12)
     np.testing.assert_array_equal(bad, us[d > bound])
+
+
+def test_banded_cholesky_solves_as_scipys_solveh_banded():
+    from scipy.linalg import solveh_banded
+
+    rng = np.random.default_rng(9)
+    for n in (1, 2, 3, 4, 5, 9, 200):
+        # a random symmetric positive definite matrix of half bandwidth 3
+        m = rng.normal(size=(n, n)) * (np.abs(np.subtract.outer(np.arange(n), np.arange(n))) <= 1)
+        a = m @ m.T + 0.1 * np.eye(n)
+        ab = np.zeros((4, n))
+        for k in range(4):
+            ab[3 - k, k:] = np.diagonal(a, k)
+        rhs = rng.normal(size=(n, 3))
+        keep = (ab.copy(), rhs.copy())
+        x = sk.solve_banded_spd(ab, rhs)
+        np.testing.assert_allclose(x, solveh_banded(ab, rhs), rtol=1e-9, atol=1e-11)
+        np.testing.assert_allclose(a @ x, rhs, atol=1e-9)
+        np.testing.assert_array_equal(ab, keep[0])
+        np.testing.assert_array_equal(rhs, keep[1])
+    ab = np.array([[0.0, 1.0], [1.0, -1.0]])  # half bandwidth 1 padded: not positive definite
+    assert np.isnan(sk.solve_banded_spd(np.vstack([np.zeros((2, 2)), ab]), np.ones((2, 3)))).any()
