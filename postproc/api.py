@@ -359,7 +359,7 @@ class _Planning:
         self._pool_tasks.add(k)
         if self.pool is None:
             self.pool = new_pool(self.jobs - 1, shared=self.blocks)
-        works = tuple(_PooledWork(np.fromiter((self.position[id(b)] for b in w.blocks), np.int64,
+        works = tuple(_PooledWork(np.fromiter(map(self.position.__getitem__, map(id, w.blocks)), np.int64,
                                               count=len(w.blocks)),
                                   w.geo, w.prev, w.nxt, w.theta, w.exact, w.override, self.limits, self.options)
                       for w in items)
