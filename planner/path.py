@@ -13,6 +13,8 @@ object.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from .errors import PathError
@@ -21,6 +23,14 @@ from .tolerances import KNOT_MERGE_TOL, STILL_AXIS_TOL, UNIT_INTERVAL_TOL
 
 AXES = ("X", "Y", "Z")
 N_AXES = 3
+
+#: positions at this many points or more are computed by the robust engine's compiled
+#: loop (:func:`jerkpost.planner.robust.kernels.path_points`, bit for bit the numpy
+#: sum below) when a curve has loaded it already: a run that fits curves always has,
+#: a program of straight lines never loads numba for it.  The self-check of the
+#: 100,000-block program evaluates 524,000 points: 0.074 s in numpy under cProfile.
+COMPILED_POINTS = 4096
+_KERNELS = __name__.rsplit(".", 1)[0] + ".robust.kernels"
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -209,6 +219,10 @@ class PiecewisePolyPath:
         ``piece`` (an index array of u's shape) forces the polynomial of that piece.
         """
         u = np.asarray(u, dtype=float)
+        if nu == 0 and piece is None and side == "right" and u.ndim == 1 and u.size >= COMPILED_POINTS:
+            kernels = sys.modules.get(_KERNELS)
+            if kernels is not None:  # loaded already: the same values, one compiled pass
+                return kernels.path_points(self._coeffs, self._breaks, u)
         idx = self.piece_index(u, side) if piece is None else np.asarray(piece)
         w = u - self._breaks[idx]
         deg = self.degree

@@ -946,6 +946,40 @@ def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def path_points(coeffs, breaks, u):
+    """r(u) at every u: ``PiecewisePolyPath.__call__(u)`` bit for bit (its piece,
+    searchsorted(breaks, u, 'right') - 1 clipped to the pieces, found from the previous
+    point's first; the same Horner sum in the same order), in one pass instead of a
+    gather of the coefficients and a sweep per power (the self-check samples 524,000
+    points of the 100,000-block program)."""
+    n = u.size
+    m = coeffs.shape[0]
+    deg = coeffs.shape[1] - 1
+    out = np.empty((n, 3))
+    i = 0
+    for j in range(n):
+        x = u[j]
+        if not (breaks[i] <= x and (i == m - 1 or x < breaks[i + 1])):
+            # the last break <= x (side "right"; 0 below the first), at most m - 1
+            lo = 0
+            hi = m + 1
+            while hi - lo > 1:
+                mid = (lo + hi) >> 1
+                if breaks[mid] <= x:
+                    lo = mid
+                else:
+                    hi = mid
+            i = min(lo, m - 1)
+        w = x - breaks[i]
+        for k in range(3):
+            v = coeffs[i, deg, k]
+            for p in range(deg - 1, -1, -1):
+                v = v * w + coeffs[i, p, k]
+            out[j, k] = v
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def path_jets(coeffs, breaks, piece, u):
     """r', r'', r''' at every u (each on its polynomial ``piece``): shape (3, n, 3), the
     values of ``PiecewisePolyPath.__call__(u, nu, piece=piece)`` for nu = 1, 2, 3 bit

@@ -207,3 +207,23 @@ def test_speed_range_of_lines_parabolas_and_a_cusp():
     assert even.min() > 1e-7
     with pytest.raises(PathError):
         PiecewisePolyPath.polynomial(np.ones((5, 1))).speed_range()
+
+
+@pytest.mark.parametrize("deg", [1, 2, 3, 5])
+def test_positions_from_the_compiled_loop_are_the_numpy_sums_bit_for_bit(deg, monkeypatch):
+    # large evaluations go through kernels.path_points once the kernels are loaded
+    from jerkpost.planner import path as path_mod
+    from jerkpost.planner.robust import kernels
+
+    rng = np.random.default_rng(deg)
+    m = 40
+    breaks = np.concatenate([[0.0], np.sort(rng.uniform(0, 1, m - 1)), [1.0]])
+    path = PiecewisePolyPath(breaks, rng.normal(size=(m, deg + 1, 3)) * 100.0)
+    u = np.concatenate([np.sort(rng.uniform(-0.1, 1.1, path_mod.COMPILED_POINTS)), breaks,
+                        rng.uniform(0, 1, 500), [np.nan]])  # sorted, then at every break, then unsorted
+    assert u.size >= path_mod.COMPILED_POINTS
+    compiled = path(u)
+    monkeypatch.setattr(path_mod, "COMPILED_POINTS", 10**9)  # the numpy sum
+    plain = path(u)
+    np.testing.assert_array_equal(compiled, plain)
+    np.testing.assert_array_equal(kernels.path_points(path.coeffs, path.breaks, u), plain)
