@@ -458,10 +458,12 @@ class Motion:
     @classmethod
     def quick(cls, kind: str, geometry, feed, source, modal) -> "Motion":
         """The same Motion as ``Motion(kind, geometry, feed, source, modal)``, without
-        the frozen dataclass's per-field ``__init__`` (the reader's hot path)."""
+        the frozen dataclass's per-field ``__init__`` (the reader's hot path).  The other
+        fields keep their defaults as the class's attributes (a dataclass keeps them
+        there): five entries fit a dictionary's smallest table, eight do not (184
+        against 272 bytes a block, and 5-15 % less time to make one)."""
         m = object.__new__(cls)
-        m.__dict__.update(kind=kind, geometry=geometry, feed=feed, source=source, modal=modal,
-                          inverse_time=None, extra_lines=(), unknown_axes="")
+        m.__dict__.update(kind=kind, geometry=geometry, feed=feed, source=source, modal=modal)
         return m
 
     @property

@@ -62,3 +62,21 @@ def test_run_geometry_of_a_read_program_with_lines_and_arcs():
     lines = [i for i, b in enumerate(blocks) if b.kind == "line"]
     assert geo.lengths[lines].tolist() == [blocks[i].geometry.length for i in lines]
     assert geo.lengths[lines].tolist() == chord_lengths(geo.end[lines] - geo.start[lines]).tolist()
+
+
+def test_a_quick_motion_is_the_dataclasss_motion():
+    import dataclasses
+
+    from jerkpost.postproc.gcode.program import Modal, Motion, Source
+
+    args = ("line", Line(np.zeros(3), np.ones(3)), 2.5, Source("a.ngc", 3, "G1 X1 Y1 Z1", 0), Modal())
+    quick, full = Motion.quick(*args), Motion(*args)
+    assert quick == full
+    assert dataclasses.astuple(quick)[2:] == dataclasses.astuple(full)[2:]
+    assert (quick.inverse_time, quick.extra_lines, quick.unknown_axes) == (None, (), "")
+    back = pickle.loads(pickle.dumps(quick))  # a Line compares by identity: its ends are compared
+    assert dataclasses.replace(back, geometry=full.geometry) == full
+    np.testing.assert_array_equal(np.stack([back.start, back.end]), np.stack([full.start, full.end]))
+    assert dataclasses.replace(quick, inverse_time=1.5).inverse_time == 1.5
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        quick.feed = 1.0
