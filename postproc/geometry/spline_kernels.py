@@ -29,25 +29,33 @@ K = 3  # cubic
 
 
 @njit(cache=True, nogil=True)
-def _span(t, n, x, hint):
-    """i in [K, n - 1] with t[i] <= x < t[i + 1] (the last span for x >= t[n]), like
-    ``clip(searchsorted(t, x, 'right') - 1, K, n - 1)``: ``hint`` (the previous point's
-    span) first, then bisection (the points come nearly sorted)."""
-    if x >= t[n]:
-        return n - 1
-    if t[hint] <= x < t[hint + 1]:
+def _interval(a, first, last, x, hint):
+    """i in [first, last] with a[i] <= x < a[i + 1] (``last`` for x >= a[last], ``first``
+    below a[first + 1]), like ``clip(searchsorted(a, x, 'right') - 1, first, last)`` on
+    increasing ``a``: ``hint`` (the previous point's) first, then bisection (the points
+    come nearly sorted).  The knot span of a B-spline (t, first K, last n - 1) and the
+    piece of a piecewise polynomial (breaks b, 0 .. m - 1)."""
+    if x >= a[last]:
+        return last
+    if a[hint] <= x < a[hint + 1]:
         return hint
-    if hint + 2 <= n and t[hint + 1] <= x < t[hint + 2]:
+    if hint + 1 <= last and a[hint + 1] <= x < a[hint + 2]:
         return hint + 1
-    lo = K
-    hi = n
+    lo = first
+    hi = last + 1
     while hi - lo > 1:
         mid = (lo + hi) >> 1
-        if t[mid] <= x:
+        if a[mid] <= x:
             lo = mid
         else:
             hi = mid
     return lo
+
+
+@njit(cache=True, nogil=True)
+def _span(t, n, x, hint):
+    """The knot span i in [K, n - 1] of x on the knots t (n control points)."""
+    return _interval(t, K, n - 1, x, hint)
 
 
 @njit(cache=True, nogil=True)
@@ -77,25 +85,8 @@ def _scratch():
 
 @njit(cache=True, nogil=True)
 def _piece(b, x, hint):
-    """i in [0, m - 1] with b[i] <= x < b[i + 1] on the m pieces of the breaks b (the
-    last piece for x >= b[m - 1], the first for x < b[0]): ``hint`` (the previous
-    point's piece) first, then bisection (the points come nearly sorted)."""
-    m = b.size - 1
-    if x >= b[m - 1]:
-        return m - 1
-    if b[hint] <= x < b[hint + 1]:
-        return hint
-    if hint + 2 <= m and b[hint + 1] <= x < b[hint + 2]:
-        return hint + 1
-    lo = 0
-    hi = m
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if b[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    """The piece i in [0, m - 1] of x on the m pieces of the breaks b."""
+    return _interval(b, 0, b.size - 2, x, hint)
 
 
 @njit(cache=True, nogil=True)
