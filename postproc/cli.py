@@ -191,11 +191,14 @@ def _progress_callback(enabled: bool):
     return cb, close
 
 
-def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress=None):
+def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress=None, freeze: bool = False):
     """Read and plan one program (``-`` = stdin) as the command line does: the
     :class:`jerkpost.postproc.api.JobResult`.  With ``stream`` a program that cannot be
     streamed is refused after reading, before any planning.  ``progress(done, total)``
-    replaces the progress bar."""
+    replaces the progress bar.  ``freeze``: the process plans this one program and ends
+    (a single run, not a batch worker, which goes on to the next file): the objects
+    that exist after the read are left out of every later collection
+    (collector.paused)."""
     from .api import read_program_input, retime
 
     machine = resolve_machine(settings.machine, settings.overrides, settings.period)
@@ -209,9 +212,7 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
             raise InputError(in_path, None, "no such file")
         program, name = Path(in_path), None
     reader = machine_reader_options(machine.profile, settings.reader)
-    # this process plans one program and ends: its objects are left out of every later
-    # collection (collector.paused)
-    with collector.paused(freeze=True):
+    with collector.paused(freeze=freeze):
         program = read_program_input(program, name, reader)
     if stream:
         from .output.stream_writer import check_streamable
@@ -296,14 +297,16 @@ def _write_main(job, out_path: str, fmt: str, settings: RunSettings, outputs: Ou
     return monitor.result()
 
 
-def run_one(in_path: str, out_path: str, settings: RunSettings, report_path=None, plot_path=None) -> dict:
-    """Run one program and write its outputs; returns the report dict."""
+def run_one(in_path: str, out_path: str, settings: RunSettings, report_path=None, plot_path=None,
+            freeze: bool = False) -> dict:
+    """Run one program and write its outputs; returns the report dict (``freeze``:
+    :func:`plan_job`'s)."""
     fmt = format_for(out_path, settings.fmt)  # a usage error before any work
     for p, what in ((out_path, "output"), (report_path, "report"), (plot_path, "plot")):
         if p and in_path != "-" and _same_file(in_path, p):
             raise UsageProblem(f"{what} {p!r} is the input file: refusing to overwrite it")
     prepare_folders((out_path, report_path, plot_path))  # now: a folder removed later is a fault
-    job = plan_job(in_path, settings, stream=fmt != "gcode")
+    job = plan_job(in_path, settings, stream=fmt != "gcode", freeze=freeze)
     return write_outputs(job, out_path, settings, report_path, plot_path)
 # --- end writing ------------------------------------------------------------------------
 
@@ -469,7 +472,7 @@ def _reader_options(subroutine_path, var_file, tool_table, start):
 
 def _run_single(in_path, output, settings, report_path, plot_path, debug) -> int:
     try:
-        report = run_one(in_path, output, settings, report_path, plot_path)
+        report = run_one(in_path, output, settings, report_path, plot_path, freeze=True)
     except UsageProblem as e:
         click.echo(f"jerkpost: {e}", err=True)
         return 2

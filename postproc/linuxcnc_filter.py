@@ -59,7 +59,8 @@ def filtered_gcode(in_path: str, settings, progress) -> tuple[str, tuple[str, ..
     from .output.gcode_writer import write_gcode
     from .verify import self_check
 
-    job = plan_job(in_path, settings, progress=lambda done, total: progress(PLANNED * done / max(total, 1)))
+    job = plan_job(in_path, settings, progress=lambda done, total: progress(PLANNED * done / max(total, 1)),
+                   freeze=True)  # one program, then the process ends
     progress(PLANNED)
     buf = io.StringIO(newline="\n")
     if settings.mode == "blocks":

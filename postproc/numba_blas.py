@@ -2,17 +2,19 @@
 
 When numba loads its NumPy support (``numba.np.arraymath``, at the first compiled call
 of a process), ``_check_blas`` imports ``scipy.linalg.cython_blas`` to learn whether a
-BLAS is there; that imports all of ``scipy.linalg``: 0.3-0.4 s of the 0.55-0.6 s the
-first compiled call costs (measured: 0.19-0.25 s without it, docs/results/planner.md),
-in every process that plans a curve.  jerkpost's kernels call no BLAS (no ``np.dot``
-in them), and the fit solves its banded systems itself (``spline_kernels``), so the
-command line answers that one check as if scipy had no BLAS: ``_check_blas`` catches
-the ImportError and numba's NumPy support loads as without scipy.  Nothing else is
-refused: the finder refuses only an import made from that function, and removes itself
-once numba's NumPy support (or scipy.linalg, for any other reason) is loaded.  The effect on numba is the check's answer alone
-(``numba.np.arraymath._HAVE_BLAS`` is False: its inner-product helper then loops
-instead of calling ``np.dot``); ``np.dot`` itself still imports the BLAS when first
-compiled.  If numba changes, the finder finds no such frame and refuses nothing.
+BLAS is there, and that imports all of ``scipy.linalg``: the first compiled call took
+0.55-0.59 s with it and 0.23-0.30 s without (docs/results/planner.md), in every
+process that plans a curve.  jerkpost's kernels call no BLAS (no ``np.dot`` in them),
+and the fit solves its banded systems itself (``spline_kernels.solve_banded_spd``), so
+the command line answers that one check as if scipy had no BLAS: the finder refuses
+``scipy.linalg`` to it, ``_check_blas`` catches the ImportError, and numba's NumPy
+support loads as without scipy.  Nothing else is refused: only an import made from
+that function, and the finder removes itself once numba's NumPy support (or
+scipy.linalg, for any other reason) is loaded.  The effect on numba is the check's
+answer alone (``numba.np.arraymath._HAVE_BLAS`` is False: its inner-product helper
+then loops instead of calling ``np.dot``); ``np.dot`` itself still imports the BLAS
+when first compiled.  If numba changes, the finder finds no such frame and refuses
+nothing.
 
 Installed by the command line only (``cli.console``): a library call leaves the
 process's numba as it is.

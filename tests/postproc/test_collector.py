@@ -68,6 +68,7 @@ def test_the_command_line_freezes_the_program_it_read(tmp_path, monkeypatch):
     monkeypatch.setattr(collector, "paused", spy)
     src = tmp_path / "one.ngc"
     src.write_text("G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600\nM2\n")
+    src.with_name("two.ngc").write_text("G21 G90\nG0 X0 Y0 Z0\nG1 Y10 F600\nM2\n")
     try:
         from click.testing import CliRunner
 
@@ -75,5 +76,11 @@ def test_the_command_line_freezes_the_program_it_read(tmp_path, monkeypatch):
                                             "--jz", "500"])
         assert res.exit_code == 0, res.output
         assert True in calls
+        # a batch worker goes on to the next file: it never freezes
+        calls.clear()
+        res = CliRunner().invoke(cli.main, [str(src), str(src.with_name("two.ngc")), "--out-dir", str(tmp_path / "d"),
+                                            "--jx", "500", "--jy", "500", "--jz", "500", "--jobs", "1"])
+        assert res.exit_code == 0, res.output
+        assert calls and True not in calls
     finally:
         gc.unfreeze()
