@@ -53,11 +53,12 @@ and the fitted curve's speed |r'(u)| stays close to the path length everywhere).
    those cases and cost 70 % more time on the benchmark.
 
 Units: mm.  O(N) per round.  The loops over points (evaluation, the Newton feet, both
-halves of the deviation, the normal equations of step 2) are compiled
-(:mod:`.spline_kernels`); the rest is numpy / scipy.  Fitting and checking the 100,000-block
-benchmark program takes 1.0 s of CPU (1.8 s with numpy and scipy's BSpline, measured
-alternately, benchmarks/compare_fits.py, docs/results/geometry.md); geomdl's pure-Python
-fitting took 390 s for 2,000 points (docs/design/dependencies.md).
+halves of the deviation, the normal equations of step 2 and their banded solve) are
+compiled (:mod:`.spline_kernels`); the rest is numpy.  Fitting and checking the
+100,000-block benchmark program takes 0.6 s of CPU (1.0 s with de Boor's triangle for
+every evaluation, 1.8 s with numpy and scipy's BSpline: benchmarks/compare_fits.py,
+docs/results/geometry.md); geomdl's pure-Python fitting took 390 s for 2,000 points
+(docs/design/dependencies.md).
 """
 
 from __future__ import annotations
@@ -71,8 +72,8 @@ from jerkpost.planner.path import PiecewisePolyPath
 from jerkpost.planner.quadrature import gauss_legendre, legendre_rule
 from .exact import control_points, gap_knots, inside_pieces
 
-# scipy.interpolate and scipy.linalg are imported where they are used: a program of straight
-# lines never fits, and importing them costs 0.2-0.3 s of every run's start-up (measured)
+# scipy.interpolate is imported where it is used (FitResult.spline, for tests and
+# benchmarks): importing it costs 0.2-0.3 s of a run's start-up (measured)
 if TYPE_CHECKING:
     from scipy.interpolate import BSpline
 
