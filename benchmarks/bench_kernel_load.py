@@ -1,12 +1,15 @@
 """What numba costs a process that plans a curve: its import, then each compiled kernel's
 first call (loading it from numba's cache), run by hand in a fresh process.
 
-    python3 benchmarks/bench_kernel_load.py
+    python3 benchmarks/bench_kernel_load.py [--as-command-line]
 
 Times ``import numba``, the import of jerkpost's API, and one retime of a small curved
 program (an arc and two lines, the ``linuxcnc_scurve`` limits), with every kernel's first
 call timed apart (numba's ``Dispatcher._compile_for_args``, where a cached kernel is
 loaded, or compiled if the cache is missing or stale: run it twice after a change).
+``--as-command-line``: first install what ``cli.console`` installs before anything
+else (:mod:`jerkpost.postproc.numba_blas`: numba's BLAS check answered without
+scipy.linalg).
 """
 
 from __future__ import annotations
@@ -20,8 +23,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 PROGRAM = "G21 G90 G17\nG0 X0 Y0 Z0\nG2 X10 Y0 I5 J0 F3000\nG1 X20 Y5\nG1 X30 Y0\nM2\n"
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     t0 = time.perf_counter()
+    if "--as-command-line" in argv:
+        from jerkpost.postproc import numba_blas
+
+        numba_blas.install()
     import numba  # noqa: F401
     from numba.core.dispatcher import Dispatcher
 
@@ -48,6 +56,7 @@ def main() -> int:
           f"first plan {t3 - t2:.3f} s of which {sum(x for *_, x in loads):.3f} s in {len(loads)} first calls:")
     for module, name, x in loads:
         print(f"  {module + '.' + name:44s} {x * 1e3:7.1f} ms")
+    print("scipy.linalg loaded:", "scipy.linalg" in sys.modules)
     return 0
 
 

@@ -461,7 +461,7 @@ class Motion:
         the frozen dataclass's per-field ``__init__`` (the reader's hot path).  The other
         fields keep their defaults as the class's attributes (a dataclass keeps them
         there): five entries fit a dictionary's smallest table, eight do not (184
-        against 272 bytes a block, and 5-15 % less time to make one)."""
+        against 272 bytes a block, ``sys.getsizeof`` of its ``__dict__``)."""
         m = object.__new__(cls)
         m.__dict__.update(kind=kind, geometry=geometry, feed=feed, source=source, modal=modal)
         return m
