@@ -56,20 +56,18 @@ def _fresnel(x):
         C(x) = sum_n (-1)^n (pi/2)^(2n) x^(4n+1) / ((2n)! (4n+1)),
         S(x) = sum_n (-1)^n (pi/2)^(2n+1) x^(4n+3) / ((2n+1)! (4n+3)),
 
-    in Horner's form in t = (pi/2)^2 x^4 (within 2e-16 of scipy's: tests); beyond,
-    scipy's, which costs 0.12-0.24 s to import (scipy.special)."""
+    in Horner's form in t = (pi/2)^2 x^4, compiled (``spline_kernels.fresnel_series``;
+    within 4e-16 of scipy's: tests); beyond, scipy's, which costs 0.12-0.24 s to import
+    (scipy.special)."""
+    from . import spline_kernels  # numba: loaded by the fit of the blended run anyway
+
     x = np.asarray(x, dtype=float)
-    if np.any(np.abs(x) > 1.0):
+    s, c, ok = spline_kernels.fresnel_series(np.ascontiguousarray(x).reshape(-1), _C_SERIES, _S_SERIES)
+    if not ok:
         from scipy.special import fresnel
 
         return fresnel(x)
-    t = (0.5 * np.pi) ** 2 * x**4
-    c = np.zeros_like(x)
-    s = np.zeros_like(x)
-    for a, b in zip(_C_SERIES[::-1], _S_SERIES[::-1]):
-        c = c * t + a
-        s = s * t + b
-    return 0.5 * np.pi * x**3 * s, x * c
+    return s.reshape(x.shape), c.reshape(x.shape)
 
 
 SHAPES = ("bezier", "quintic", "clothoid", "bspline")

@@ -366,3 +366,32 @@ def solve_banded_spd(ab, rhs):
             x[j, c] = v / u[K, j]
     return x
 
+
+@njit(cache=True, nogil=True)
+def fresnel_series(x, c_series, s_series):
+    """(S(x), C(x), every |x| <= 1) at every x: the Fresnel integrals' power series of
+    :func:`jerkpost.postproc.geometry.blends._fresnel` (its coefficients ``c_series``,
+    ``s_series``, highest power last) by Horner in t = (pi/2)^2 x^4.  One compiled
+    loop: the blends call it once or twice per corner on a handful of points, where
+    numpy's per-call costs took 55 us a call (circle_small_segments_ncd.ngc: 18,348
+    calls, 1.5 s)."""
+    n = x.size
+    s = np.empty(n)
+    c = np.empty(n)
+    ok = True
+    h = 0.5 * np.pi
+    for i in range(n):
+        v = x[i]
+        if abs(v) > 1.0:
+            ok = False
+        v2 = v * v
+        t = h * h * (v2 * v2)
+        a = 0.0
+        b = 0.0
+        for k in range(c_series.size - 1, -1, -1):
+            a = a * t + c_series[k]
+            b = b * t + s_series[k]
+        s[i] = h * (v2 * v) * b
+        c[i] = v * a
+    return s, c, ok
+
