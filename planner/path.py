@@ -29,6 +29,9 @@ N_AXES = 3
 #: sum below) when a curve has loaded it already: a run that fits curves always has,
 #: a program of straight lines never loads numba for it.  The self-check of the
 #: 100,000-block program evaluates 524,000 points: 0.074 s in numpy under cProfile.
+#: Likewise :meth:`PiecewisePolyPath.from_bspline`'s Taylor coefficients
+#: (:func:`jerkpost.planner.robust.kernels.span_taylor`, bit for bit :func:`_span_taylor`:
+#: 0.2-0.3 ms a call in numpy however small the curve).
 COMPILED_POINTS = 4096
 _KERNELS = __name__.rsplit(".", 1)[0] + ".robust.kernels"
 
@@ -173,7 +176,9 @@ class PiecewisePolyPath:
         scale = xb[-1] - xb[0]
         # ascending powers of w = (u - x_i) / scale: the coefficient of w**p gains a
         # factor scale**p
-        coeffs = _span_taylor(t, c, k, keep + k) * (scale ** np.arange(k + 1))[None, :, None]
+        kernels = sys.modules.get(_KERNELS)
+        taylor = _span_taylor if kernels is None else kernels.span_taylor  # the same bits (see COMPILED_POINTS)
+        coeffs = taylor(t, np.ascontiguousarray(c), k, keep + k) * (scale ** np.arange(k + 1))[None, :, None]
         return cls((xb - xb[0]) / scale, coeffs)
 
     # -- read-only data -------------------------------------------------------------

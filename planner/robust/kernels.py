@@ -946,6 +946,48 @@ def _path_jet(coeffs, breaks, piece, u, r1, r2, r3):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def span_taylor(t, c, k, spans):
+    """``planner.path._span_taylor(t, c, k, spans)`` bit for bit (its derivative control
+    points and de Boor's recursion, the same operations in the same order; the
+    recursion's simultaneous update done high index first), in one compiled pass: the
+    numpy form costs 0.2-0.3 ms a call whatever the size, and the fit converts its curve
+    every round (flowsnake.ngc: thousands of curves of a few spans)."""
+    S = spans.size
+    A = c.shape[1]
+    out = np.empty((S, k + 1, A))
+    d = np.empty((k + 1, A))
+    e = np.empty((k + 1, A))
+    for q in range(S):
+        i = spans[q]
+        x = t[i]
+        for m in range(k + 1):
+            for a in range(A):
+                d[m, a] = c[i - k + m, a]
+        fact = 1.0
+        for p in range(k + 1):
+            if p:
+                fact *= p
+                for m in range(k + 1 - p):
+                    j = i - k + p + m
+                    dt = t[j + k - p + 1] - t[j]
+                    for a in range(A):
+                        d[m, a] = (k - p + 1) * (d[m + 1, a] - d[m, a]) / dt
+            deg = k - p
+            for m in range(deg + 1):
+                for a in range(A):
+                    e[m, a] = d[m, a]
+            for r in range(1, deg + 1):
+                for m in range(deg, r - 1, -1):
+                    jj = i - deg + m
+                    alpha = (x - t[jj]) / (t[jj + deg + 1 - r] - t[jj])
+                    for a in range(A):
+                        e[m, a] = (1.0 - alpha) * e[m - 1, a] + alpha * e[m, a]
+            for a in range(A):
+                out[q, p, a] = e[deg, a] / fact
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def path_points(coeffs, breaks, u):
     """r(u) at every u: ``PiecewisePolyPath.__call__(u)`` bit for bit (its piece,
     searchsorted(breaks, u, 'right') - 1 clipped to the pieces, found from the previous

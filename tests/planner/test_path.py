@@ -227,3 +227,20 @@ def test_positions_from_the_compiled_loop_are_the_numpy_sums_bit_for_bit(deg, mo
     plain = path(u)
     np.testing.assert_array_equal(compiled, plain)
     np.testing.assert_array_equal(kernels.path_points(path.coeffs, path.breaks, u), plain)
+
+
+def test_compiled_taylor_coefficients_are_the_numpy_ones_bit_for_bit():
+    from jerkpost.planner.path import _span_taylor
+    from jerkpost.planner.robust import kernels
+
+    rng = np.random.default_rng(11)
+    for k in range(1, 6):
+        for _ in range(30):
+            n = int(rng.integers(k + 1, 30))
+            inner = np.sort(rng.choice(np.linspace(0, 1, 9)[1:-1], size=n - k - 1))  # repeated knots too
+            t = np.concatenate([np.zeros(k + 1), inner, np.ones(k + 1)])
+            c = rng.normal(size=(n, int(rng.integers(1, 4)))) * 10.0
+            spans = np.nonzero(np.diff(t[k:n + 1]) > 0)[0] + k
+            np.testing.assert_array_equal(kernels.span_taylor(t, c, k, spans), _span_taylor(t, c, k, spans))
+            path = PiecewisePolyPath.from_bspline(t, c, k)  # through the kernel, kernels being loaded
+            assert path.n_pieces == spans.size
