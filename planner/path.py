@@ -178,7 +178,8 @@ class PiecewisePolyPath:
         # factor scale**p
         kernels = sys.modules.get(_KERNELS)
         taylor = _span_taylor if kernels is None else kernels.span_taylor  # the same bits (see COMPILED_POINTS)
-        coeffs = taylor(t, np.ascontiguousarray(c), k, keep + k) * (scale ** np.arange(k + 1))[None, :, None]
+        # fresh contiguous writable copies: one compiled signature whatever the caller's arrays
+        coeffs = taylor(t.copy(), np.array(c, order="C"), k, keep + k) * (scale ** np.arange(k + 1))[None, :, None]
         return cls((xb - xb[0]) / scale, coeffs)
 
     # -- read-only data -------------------------------------------------------------
@@ -227,7 +228,8 @@ class PiecewisePolyPath:
         if nu == 0 and piece is None and side == "right" and u.ndim == 1 and u.size >= COMPILED_POINTS:
             kernels = sys.modules.get(_KERNELS)
             if kernels is not None:  # loaded already: the same values, one compiled pass
-                return kernels.path_points(self._coeffs, self._breaks, u)
+                uc = np.ascontiguousarray(u)  # contiguous and writable: one compiled signature
+                return kernels.path_points(self._coeffs, self._breaks, uc if uc.flags.writeable else uc.copy())
         idx = self.piece_index(u, side) if piece is None else np.asarray(piece)
         w = u - self._breaks[idx]
         deg = self.degree
