@@ -173,8 +173,8 @@ class PhaseTiming:
 
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.n - 1)
-        out = kernels.time_states(np.ascontiguousarray(t).ravel(), i.ravel(), self.t, self.u, self.v_node, self.a_node, self._k,
-                                  float(self._sigma0), float(self._sigma1))
+        out = kernels.time_states(np.ascontiguousarray(t).ravel(), i.ravel(), self.t, self.u, self.v_node,
+                                  self.a_node, self._k, float(self._sigma0), float(self._sigma1))
         return ParamState(*(x.reshape(t.shape) for x in out))
 
     def time_at(self, u) -> np.ndarray:

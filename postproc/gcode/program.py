@@ -125,10 +125,10 @@ def lines_between(points, lines: list | None = None) -> list:
 
 
 def line_ends(lines) -> tuple[np.ndarray, np.ndarray]:
-    """(start, end), both (n, 3), of a sequence of Lines without making each Line's
+    """(start, end), both (n, 3), of a sequence of geometries without making each Line's
     views: the Lines that are rows of the largest array among them (the reader's
     fast-path lines, :func:`lines_between` at the end of a read) in one gather, the
-    others one by one."""
+    others (other Lines, arcs, splines) one by one."""
     n = len(lines)
     dicts = [g.__dict__ for g in lines]
     bases = [d.get("_pts") for d in dicts]

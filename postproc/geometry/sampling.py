@@ -71,14 +71,7 @@ def run_geometry(blocks) -> RunGeometry:
     n = len(blocks)
     geoms = [m.geometry for m in blocks]
     is_line = np.fromiter((type(g) is Line for g in geoms), bool, count=n)
-    if is_line.all():
-        start, end = line_ends(geoms)
-    else:
-        start, end = np.empty((n, 3)), np.empty((n, 3))
-        lines = np.nonzero(is_line)[0]
-        start[lines], end[lines] = line_ends([geoms[i] for i in lines.tolist()])
-        for i in np.nonzero(~is_line)[0].tolist():
-            start[i], end[i] = geoms[i].start, geoms[i].end
+    start, end = line_ends(geoms)
     d = end - start
     lengths = chord_lengths(d)
     t0 = np.full((n, 3), np.nan)
