@@ -794,53 +794,37 @@ def envelope(h, box, slope_a, slope_c):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _within(t, w, i, j):
-    return abs(t[j] - t[i]) <= min(w[i], w[j])
+def jerk_envelope(t, v, J, A):
+    """The largest speeds below ``v`` (path speeds at the times ``t``, both ends at
+    rest) whose every rise and fall is at most an S-curve's: a forward pass, and the
+    same backward, carry a speed and an acceleration a >= 0 from node to node,
 
+        a' = min(A_i, a + J_i dt),   v' = v + (a + a') dt / 2
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def open_in_time(t, b, w):
-    """Erosion then mean over the symmetric windows |t_j - t_i| <= min(w_i, w_j),
-    over the nodes 1..N-1 (b_0 = b_N = 0 stay).  j is in i's window iff i is in
-    j's, so every eroded value in i's window is <= b_i and their mean never exceeds
-    b (:mod:`.warm_start`).  The windows are contiguous with non-decreasing ends when
-    w_i is min(c, g t_i, g (T - t_i)) with g < 1."""
-    N = b.size - 1
-    e = b.copy()
-    dq = np.empty(N + 1, dtype=np.int64)
-    head = 0
-    tail = 0
-    j = 1
-    for i in range(1, N):
-        while j < N and (j <= i or _within(t, w, i, j)):
-            while tail > head and b[dq[tail - 1]] >= b[j]:
-                tail -= 1
-            dq[tail] = j
-            tail += 1
-            j += 1
-        while dq[head] < i and not _within(t, w, i, dq[head]):
-            head += 1
-        e[i] = b[dq[head]]
-    wt = np.zeros(N + 1)
-    for i in range(1, N):
-        wt[i] = 0.5 * (t[i + 1] - t[i - 1])
-    cs = np.zeros(N + 2)
-    cw = np.zeros(N + 2)
-    for i in range(N + 1):
-        cs[i + 1] = cs[i] + e[i] * wt[i]
-        cw[i + 1] = cw[i] + wt[i]
-    out = b.copy()
-    lo = 1
-    hi = 1
-    for i in range(1, N):
-        while lo < i and not _within(t, w, i, lo):
-            lo += 1
-        if hi < i:
-            hi = i
-        while hi + 1 < N and _within(t, w, i, hi + 1):
-            hi += 1
-        den = cw[hi + 1] - cw[lo]
-        out[i] = (cs[hi + 1] - cs[lo]) / den if den > 0 else e[i]
+    (exact for jerk J up to acceleration A, then A: the S-curve's speed gain from a
+    = 0), and take the profile's speed wherever it is lower, with the acceleration
+    it rose by there (at most the jerk-limited one; 0 where it falls).  The least of
+    the two passes.  J, A: the jerk and acceleration along the path at each node."""
+    N = v.size
+    out = v.copy()
+    run = np.empty(N)
+    for forward in (True, False):
+        run[:] = v
+        a = 0.0
+        for q in range(1, N):
+            i = q if forward else N - 1 - q
+            prev = i - 1 if forward else i + 1
+            dt = abs(t[i] - t[prev])
+            a1 = min(A[i], a + J[i] * dt)
+            gain = run[prev] + 0.5 * (a + a1) * dt
+            if gain < v[i]:
+                run[i] = gain
+                a = a1
+            else:
+                a = min(a1, max(0.0, (v[i] - run[prev]) / dt)) if dt > 0.0 else 0.0
+        for i in range(N):
+            if run[i] < out[i]:
+                out[i] = run[i]
     return out
 
 

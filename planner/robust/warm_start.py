@@ -14,13 +14,25 @@
    centripetal, r_k' near 0) is not max-closed (fast-planner.md: in a pass it zeroed
    nodes) and is replaced by the two boxes it implies with the other node at 0.
    Axes without an acceleration limit use WARM_ACCEL_SHARE of the peak
-   acceleration of the jerk-only S-curve over the whole path length.
+   acceleration of the jerk-only S-curve over the whole path length.  Then its
+   speeds are lowered to rises and falls that an S-curve along the tangent can make
+   (:func:`jerk_limited`, :func:`.kernels.jerk_envelope`: from every node the speed
+   grows at most as from a = 0 with jerk J_t up to acceleration A_t, forward and
+   backward, in the node profile's own times).  This replaced an opening in time
+   (erosion, then the mean, over windows of A / J): on blur_torus's rasters, whose
+   node profile dips at nearly every few nodes, the erosion held a dip's speed over
+   the whole window, and its b was 0.125 of the solution's (median coefficient);
+   the envelope's is 0.94.  The first solve of the 7,203-interval raster took 259 ->
+   132 Newton steps, blur_torus's 97 curved segments 9,327 -> 8,966 steps, 25.5 ->
+   19.6 s in one process; the reference rows, bench_robust's 12,000-span jerk case
+   (40 steps) and the 100,000-block program (441 -> 412 steps) plan within 1e-5 of
+   T as before (docs/results/planner.md).
 2. Its control polygon (:meth:`.profile.BProfile.from_nodes`), scaled down where a
    row fails, LOCAL_ROUNDS times, each unknown by the smallest feasible scale of the
    points it touches (:func:`.kernels.point_scale`), floored at FLOOR of the largest.
    The scale is spread as a cone (:func:`.kernels.cone_min`): its logarithm changes
-   by at most CONE per local window, the window of the opening,
-   w(t) = min(A / J, EDGE_SHARE min(t, T - t)) (:func:`_window_clock`).  Near the ends
+   by at most CONE per local window w(t) = min(A / J, EDGE_SHARE min(t, T - t))
+   (:func:`_window_clock`).  Near the ends
    w shrinks with the time to rest, so there the cone is one in log t: a scale that
    varies as a power of t keeps the profile's power law from rest.  Measured (the
    solve to the first round's gap from this start): with the cone in plain time
@@ -45,7 +57,7 @@ from .rows import Rows, box_b
 
 WARM_ACCEL_SHARE = 0.5
 LOCAL_ROUNDS = 3
-#: near the ends the opening window shrinks to this share of the time to the end
+#: near the ends the cone's window shrinks to this share of the time to the end
 EDGE_SHARE = 0.5
 #: log-slope of the local scale per window (:func:`.kernels.cone_min`, :func:`_window_clock`)
 CONE = 0.5
@@ -114,34 +126,26 @@ def node_profile(path, limits, constraints, grid, factor, accel=None):
     return kernels.node_pass(h, upper, fa, fb, fc, ba, bb, bc)
 
 
-def from_rest_cap(path, limits, grid, moving):
-    """b of a jerk-limited start from rest along the local tangent, from both ends:
-    v = J_t t^2 / 2 after s = J_t t^3 / 6, i.e. speed^2 = J_t^(2/3) (6 s)^(4/3) / 4 with
-    J_t = min_k J_k / |t_k| (the warm start's shape near the ends, b ~ u^(4/3))."""
+def along_tangent(path, grid, moving, *per_axis):
+    """|r'| at ``grid`` and, for each array of per-axis limits X_k (the moving axes),
+    the limit along the unit tangent t there: min_k X_k / |t_k| (inf where |r'| = 0)."""
     r1 = path(grid, 1)[:, moving]
     speed = np.linalg.norm(r1, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         tk = np.abs(r1) / speed[:, None]
-        Jt = np.min(np.where(tk > 0, limits.jerk[moving] / tk, np.inf), axis=1)
+        return speed, tuple(np.min(np.where(tk > 0, X / tk, np.inf), axis=1) for X in per_axis)
+
+
+def from_rest_cap(path, limits, grid, moving):
+    """b of a jerk-limited start from rest along the local tangent, from both ends:
+    v = J_t t^2 / 2 after s = J_t t^3 / 6, i.e. speed^2 = J_t^(2/3) (6 s)^(4/3) / 4 with
+    J_t = min_k J_k / |t_k| (the warm start's shape near the ends, b ~ u^(4/3))."""
+    speed, (Jt,) = along_tangent(path, grid, moving, limits.jerk[moving])
+    with np.errstate(divide="ignore", invalid="ignore"):
         s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
         s_end = s[-1] - s
         cap = Jt ** (2.0 / 3.0) * (6.0 * np.minimum(s, s_end)) ** (4.0 / 3.0) / 4.0 / speed**2
     return np.where(np.isnan(cap), np.inf, cap)
-
-
-def smooth_profile(path, limits, grid, b_node, accel):
-    """``b_node`` opened in time (:func:`.kernels.open_in_time`) over the window
-    max_k A_k / J_k: an acceleration that reverses (a step of 2 A) becomes a ramp of
-    slope about A / window = J."""
-    h = np.diff(grid)
-    with np.errstate(divide="ignore"):
-        dt = 2.0 * h / (np.sqrt(b_node[1:]) + np.sqrt(b_node[:-1]))
-    t = np.concatenate([[0.0], np.cumsum(dt)])
-    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
-    w = float(np.max(accel / limits.jerk[moving]))
-    if not np.all(np.isfinite(t)):
-        return b_node
-    return kernels.open_in_time(t, b_node, w)
 
 
 def start_point(path, limits, constraints, grid, factor, rows: Rows):
@@ -152,10 +156,20 @@ def start_point(path, limits, constraints, grid, factor, rows: Rows):
     t_node = _node_times(grid, b_node)
     window = float(np.max(accel / limits.jerk[moving]))
     if np.all(np.isfinite(t_node)):
-        T = t_node[-1]
-        w = np.minimum(window, EDGE_SHARE * np.minimum(t_node, T - t_node))
-        b_node = kernels.open_in_time(t_node, b_node, w)
+        b_node = jerk_limited(path, limits, grid, b_node, t_node, accel)
     return warm_start(rows, b_node, t_node, window)
+
+
+def jerk_limited(path, limits, grid, b_node, t_node, accel):
+    """``b_node`` (at the times ``t_node``) lowered to the speeds of
+    :func:`.kernels.jerk_envelope` along the path: jerk J_t = min_k J_k / |t_k| and
+    acceleration A_t = min_k accel_k / |t_k| along the unit tangent t (module
+    docstring, step 1)."""
+    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
+    speed, (Jt, At) = along_tangent(path, grid, moving, limits.jerk[moving], accel)
+    with np.errstate(invalid="ignore"):
+        v = kernels.jerk_envelope(t_node, speed * np.sqrt(np.maximum(b_node, 0.0)), Jt, At)
+        return np.where(speed > 0, np.minimum((v / speed) ** 2, b_node), b_node)
 
 
 def _node_times(grid, b_node):

@@ -87,14 +87,63 @@ def test_warm_start_and_solution_are_strictly_feasible():
     assert res.T_proxy < 0.9 * interior_point.time_proxy(rows, x0)
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(0.0, 10.0), min_size=8, max_size=60), st.floats(0.01, 2.0))
-def test_opening_in_time_never_exceeds_the_profile(values, window):
-    b = np.array([0.0] + values + [0.0])
-    t = np.cumsum(np.concatenate([[0.0], np.full(b.size - 1, 0.1)]))
-    w = np.minimum(window, 0.5 * np.minimum(t, t[-1] - t))
-    out = kernels.open_in_time(t, b, w)
-    assert np.all(out <= b + 1e-12)
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(0.0, 10.0), min_size=8, max_size=60), st.floats(0.01, 0.5), st.floats(1.0, 1e3),
+       st.floats(1.0, 1e2))
+def test_jerk_envelope_stays_below_the_profile_and_rises_as_an_s_curve(values, dt, J, A):
+    v = np.array([0.0] + values + [0.0])
+    t = np.arange(v.size) * dt
+    out = kernels.jerk_envelope(t, v, np.full(v.size, J), np.full(v.size, A))
+    assert np.all(out <= v)
+    assert np.all(out >= 0.0)
+    # its speed leaves every dip as an S-curve would: the mean acceleration of a step
+    # is at most A in size and at most J dt above the step's before (where the forward
+    # and backward passes meet, at a crest, it may fall at once: the warm start's
+    # local scaling takes the jerk there)
+    slope = np.diff(out) / dt
+    assert np.all(np.abs(slope) <= A * (1 + 1e-9))
+    assert np.all(np.diff(slope) <= J * dt * (1 + 1e-9) + 1e-9)
+
+
+def test_jerk_envelope_leaves_a_stop_as_an_s_curve():
+    # at rest in the middle of a cruise at 10: the envelope is the S-curve from rest
+    # (J 100, A 5: jerk phase 0.05 s) on both sides, to rounding
+    t = np.linspace(0.0, 2.0, 2001)
+    v = np.full(t.size, 10.0)
+    v[0] = v[-1] = v[1000] = 0.0
+    J, A = 100.0, 5.0
+    out = kernels.jerk_envelope(t, v, np.full(t.size, J), np.full(t.size, A))
+    tau = np.abs(t - 1.0)
+    tj = A / J
+    scurve = np.where(tau <= tj, 0.5 * J * tau**2, 0.5 * A * tj + A * (tau - tj))
+    near = tau < 0.5
+    np.testing.assert_allclose(out[near], np.minimum(scurve[near], 10.0), rtol=1e-9, atol=1e-12)
+
+
+def test_warm_start_of_a_profile_raster_is_near_its_solution():
+    """The start of a CAM-like profile raster (one blended segment of ~500 short G1
+    blocks whose speed dips every few blocks) is within 3 times the first solve's
+    time; the erosion over A / J windows it replaced gave 4.4 (and 80 against 63
+    Newton steps)."""
+    from jerkpost.planner import AxisLimits
+    from jerkpost.postproc.api import retime
+    from tests.helpers.rasters import profile_raster_gcode
+
+    lim = AxisLimits(jerk=5e4, acceleration=3000.0, velocity=200.0)
+    job = retime(profile_raster_gcode(), lim)
+    curved = [s for s in job.segments
+              if getattr(s, "kind", None) == "feed" and engine.affine_direction(s.path) is None]
+    seg = max(curved, key=lambda s: len(s.blocks))
+    assert len(seg.blocks) > 400
+    path, pc = seg.path, seg.constraints(None, None)
+    us = engine.end_piece_estimate(path, lim, pc, False)
+    ue = engine.end_piece_estimate(path, lim, pc, True)
+    grid = build_grid(engine.mandatory_nodes(path, pc), engine.HMAX, us, ue)
+    factor = np.ones(grid.size - 1)
+    rows = build_rows(path, lim, pc, grid, factor, engine.PLAN_MARGIN)
+    x0 = warm_start.start_point(path, lim, pc, grid, factor, rows)
+    res = interior_point.solve(rows, x0, gap=engine.ROUND_GAP)
+    assert interior_point.time_proxy(rows, x0) < 3.0 * res.T_proxy
 
 
 def test_dense_check_kernel_bounds_the_sampled_ratios():
