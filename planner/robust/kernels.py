@@ -795,16 +795,19 @@ def envelope(h, box, slope_a, slope_c):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def jerk_envelope(t, v, J, A):
-    """The largest speeds below ``v`` (path speeds at the times ``t``, both ends at
-    rest) whose every rise and fall is at most an S-curve's: a forward pass, and the
-    same backward, carry a speed and an acceleration a >= 0 from node to node,
+    """Speeds at most ``v`` (path speeds at the times ``t``, both ends at rest) that
+    leave every dip, forward in time and backward, no faster than an S-curve from
+    a = 0: a forward pass, and the same backward, carry a speed and an acceleration
+    a >= 0 from node to node,
 
         a' = min(A_i, a + J_i dt),   v' = v + (a + a') dt / 2
 
-    (exact for jerk J up to acceleration A, then A: the S-curve's speed gain from a
-    = 0), and take the profile's speed wherever it is lower, with the acceleration
-    it rose by there (at most the jerk-limited one; 0 where it falls).  The least of
-    the two passes.  J, A: the jerk and acceleration along the path at each node."""
+    (exact for jerk J up to acceleration A, then A: the S-curve's speed gain), and
+    take the profile's speed wherever it is lower, with the acceleration it rose by
+    there (at most the jerk-limited one; 0 where it falls).  The least of the two
+    passes: where they meet, at a crest, the acceleration reverses at once (the
+    warm start's local scaling takes the jerk there).  J, A: the jerk and
+    acceleration along the path at each node."""
     N = v.size
     out = v.copy()
     run = np.empty(N)

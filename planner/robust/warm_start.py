@@ -23,10 +23,10 @@
    node profile dips at nearly every few nodes, the erosion held a dip's speed over
    the whole window, and its b was 0.125 of the solution's (median coefficient);
    the envelope's is 0.94.  The first solve of the 7,203-interval raster took 259 ->
-   132 Newton steps, blur_torus's 97 curved segments 9,327 -> 8,966 steps, 25.5 ->
-   19.6 s in one process; the reference rows, bench_robust's 12,000-span jerk case
-   (40 steps) and the 100,000-block program (441 -> 412 steps) plan within 1e-5 of
-   T as before (docs/results/planner.md).
+   132 Newton steps, blur_torus's 97 curved segments 9,327 -> 8,967 steps; the
+   reference rows, bench_robust's 12,000-span jerk case (40 steps) and the
+   100,000-block program (441 -> 412 steps) plan within 1e-5 of T as before
+   (docs/results/planner.md).
 2. Its control polygon (:meth:`.profile.BProfile.from_nodes`), scaled down where a
    row fails, LOCAL_ROUNDS times, each unknown by the smallest feasible scale of the
    points it touches (:func:`.kernels.point_scale`), floored at FLOOR of the largest.
@@ -167,7 +167,7 @@ def jerk_limited(path, limits, grid, b_node, t_node, accel):
     docstring, step 1)."""
     moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
     speed, (Jt, At) = along_tangent(path, grid, moving, limits.jerk[moving], accel)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         v = kernels.jerk_envelope(t_node, speed * np.sqrt(np.maximum(b_node, 0.0)), Jt, At)
         return np.where(speed > 0, np.minimum((v / speed) ** 2, b_node), b_node)
 

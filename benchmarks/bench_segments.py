@@ -1,0 +1,94 @@
+"""Where a program's planning time goes, segment by segment (run by hand).
+
+    python3 benchmarks/bench_segments.py PROGRAM [--jerk 5e4 --acceleration 3000 --velocity 200]
+                                         [--machine PROFILE] [--top 10]
+
+Reads PROGRAM, fits and plans it once (``retime(jobs=1)``, which also loads the compiled
+kernels), then plans each of its curved segments again in this process, timed, and prints
+the totals (segments, wall time, Newton steps, grid intervals, the solver's work as
+unknowns x Newton steps, the sum of the planned times) and the ``--top`` slowest segments
+with their engine notes.  The default limits are ``bench_rasters.py``'s for
+blur_torus.ngc (the same on every axis); ``--machine`` takes a profile instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+from pathlib import Path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("program")
+    ap.add_argument("--jerk", type=float, default=5e4)
+    ap.add_argument("--acceleration", type=float, default=3000.0)
+    ap.add_argument("--velocity", type=float, default=200.0)
+    ap.add_argument("--machine", help="a machine profile (overrides the three limits)")
+    ap.add_argument("--top", type=int, default=10)
+    a = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    import jerkpost.postproc.api as api
+    from jerkpost.planner import AxisLimits
+    from jerkpost.planner.engines import plan_segment
+    from jerkpost.planner.robust import interior_point
+    from jerkpost.planner.robust.engine import affine_direction
+    from jerkpost.postproc.gcode import reader
+
+    if a.machine:
+        from jerkpost.postproc.machine_profile import load_profile, merge_limits, resolve_profile_path
+
+        limits = merge_limits(load_profile(resolve_profile_path(a.machine)))
+    else:
+        limits = AxisLimits(jerk=a.jerk, acceleration=a.acceleration, velocity=a.velocity)
+    program = reader.read_file(Path(a.program))
+    tasks = []
+    plan_one = api._plan_one
+
+    def keep(task):
+        tasks.append(task)
+        return plan_one(task)
+
+    api._plan_one = keep
+    try:
+        api.retime(program, limits, jobs=1)
+    finally:
+        api._plan_one = plan_one
+    curved = [t for t in tasks if affine_direction(t.path) is None]
+
+    work = [0]
+    solve = interior_point.solve
+
+    def counted(rows, x0, **kw):
+        res = solve(rows, x0, **kw)
+        work[0] += x0.size * res.steps
+        return res
+
+    interior_point.solve = counted
+    rows = []
+    try:
+        for i, task in enumerate(curved):
+            t0 = time.perf_counter()
+            plan = plan_segment(task.path, task.limits, task.constraints, engine=task.planner)
+            rows.append((time.perf_counter() - t0, i, plan.duration, plan.notes[0]))
+    finally:
+        interior_point.solve = solve
+    steps = intervals = 0
+    for _, _, _, note in rows:
+        words = note.replace(",", "").split()
+        if "Newton" in words:
+            steps += int(words[words.index("Newton") - 1])
+            intervals += int(words[words.index("intervals") - 1])
+    print(f"{a.program}: {len(tasks)} segments, {len(curved)} curved")
+    print(f"curved segments planned in {sum(r[0] for r in rows):.2f} s: {steps} Newton steps, "
+          f"{intervals} intervals, work {work[0] / 1e6:.2f}M unknown-steps, planned T {sum(r[2] for r in rows):.5f} s")
+    print("| wall s | segment | T s | notes |")
+    print("|---|---|---|---|")
+    for wall, i, T, note in sorted(rows, reverse=True)[: a.top]:
+        print(f"| {wall:.3f} | {i} | {T:.6g} | {note} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
