@@ -82,6 +82,15 @@ RESTART_MU_RANGE = (1e-3, 1e-1)
 #: plan only has to tell where to refine), the last one is carried on to the
 #: solver's GAP (:func:`_finished`)
 ROUND_GAP = 1e-2
+#: a refinement round (not the first solve) stops after this many Newton steps even
+#: short of ROUND_GAP: its plan only places the next round's intervals.  Measured
+#: (2026-12-21, `benchmarks/bench_segments.py`): blur_torus's 97 curved segments 8,967
+#: -> 7,422 Newton steps, the solver's work (unknowns x steps) 20.02M -> 18.37M, T
+#: 115.18502 -> 115.18269 s; Pasta's 70 curved segments T -6.5e-5, scorpion's -1.6e-5,
+#: flowsnake, the reference rows, the 100,000-block program and bench_robust's
+#: 12,000-span case unchanged (their rounds end sooner); 5 steps: T +4e-5 on blur_torus;
+#: 15: 7,780 steps, T 115.18199 s
+ROUND_STEPS = 10
 
 
 @dataclass(frozen=True)
@@ -221,26 +230,30 @@ class _Solved:
         return self.res.mu * max(interior_point.n_rows(self.rows), 1) / self.res.T_proxy
 
 
-def _solve(path, limits, constraints, grid, factor, previous=None, change=0.0, gap=None) -> _Solved:
-    """One interior-point solve on ``grid`` to ``gap`` (default the solver's); from
-    ``previous`` (a PhaseTiming) when given, whose T is expected to change by the
-    relative amount ``change``."""
+def _solve(path, limits, constraints, grid, factor, previous=None, change=0.0, gap=None,
+           max_steps=None) -> _Solved:
+    """One interior-point solve on ``grid`` to ``gap`` (default the solver's), in at most
+    ``max_steps`` Newton steps (default the solver's); from ``previous`` (a
+    PhaseTiming) when given, whose T is expected to change by the relative amount
+    ``change``."""
     _, interior_point, rows_mod, warm_start = _core()
     gap = interior_point.GAP if gap is None else gap
+    max_steps = interior_point.MAX_STEPS if max_steps is None else max_steps
     rows = rows_mod.build_rows(path, limits, constraints, grid, factor, PLAN_MARGIN)
     if previous is None:
         x0 = warm_start.start_point(path, limits, constraints, grid, factor, rows)
-        res = interior_point.solve(rows, x0, gap=gap)
+        res = interior_point.solve(rows, x0, gap=gap, max_steps=max_steps)
     else:
         mu = float(np.clip(change, *RESTART_MU_RANGE))
-        res = interior_point.solve(rows, warm_start.from_timing(rows, previous), gap=gap, mu_start=mu)
+        res = interior_point.solve(rows, warm_start.from_timing(rows, previous), gap=gap, mu_start=mu,
+                                   max_steps=max_steps)
     b, d = rows.profile.nodes(res.x)
     return _Solved(PhaseTiming(grid, b, d), res, rows, gap)
 
 
 def _finished(solved: _Solved, progress) -> PhaseTiming:
-    """``solved`` carried on to the solver's gap (it is centred at its last barrier
-    weight, so the path following goes on from there)."""
+    """``solved`` carried on to the solver's gap (the path following goes on from its
+    last barrier weight; a round stopped at ROUND_STEPS re-centres there first)."""
     _, interior_point, _, _ = _core()
     if solved.gap <= interior_point.GAP:
         return solved.timing
@@ -258,15 +271,18 @@ class _Progress:
     solves: int = 0
     converged: bool = True
 
-    def add(self, res, solve=True):
+    def add(self, res, solve=True, final=True):
+        """``final``: a solve whose plan is kept as it is (a refinement round stops
+        at ROUND_STEPS by design and is carried on)."""
         self.steps += res.steps
         self.solves += int(solve)
-        self.converged = self.converged and res.converged
+        self.converged = self.converged and (res.converged or not final)
 
 
 def _refined(path, limits, constraints, solved: _Solved, progress) -> _Solved:
     """Refinement rounds (:mod:`.refinement`) from ``solved``, each solved to
-    ROUND_GAP; a round whose solve fails keeps the plan before it."""
+    ROUND_GAP or for ROUND_STEPS Newton steps; a round whose solve fails keeps the plan
+    before it."""
     from . import refinement
 
     grid = solved.timing.u
@@ -279,13 +295,13 @@ def _refined(path, limits, constraints, solved: _Solved, progress) -> _Solved:
             break
         try:
             new = _solve(path, limits, constraints, step.grid, np.ones(step.grid.size - 1), timing,
-                         max(step.predicted, solved.ended_at), ROUND_GAP)
+                         max(step.predicted, solved.ended_at), ROUND_GAP, ROUND_STEPS)
         except ValueError:
             break
         if not np.isfinite(new.timing.duration):
             break
         solved = new
-        progress.add(new.res)
+        progress.add(new.res, final=False)
     return solved
 
 

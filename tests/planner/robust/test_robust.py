@@ -422,3 +422,18 @@ def test_compiled_boxes_are_the_numpy_formula_bit_for_bit(chord):
                           _numpy_box(lim, pc, *nxt, feed))
     np.testing.assert_array_equal(at, _numpy_box(lim, pc, r1, r2, feed))
     np.testing.assert_array_equal(ahead, expected)
+
+
+def test_refinement_rounds_cut_short_still_give_a_converged_verified_plan(monkeypatch):
+    """A refinement round stops after ROUND_STEPS Newton steps by design; the plan is
+    carried on to the solver's gap, holds every limit, and its note does not report a
+    step limit (here every round is cut after one step)."""
+    from jerkpost.planner.robust import engine
+
+    path, lim, pc = random_case(7)
+    full = plan_robust(path, lim, pc)
+    monkeypatch.setattr(engine, "ROUND_STEPS", 1)
+    cut = plan_robust(path, lim, pc)
+    assert "solves" in cut.notes[0] and "step limit" not in cut.notes[0]
+    assert_holds(cut, lim, pc)
+    assert cut.duration == pytest.approx(full.duration, rel=2e-3)
