@@ -117,22 +117,27 @@ class Curve:
     """A clamped cubic B-spline (t, c) evaluated by the compiled loops: ``curve(u, nu)``
     is its nu-th derivative (nu <= 2) at the points u, shape (len(u), 3), like
     ``scipy.interpolate.BSpline(t, c, 3)(u, nu)`` on [0, 1].  The loops evaluate its
-    pieces in ascending powers (:attr:`pieces`)."""
+    pieces in ascending powers (:attr:`pieces`).  ``path``: its
+    ``PiecewisePolyPath.from_bspline(t, c, 3)`` when the caller has it already."""
 
-    __slots__ = ("t", "c", "_pieces")
+    __slots__ = ("t", "c", "_path")
 
-    def __init__(self, t: np.ndarray, c: np.ndarray):
+    def __init__(self, t: np.ndarray, c: np.ndarray, path: PiecewisePolyPath | None = None):
         self.t, self.c = _f64(t), _f64(c)
-        self._pieces = None
+        self._path = path
+
+    @property
+    def path(self) -> PiecewisePolyPath:
+        """``PiecewisePolyPath.from_bspline(t, c, 3)``: the path the planner is given
+        from this curve (made once)."""
+        if self._path is None:
+            self._path = PiecewisePolyPath.from_bspline(self.t, self.c, K)
+        return self._path
 
     @property
     def pieces(self) -> tuple[np.ndarray, np.ndarray]:
-        """(breaks, coefficients) of ``PiecewisePolyPath.from_bspline(t, c, 3)``: the
-        path the planner is given from this curve (computed once)."""
-        if self._pieces is None:
-            path = PiecewisePolyPath.from_bspline(self.t, self.c, K)
-            self._pieces = (path.breaks, path.coeffs)
-        return self._pieces
+        """(breaks, coefficients) of :attr:`path`."""
+        return self.path.breaks, self.path.coeffs
 
     def __call__(self, u, nu: int = 0) -> np.ndarray:
         return _kernels().evaluate(*self.pieces, _f64(np.atleast_1d(u)), nu)
@@ -146,7 +151,8 @@ class FitResult:
     to_program / from_program : largest distance measured curve -> program and
     program -> curve (mm); rounds : fit rounds run; converged : both within bound
     (and the speed within its band, if one was asked for); data_u : the data points'
-    parameters; bad_u : where the last fit missed (empty when converged).
+    parameters; bad_u : where the last fit missed (empty when converged); path : the
+    curve as the planner's path (``Curve.path``, made while checking it).
     """
 
     t: np.ndarray
@@ -157,6 +163,7 @@ class FitResult:
     converged: bool
     data_u: np.ndarray | None = None
     bad_u: np.ndarray | None = None
+    path: PiecewisePolyPath | None = None
 
     @property
     def spline(self) -> BSpline:
@@ -474,7 +481,7 @@ def fit_curve(
                 bad_u = _uneven(spl, t, length, speed_band)
                 speed_rounds += int(bad_u.size > 0)
             if bad_u.size == 0:
-                return FitResult(t, c, dev.to_program, dev.from_program, rounds, True, data_u)
+                return FitResult(t, c, dev.to_program, dev.from_program, rounds, True, data_u, path=spl.path)
             ratio = np.full(bad_u.size, 2.0)
         more = rounds < MAX_ROUNDS and speed_rounds < MAX_SPEED_ROUNDS
         new = _refine(t, bad_u, ratio, min_gap, fine) if more else None
@@ -485,5 +492,5 @@ def fit_curve(
         if new is None:
             if dev is None:
                 dev = deviation(spl, ref, ref_u, length, dense, bound)
-            return FitResult(t, c, dev.to_program, dev.from_program, rounds, False, data_u, bad_u)
+            return FitResult(t, c, dev.to_program, dev.from_program, rounds, False, data_u, bad_u, spl.path)
         interior = new

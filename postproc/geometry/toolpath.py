@@ -364,7 +364,7 @@ def _speed_range(path, spline) -> tuple[float, float]:
     if path.n_pieces < EVEN_SPANS:
         lo, hi = path.speed_range()
         return lo / length, hi / length
-    speed = np.linalg.norm(Curve(*spline)(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
+    speed = np.linalg.norm(Curve(*spline, path=path)(np.linspace(0.0, 1.0, EVEN_SAMPLES), 1), axis=1)
     return float(speed.min() / length), float(speed.max() / length)
 
 
@@ -473,7 +473,7 @@ def _refit_even(run: _Run, data: _Data, lay: Layout, seg: Segment, fit) -> Segme
                     fine=np.array([[0.0, 1.0, FINE_SPAN["curved"]]]), speed_band=FIT_SPEED_BAND)
     if not new.converged:
         return None
-    path = PiecewisePolyPath.from_bspline(new.t, new.c, 3)
+    path = new.path
     old_rng, new_rng = _speed_range(seg.path, seg.spline), _speed_range(path, (new.t, new.c))
     if max(new_rng[1], 1 / new_rng[0]) >= max(old_rng[1], 1 / old_rng[0]):
         return None
@@ -577,7 +577,7 @@ def _fit_layout(run: _Run, data: _Data, lay: Layout):
     fit = fit_curve(data.points, data_u, targets, data.ref, ref_u, bound=bound, dense=DENSE_STEP * tol,
                     length=length, knots=knots, uniform=False, exact=list(lay.pieces), joined=list(lay.joined),
                     fine=_fine(data, data_u), speed_band=FIT_SPEED_BAND)
-    path = PiecewisePolyPath.from_bspline(fit.t, fit.c, 3)
+    path = fit.path
     bu = np.interp(s_raw[smp.block_start], data.s, fit.data_u)
     bu = np.maximum.accumulate(np.clip(bu, 0.0, 1.0))
     bu[0], bu[-1] = 0.0, 1.0

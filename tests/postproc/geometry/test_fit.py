@@ -178,6 +178,33 @@ def test_micro_segments_become_a_smooth_curve_with_far_fewer_knots():
     assert max(d_out, d_in) <= 0.01 + 0.00025
 
 
+def test_a_segments_path_is_its_fitted_spline_as_the_fit_checked_it():
+    """The planner's path is the spline's piecewise form, bit for bit, and the very
+    object the fit measured its deviation on (made once)."""
+    from jerkpost.planner.path import PiecewisePolyPath
+
+    seg = build_segments(program(polyline(sine_polyline())))[0]
+    again = PiecewisePolyPath.from_bspline(*seg.spline, 3)
+    np.testing.assert_array_equal(seg.path.breaks, again.breaks)
+    np.testing.assert_array_equal(seg.path.coeffs, again.coeffs)
+    made = []
+    real = PiecewisePolyPath.from_bspline.__func__
+
+    def counting(cls, *a, **k):
+        made.append(1)
+        return real(cls, *a, **k)
+
+    pts = sine_polyline()
+    u, length = chord_parameters(pts)
+    try:
+        PiecewisePolyPath.from_bspline = classmethod(counting)
+        res = fit_curve(pts, u, np.full(len(pts), 0.01), pts, u, bound=0.01, dense=0.001, length=length)
+        assert len(made) == res.rounds  # one conversion per round, none after
+    finally:
+        PiecewisePolyPath.from_bspline = classmethod(real)
+    assert res.path.n_pieces == np.unique(res.t).size - 1
+
+
 def test_micro_segments_fit_has_the_curvature_of_the_sampled_curve_and_no_wiggles():
     pts = sine_polyline()
     seg = build_segments(program(polyline(pts)))[0]
