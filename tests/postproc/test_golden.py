@@ -83,8 +83,19 @@ def _compare_numbers_in_lines(got: str, want: str, rtol=1e-5, atol=1e-6):
         np.testing.assert_allclose(na, nb, rtol=rtol, atol=atol, err_msg=f"line {i}: {a!r} vs {b!r}")
 
 
+#: the instant of a peak ("*_at_s" in a report's axes) is compared to this many
+#: seconds: where the peak is a plateau (a jerk-bound arc: the samples of Y's jerk in
+#: the inch case are within 2e-7 of each other over several milliseconds) the largest
+#: sample moves by one sample with the last bit of the arithmetic: measured 4.811,
+#: 4.812 and 4.813 s on one machine with numpy's AVX-512 loops off and on and on
+#: another.  The peak's value, its ratio and its line are compared as every number
+PEAK_INSTANT_ABS = 2e-3
+
+
 def _compare_json(a, b, path="report"):
-    if isinstance(b, dict):
+    if isinstance(b, float) and path.endswith("_at_s"):
+        assert isinstance(a, (int, float)) and abs(a - b) <= PEAK_INSTANT_ABS, f"{path}: {a} != {b}"
+    elif isinstance(b, dict):
         assert isinstance(a, dict) and list(a) == list(b), f"{path}: keys {list(a)} != {list(b)}"
         for k in b:
             _compare_json(a[k], b[k], f"{path}.{k}")

@@ -1,5 +1,7 @@
 """The robust engine against known answers and on dense samples of its own plans."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -379,6 +381,15 @@ def test_compiled_derivatives_are_the_paths_own_bit_for_bit(deg):
         np.testing.assert_array_equal(got, path(u, nu, piece=piece))
 
 
+def _libm_pow(x, y):
+    """x ** y element by element with the C library's pow, as the compiled kernels
+    call it.  numpy's own power is not the same function on every machine: with its
+    AVX-512 loops (numpy 2.4 on an AMD EPYC, 2026-12-22) it differed from pow in the
+    last bit for 210 of 4,000 arguments of x ** 1.5; with them switched off
+    (NPY_DISABLE_CPU_FEATURES) it agreed everywhere."""
+    return np.frompyfunc(math.pow, 2, 1)(x, y).astype(float)
+
+
 def _numpy_box(limits, constraints, r1, r2, feed):
     """The boxes on b of rows.box_b written with numpy (the formula of its docstring)."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -386,7 +397,7 @@ def _numpy_box(limits, constraints, r1, r2, feed):
         speed2 = np.sum(r1**2, axis=1)
         out = np.minimum(vel, np.where(speed2 > 0, feed**2 / speed2, np.inf))
         if constraints.chord_error is not None:
-            kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / speed2**1.5
+            kappa = np.linalg.norm(np.cross(r1, r2), axis=1) / _libm_pow(speed2, 1.5)
             ch = np.where(kappa > 0, 8 * constraints.chord_error / (constraints.period**2 * kappa * speed2),
                           np.inf)
             out = np.minimum(out, ch)
