@@ -62,8 +62,17 @@ RESOLVE_COST = 3e-4
 #: refinement rounds at most (:mod:`.refinement`), each solved again from the last
 REFINE_ROUNDS = 4
 #: the refined grid holds at most max(BUDGET_FLOOR, BUDGET_GROWTH x the first
-#: grid's) intervals (the reference rows need up to 3,200 for EPS: refinement.py)
-BUDGET_FLOOR = 3000
+#: grid's) intervals.  The small segments of dense programs reach the floor (all 95
+#: of blur_torus's segments of 17-100 knot spans do); with the parts placed where
+#: they gain most (refinement.BUDGET_MAX_PARTS) 2,000 give them the T that 3,000
+#: gave before for a third less work (measured there); 1,500: T +8e-4.  It is a
+#: trade where the parts were already well placed: the golden micro fixture's 400
+#: chords (one segment at the floor) T +2.5e-4 (0.890525 -> 0.890749 s; 2,500:
+#: +1.2e-4) for 45 Newton steps on 2,000 intervals instead of 46 on 3,000.  The
+#: reference rows end at 400-2,000 intervals; the two wave rows reach the floor
+#: (T / T_ref 1.00088 and 1.00068 at 2,684 and 3,000 intervals before, 1.00107 and
+#: 1.00093 now; the worst row is the 270 degree arc's 1.00166, as before)
+BUDGET_FLOOR = 2000
 BUDGET_GROWTH = 2
 #: a re-solve starts at a barrier weight mu m = (the expected relative change of T)
 #: x T, within these bounds (times T / m: the barrier's bound on the distance to the

@@ -48,6 +48,18 @@ EPS = 1e-3
 UTIL_POINTS = 5
 #: an interval is split into at most this many parts per round
 MAX_PARTS = 8
+#: ... and into at most this many where the budget binds (:func:`_within_budget`:
+#: the parts go where each gains most, and a lossy interval can take more than
+#: MAX_PARTS of them).  Measured (2026-12-22, with the engine's BUDGET_FLOOR 2000,
+#: against 8 and a floor of 3000 before): blur_torus's 95 small curved segments,
+#: every one at the budget, the solver's work (unknowns x Newton steps) 19.02M ->
+#: 12.57M, the sum of their T 49.95810 -> 49.94856 s (8 at 2000: 49.99352 s; 16:
+#: 49.96283 s; 64: 49.94531 s); scorpion's segments work -7.6 %, T +4.5e-5; Pasta's
+#: work -3.4 %, T +1e-6; the reference rows as before (worst 1.00166); the
+#: 100,000-block program, flowsnake and bench_robust's cases (their budget,
+#: BUDGET_GROWTH x the first grid, is not reached) unchanged.  MAX_PARTS 16 in every
+#: round instead: the 100,000-block program's work +22 %
+BUDGET_MAX_PARTS = 32
 #: a round expected to gain less than this share of T is not done (a round near the
 #: budget can add a few dozen intervals: on blur_torus's segments 2,972 -> 3,000
 #: intervals, predicted 9e-5, gained 3e-5 of T for 18 Newton steps)
@@ -109,9 +121,10 @@ def _within_budget(losses: np.ndarray, room: int) -> np.ndarray:
     estimated gain: the k-th part of interval i gains about e_i / (k (k - 1))
     (e_i / k against e_i / (k - 1)), so every interval gets the parts whose gain is
     above one threshold lam, k_i = floor((1 + sqrt(1 + 4 e_i / lam)) / 2), with lam
-    the least for which they fit (bisection on log lam)."""
+    the least for which they fit (bisection on log lam); at most BUDGET_MAX_PARTS each."""
     def parts_at(lam):
-        return np.clip(np.floor(0.5 * (1.0 + np.sqrt(1.0 + 4.0 * losses / lam))), 1, MAX_PARTS).astype(np.int64)
+        k = np.floor(0.5 * (1.0 + np.sqrt(1.0 + 4.0 * losses / lam)))
+        return np.clip(k, 1, BUDGET_MAX_PARTS).astype(np.int64)
 
     top = float(np.max(losses))
     lo, hi = top * 1e-12, top  # at hi nothing is split beyond 1 part
