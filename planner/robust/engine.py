@@ -85,7 +85,13 @@ BUDGET_GROWTH = 2
 #: segment, step lengths 1e-3 to 3e-2).  Measured against the expected change alone:
 #: ten of blur_torus's small segments 1,302 -> 1,219 Newton steps, the 100,000-block
 #: program 432 -> 423, scorpion 2,235 -> 2,206, blur_torus 9,530 -> 9,325, the reference
-#: rows 581 -> 585 (T equal or lower there to 1e-5, within 1.5e-6 elsewhere)
+#: rows 581 -> 585 (T equal or lower there to 1e-5, within 1.5e-6 elsewhere).  A
+#: re-solve after a dense check expects the change the uniform scaling would cost
+#: (:func:`scaling_cost`; it was 0, so 1e-3): blur_torus's two rasters (costs 1.2e-4
+#: to 1.6e-2) 686 -> 609 Newton steps, the solver's work -11 %, T equal to 1e-7; the
+#: 100,000-block program 438 -> 437 steps (T +3e-7); its small segments, scorpion and
+#: Pasta (measured 2026-12-22) unchanged.  Restarting there at the weight the finished
+#: solve ended at instead: 686 -> 1,141 steps (a third of it: 1,730)
 RESTART_MU_RANGE = (1e-3, 1e-1)
 #: the first solve and the refinement rounds stop at this gap (relative to T: the
 #: plan only has to tell where to refine), the last one is carried on to the
@@ -334,7 +340,8 @@ def _plan_curve(path, limits, constraints):
             raise PlanningError("robust planner: the timing law is not finite")
         kinds = dense_check.measure_kinds(path, timing, limits, constraints, checked)
         checked = (timing, kinds)
-        if k == MAX_TIGHTEN or scaling_cost(kinds) <= RESOLVE_COST:
+        cost = scaling_cost(kinds)
+        if k == MAX_TIGHTEN or cost <= RESOLVE_COST:
             break
         # an offending interval's neighbours are tightened with it (they crossed next:
         # the 100,000-block program's second rounds tightened 51-60 intervals next to
@@ -344,7 +351,7 @@ def _plan_curve(path, limits, constraints):
         bad = ratio > 1.0
         spread = np.maximum(ratio, np.maximum(np.r_[ratio[1:], 0.0], np.r_[0.0, ratio[:-1]]))
         grid, factor = _split(grid, dense_check.tightened(factor, spread, PLAN_MARGIN), spread > 1.0)
-        again = _solve(path, limits, constraints, grid, factor, previous=timing)
+        again = _solve(path, limits, constraints, grid, factor, previous=timing, change=cost)
         timing = again.timing
         progress.add(again.res)
         rounds.append(int(bad.sum()))
