@@ -208,6 +208,8 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
     if in_path == "-":
         program, name = sys.stdin.read(), "<stdin>"
     else:
+        if os.path.isdir(in_path):
+            raise InputError(in_path, None, "is a directory, not a G-code program")
         if not os.path.isfile(in_path):
             raise InputError(in_path, None, "no such file")
         program, name = Path(in_path), None

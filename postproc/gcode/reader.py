@@ -610,7 +610,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         elif self.feed_mode != "per_minute":
             raise _Fail("F word missing with inverse time (G93) G1 move")
         elif self.feed <= 0.0:
-            raise _Fail("cannot do G1 with zero feed rate (no F given)")
+            raise _Fail("cannot do G1 with zero feed rate (F0, or no F given)")
         else:
             feed = self.feed / 60.0
         self.pos = end
@@ -1021,7 +1021,7 @@ class _Reader(SplineBlocks, ArcBlocks):
     # -------------------------------------------------------------- canned cycles
     def _cycle(self, src, code, params, scale):
         if self.feed <= 0.0:
-            raise _Fail(f"{_gname(code)}: cannot feed with zero feed rate (no F given)")
+            raise _Fail(f"{_gname(code)}: cannot feed with zero feed rate (F0, or no F given)")
         if self.feed_mode == "inverse_time":
             raise _Fail(f"{_gname(code)}: canned cycles cannot run under inverse time (G93)")
         if code in (860, 870, 880) and self.spindle is None:
@@ -1083,7 +1083,7 @@ class _Reader(SplineBlocks, ArcBlocks):
                 raise _Fail("F must be positive under inverse time (G93)")
             return None, f_inverse
         if self.feed <= 0.0:
-            raise _Fail(f"cannot do {what} with zero feed rate (no F given)")
+            raise _Fail(f"cannot do {what} with zero feed rate (F0, or no F given)")
         return self.feed / 60.0, None
 
     def _duration(self, f_inverse, length_mm):  # noqa: D401

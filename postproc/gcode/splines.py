@@ -67,7 +67,7 @@ class SplineBlocks:
         if self.feed_mode != "per_minute":
             raise _Fail("G5.2: NURBS under inverse time (G93) are not supported")
         if self.feed <= 0.0:
-            raise _Fail("G5.2: cannot make a NURBS with zero feed rate (no F given)")
+            raise _Fail("G5.2: cannot make a NURBS with zero feed rate (F0, or no F given)")
         if self._unknown_str().replace("Z", ""):
             raise _Fail("G5.2: NURBS from an unknown position (give X and Y absolutely first)")
         for letter in "IJKRQZ":
@@ -157,7 +157,7 @@ class SplineBlocks:
         if self.distance != "absolute":
             raise _Fail("G6.2: NURBS under incremental distance (G91) are not supported")
         if self.feed <= 0.0:
-            raise _Fail("G6.2: cannot make a NURBS with zero feed rate (no F given)")
+            raise _Fail("G6.2: cannot make a NURBS with zero feed rate (F0, or no F given)")
         if "P" not in params or params["P"] != int(params["P"]) or params["P"] < 2:
             raise _Fail("G6.2: P (order) must be an integer >= 2")
         if "X" not in params or "Y" not in params or "K" not in params:

@@ -164,6 +164,10 @@ def test_usage_errors_are_exit_2(prog, tmp_path):
     assert _run(["--no-such-option"]).exit_code == 2
     r = _run([tmp_path / "missing.ngc", "-o", tmp_path / "x.ngc", *LIMITS])
     assert r.exit_code == 2 and "missing.ngc: no such file" in r.stderr
+    # a directory exists: it is named as what it is, not as missing
+    r = _run([tmp_path, "-o", tmp_path / "x.ngc", *LIMITS])
+    assert r.exit_code == 2 and f"{tmp_path}: is a directory, not a G-code program" in r.stderr
+    assert not (tmp_path / "x.ngc").exists()
 
 
 def test_batch_with_one_bad_file(tmp_path):

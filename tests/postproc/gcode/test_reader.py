@@ -475,6 +475,7 @@ REFUSALS = [
     ("G1 N5 X1 F10", "N word"),
     ("M3 M7 M48 M61 M0", "more than four M"),
     ("G1 X1", "zero feed"),
+    ("G1 X1 F0", "zero feed rate (F0, or no F given)"),
     ("G2 X1 Y1 F10", "R, I, J, K words all missing"),
     ("G2 X1 I1 R1 F10", "mixed radius"),
     ("G2 X1 I0.5 K1 F10", "K word given"),
