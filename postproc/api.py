@@ -193,6 +193,24 @@ class PlanOutcome:
     trace: str | None = None
 
 
+def _tolerance_misses(segments, plans) -> tuple[str, ...]:
+    """A warning for every planned segment whose fit ended with its measured deviation
+    above its tolerance (the fit stops refining when no span can be split).  The
+    measure is an upper bound (:func:`jerkpost.postproc.geometry.fit.deviation`), so the
+    path may well be closer: ``jerkpost verify --program`` measures the stream itself."""
+    out = []
+    for seg, plan in zip(segments, plans):
+        tol = getattr(seg, "tolerance", None)
+        dev = float(getattr(seg, "deviation", 0.0) or 0.0)
+        if plan is None or tol is None or not dev > tol:
+            continue
+        first, last = seg.blocks[0].source, seg.blocks[-1].source
+        out.append(f"{first.file}:{first.line}-{last.line}: the fitted path's deviation bound {dev:.3g} mm is above "
+                   f"the tolerance {tol:.3g} mm (the fit could not show it within; `jerkpost verify --program` "
+                   "measures the stream)")
+    return tuple(out)
+
+
 def _plan_one(task: PlanTask) -> PlanOutcome:
     """Plan one segment; never raises (a worker process reports failures as data)."""
     from jerkpost.planner.engines import ExactEngineError, plan_segment
@@ -734,6 +752,6 @@ def retime(
     warnings = tuple(prog.warnings) + tuple(
         f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
         "its motion cannot be known from the program (G-code output only, no stream)"
-        for b in prog.opaque)
+        for b in prog.opaque) + _tolerance_misses(segments, plans)
     return JobResult(program=prog, segments=segments, plans=tuple(plans), timeline=clock.timeline(), limits=limits,
                      options=options, warnings=warnings, block_index=clock.block_index, starts=tuple(clock.starts))

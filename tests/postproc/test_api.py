@@ -287,3 +287,30 @@ def _shared_value():
     from jerkpost.postproc import workers
 
     return workers.shared().value + 1
+
+
+def _semicircle_wave(radius: float, n: int = 100) -> str:
+    """n semicircles of ``radius`` in X, alternately above and below: a wave whose
+    amplitude is the default tolerance (0.01 mm) for radius 0.01."""
+    lines = ["G21 G90 G17", "G0 X0 Y0", "G1 F2000"]
+    lines += [f"G{2 + i % 2} X{2 * radius * (i + 1):.4f} Y0 R{radius:g}" for i in range(n)]
+    return "\n".join(lines + ["M2"]) + "\n"
+
+
+def test_a_fit_that_ends_above_its_tolerance_is_reported_as_a_warning():
+    """Found by a sweep of generated programs: a wave of 0.01 mm semicircles (its
+    amplitude the tolerance itself) ends with the fit's deviation bound at about 3x the
+    tolerance (the monotone feet of fit.deviation on a curve that crosses the program
+    every 0.02 mm); the summary printed "max deviation 0.0311 mm" beside a tolerance of
+    0.01 mm with no warning.  Every segment above its tolerance is named, with its
+    lines; a program whose fit holds its tolerance has no such warning."""
+    limits = AxisLimits(jerk=[5e4, 5e4, 2e4], acceleration=[3000, 3000, 1500], velocity=[200, 200, 100])
+    job = retime(_semicircle_wave(0.01), limits, name="wave.ngc")
+    over = [(s, s.deviation) for s in job.segments if getattr(s, "deviation", 0.0) > getattr(s, "tolerance", np.inf)]
+    assert over, "the case no longer misses its tolerance: find another"
+    misses = [w for w in job.warnings if "deviation bound" in w]
+    assert len(misses) == len(over)
+    assert misses[0].startswith("wave.ngc:3-103: ") and f"{over[0][1]:.3g} mm is above the tolerance 0.01 mm" in misses[0]
+    held = retime(_semicircle_wave(1.0, 20), limits, name="wide.ngc")
+    assert all(s.deviation <= s.tolerance for s in held.segments if hasattr(s, "deviation"))
+    assert not [w for w in held.warnings if "deviation bound" in w]
