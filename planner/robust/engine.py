@@ -68,7 +68,10 @@ REFINE_ROUNDS = 4
 #: gave before for a third less work (measured there); 1,500: T +8e-4.  It is a
 #: trade where the parts were already well placed: the golden micro fixture's 400
 #: chords (one segment at the floor) T +2.5e-4 (0.890525 -> 0.890749 s; 2,500:
-#: +1.2e-4) for 45 Newton steps on 2,000 intervals instead of 46 on 3,000.  The
+#: +1.2e-4) for 45 Newton steps on 2,000 intervals instead of 46 on 3,000; under
+#: linuxcnc_scurve test_12mmflat +1.0e-3, scorpion +4.0e-4, wheels +2.6e-4,
+#: buildbotics +1.7e-4 (2,500: +2.4e-4, +2.9e-4, +1e-4, +6e-5; 3,000 with the 32
+#: parts: every one equal or shorter; measured 2026-12-22).  The
 #: reference rows end at 400-2,000 intervals; the two wave rows reach the floor
 #: (T / T_ref 1.00088 and 1.00068 at 2,684 and 3,000 intervals before, 1.00107 and
 #: 1.00093 now; the worst row is the 270 degree arc's 1.00166, as before)

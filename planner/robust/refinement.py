@@ -57,8 +57,10 @@ MAX_PARTS = 8
 #: 49.96283 s; 64: 49.94531 s); scorpion's segments work -7.6 %, T +4.5e-5; Pasta's
 #: work -3.4 %, T +1e-6; the reference rows as before (worst 1.00166); the
 #: 100,000-block program, flowsnake and bench_robust's cases (their budget,
-#: BUDGET_GROWTH x the first grid, is not reached) unchanged.  MAX_PARTS 16 in every
-#: round instead: the 100,000-block program's work +22 %
+#: BUDGET_GROWTH x the first grid, is not reached) unchanged.  With the floor kept at
+#: 3000, 32 parts lengthen no corpus program (six under linuxcnc_scurve: equal or
+#: shorter; the micro fixture +1.3e-6).  MAX_PARTS 16 in every round instead: the
+#: 100,000-block program's work +22 %
 BUDGET_MAX_PARTS = 32
 #: a round expected to gain less than this share of T is not done (a round near the
 #: budget can add a few dozen intervals: on blur_torus's segments 2,972 -> 3,000

@@ -274,3 +274,27 @@ def test_newton_direction_on_a_hessian_singular_in_rounding():
     assert np.isfinite(dec) and dec > 0
     assert np.all(np.isfinite(dx))
     assert float(g @ dx) < 0
+
+
+def test_refinement_at_its_budget_puts_the_parts_where_they_gain_most():
+    """Where the budget binds, the parts go by their estimated gain e_i / (k (k - 1)):
+    an interval that holds most of the loss takes more than an unconstrained round's
+    MAX_PARTS (up to BUDGET_MAX_PARTS), the rest what is left, and the grid keeps the
+    budget, its nodes and its start and end pieces."""
+    from jerkpost.planner.robust import refinement
+
+    grid = np.linspace(0.0, 1.0, 101)
+    losses = np.full(100, 1e-6)
+    losses[60:80] = 1e-4  # twenty lossy intervals: more parts than the budget holds
+    losses[40] = 1e-2  # and one that loses most of the time
+    losses[0] = losses[-1] = 0.0
+    assert np.sum(np.clip(np.ceil(losses / (refinement.EPS / 100)), 1, refinement.MAX_PARTS)) > 160
+    step = refinement.refined_grid(grid, losses, 1.0, budget=160)
+    assert step is not None
+    n = step.grid.size - 1
+    assert 100 < n <= 160
+    assert np.all(np.isin(grid, step.grid))
+    inside = np.sum((step.grid > grid[40]) & (step.grid < grid[41]))
+    assert refinement.MAX_PARTS < inside + 1 <= refinement.BUDGET_MAX_PARTS
+    # the start and end pieces are never split
+    assert step.grid[1] == grid[1] and step.grid[-2] == grid[-2]
