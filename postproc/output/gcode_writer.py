@@ -125,10 +125,18 @@ def _units_scale(block) -> float:
 def planned_feed(block, timing: dict) -> float | None:
     """The F a feed move gets (in the program's units per minute, or 1/min under G93):
     its programmed length L over the time dt the plan spends on it, F = 60 L / dt
-    (G93: F = 60 / dt).  ``timing`` is the job's id(block) -> (start, end) of the plan
-    (``JobResult.block_index``).  None for a rapid, a move without a planned time or
-    without length.  L is :func:`jerkpost.postproc.geometry.sampling.block_length`,
-    the lengths the fit works from."""
+    (G93: F = 60 / dt), and never above the block's own programmed F.  ``timing`` is
+    the job's id(block) -> (start, end) of the plan (``JobResult.block_index``).  None
+    for a rapid, a move without a planned time or without length.  L is
+    :func:`jerkpost.postproc.geometry.sampling.block_length`, the lengths the fit works
+    from.
+
+    The cap: the plan's path speed holds the programmed feed along the fitted curve,
+    which is shorter than the blocks where it rounds their corners, so L / dt can be
+    above it (by up to 1 % at the default 0.01 mm tolerance on a raster, 25 % on
+    1 mm square corners with ``--tolerance 1``: found by a sweep of generated
+    programs, 2026-12-22), and a controller running the blocks would then feed faster
+    than the program asks."""
     if block.kind == "rapid":
         return None
     t = timing.get(id(block))
@@ -139,12 +147,15 @@ def planned_feed(block, timing: dict) -> float | None:
         return None
     modal = block.modal
     if modal.feed_mode == "inverse_time":
-        return 60.0 / dt
+        programmed = block.inverse_time
+        return 60.0 / (max(dt, programmed) if programmed else dt)
     g = block.geometry
     length = g.length if g.__class__ is Line else block_length(block)
     if not length > 0:
         return None
-    return length / LENGTH_SCALE[modal.units] / dt * 60.0
+    scale = LENGTH_SCALE[modal.units]
+    feed = length / scale / dt * 60.0
+    return min(feed, block.feed / scale * 60.0) if block.feed else feed
 
 
 def _feed_in(text: str, before: str | None) -> str | None:

@@ -13,7 +13,10 @@ from jerkpost.postproc.output.gcode_writer import find_feed_words, format_coord,
 from tests.helpers.synthetic_job import line_job
 
 PTS = [[0, 0, 0], [10, 0, 0], [10, 5, -1], [4, 5, -1]]
-FEEDS = [20.0, 10.0, 10.0]
+#: programmed feeds (mm/s) above the synthetic plan's speeds (its peak is 15.4 mm/s), as
+#: a real plan's are; SLOW_FEEDS are below them on the last two blocks
+FEEDS = [40.0, 20.0, 20.0]
+SLOW_FEEDS = [20.0, 10.0, 10.0]
 
 
 def _out(job, mode="blocks"):
@@ -99,6 +102,31 @@ class _Cruise:
         return np.asarray(u, dtype=float) * self.duration
 
 
+def test_blocks_mode_never_feeds_faster_than_programmed():
+    """F = L / dt is capped at the block's programmed F: a plan holds the feed along its
+    fitted curve, which is shorter than the blocks where it rounds their corners, so a
+    block's mean speed over its own length can be above it (25 % with ``--tolerance 1``
+    on 1 mm corners, found by a sweep of generated programs).  Here the synthetic plan
+    runs the last two blocks faster than their 10 mm/s: they get F600, and the blocks
+    then take longer than the plan."""
+    job = line_job(["(header comment)", "G21 G90 G17", "G0 X0 Y0 Z0"], PTS, 3.0, SLOW_FEEDS, dwell=0.5)
+    out = _out(job).splitlines()
+    feed, total, capped = None, 0.0, 0
+    for b, line in zip(job.program.blocks, out):
+        w = find_feed_words(line)
+        if w:
+            feed = float(w[-1].group(1))
+        if b in job.program.motions:
+            t0, t1 = job.block_timing(b)
+            mean = b.geometry.length / (t1 - t0) * 60.0
+            assert feed == pytest.approx(min(mean, b.feed * 60.0), rel=1e-5)
+            assert feed <= b.feed * 60.0
+            capped += mean > b.feed * 60.0
+            total += b.geometry.length / feed * 60.0
+    assert capped >= 1
+    assert total > job.plans[0].duration
+
+
 def test_blocks_mode_leaves_blocks_the_plan_did_not_change():
     # every block at its programmed 10 mm/s: the output must be the input, byte for byte
     pts = [[0, 0, 0], [6, 0, 0], [6, 8, 0]]
@@ -112,7 +140,7 @@ def test_blocks_mode_leaves_blocks_the_plan_did_not_change():
 
 
 def test_inch_program_keeps_inches_and_inch_per_minute():
-    job = line_job(["G20 G90"], [[0, 0, 0], [25.4, 0, 0], [25.4, 50.8, 0]], 2.0, [10.0, 10.0], units="inch")
+    job = line_job(["G20 G90"], [[0, 0, 0], [25.4, 0, 0], [25.4, 50.8, 0]], 2.0, [40.0, 40.0], units="inch")
     out = _out(job).splitlines()
     assert out[1].startswith("G1 X1 Y0 Z0 F")
     t0, t1 = job.block_timing(job.program.motions[0])
@@ -120,7 +148,7 @@ def test_inch_program_keeps_inches_and_inch_per_minute():
     inv = _out(job, "inverse-time")
     xs = [float(m) for m in re.findall(r"X(-?[\d.]+)", inv)]
     assert max(xs) == pytest.approx(1.0, abs=1e-7)  # inches, not mm
-    assert "G94 F23.622" in inv  # 10 mm/s in inch/min, restored after the segment
+    assert "G94 F94.4882" in inv  # 40 mm/s in inch/min, restored after the segment
 
 
 def test_inverse_time_moves_add_up_and_lie_on_the_path(job):
@@ -131,7 +159,7 @@ def test_inverse_time_moves_add_up_and_lie_on_the_path(job):
     total = sum(60.0 / float(find_feed_words(ln)[-1].group(1)) for ln in moves)
     assert total == pytest.approx(job.plans[0].duration, rel=1e-5)
     assert lines[i - 1].startswith("(jerkpost: lines 4-6 resampled every 1 ms")
-    assert "G94 F600" in lines
+    assert "G94 F1200" in lines  # the last block's 20 mm/s, restored after the segment
     assert lines[-2:] == ["G4 P0.5", "M2"]
     pos = np.zeros(3)
     pts = []
