@@ -476,6 +476,7 @@ REFUSALS = [
     ("M3 M7 M48 M61 M0", "more than four M"),
     ("G1 X1", "zero feed"),
     ("G1 X1 F0", "zero feed rate (F0, or no F given)"),
+    ("(" + "a" * 251 + ")", "the line is 253 characters long; LinuxCNC reads at most 252"),
     ("G2 X1 Y1 F10", "R, I, J, K words all missing"),
     ("G2 X1 I1 R1 F10", "mixed radius"),
     ("G2 X1 I0.5 K1 F10", "K word given"),
@@ -727,3 +728,9 @@ def test_word_patterns_match_what_the_backtracking_ones_do():
         assert word.findall(s) == gr._WORD_RE.findall(s), s
         matched += a is not None
     assert matched > 4000
+
+
+def test_the_longest_line_linuxcnc_reads_is_read():
+    """252 characters: rs274 reads it (253 is refused, as rs274 refuses it: REFUSALS)."""
+    p = read_program(HEAD + "(" + "a" * 250 + ")\nG1 X1 F100\nM2\n", "long.ngc")
+    assert [m.kind for m in p.motions] == ["rapid", "line"]
