@@ -1,14 +1,19 @@
 """Where a program's planning time goes, segment by segment (run by hand).
 
     python3 benchmarks/bench_segments.py PROGRAM [--jerk 5e4 --acceleration 3000 --velocity 200]
-                                         [--machine PROFILE] [--top 10]
+                                         [--machine PROFILE] [--top 10] [--split 2000]
 
 Reads PROGRAM, fits and plans it once (``retime(jobs=1)``, which also loads the compiled
 kernels), then plans each of its curved segments again in this process, timed, and prints
 the totals (segments, wall time, Newton steps, grid intervals, the solver's work as
 unknowns x Newton steps, the sum of the planned times) and the ``--top`` slowest segments
-with their engine notes.  The default limits are ``bench_rasters.py``'s for
-blur_torus.ngc (the same on every axis); ``--machine`` takes a profile instead.
+with their engine notes; with ``--split N`` the same totals apart for the segments of
+fewer than N knot spans and for the others.  The garbage collector is paused while the
+segments are planned, as the command line pauses it (``collector.paused``; with it
+running, its collections walk the retime's objects: blur_torus's segments took 23.7-24.7 s
+in two trees whose segments take 22.9 and 18.3 s without them).  The default limits
+are ``bench_rasters.py``'s for blur_torus.ngc (the same on every axis); ``--machine``
+takes a profile instead.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("--velocity", type=float, default=200.0)
     ap.add_argument("--machine", help="a machine profile (overrides the three limits)")
     ap.add_argument("--top", type=int, default=10)
+    ap.add_argument("--split", type=int, help="totals apart below and from this many knot spans")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     import jerkpost.postproc.api as api
@@ -34,6 +40,7 @@ def main(argv=None) -> int:
     from jerkpost.planner.engines import plan_segment
     from jerkpost.planner.robust import interior_point
     from jerkpost.planner.robust.engine import affine_direction
+    from jerkpost.postproc import collector
     from jerkpost.postproc.gcode import reader
 
     if a.machine:
@@ -68,24 +75,33 @@ def main(argv=None) -> int:
     interior_point.solve = counted
     rows = []
     try:
-        for i, task in enumerate(curved):
-            t0 = time.perf_counter()
-            plan = plan_segment(task.path, task.limits, task.constraints, engine=task.planner)
-            rows.append((time.perf_counter() - t0, i, plan.duration, plan.notes[0]))
+        with collector.paused():
+            for i, task in enumerate(curved):
+                before = work[0]
+                t0 = time.perf_counter()
+                plan = plan_segment(task.path, task.limits, task.constraints, engine=task.planner)
+                rows.append((time.perf_counter() - t0, i, plan.duration, plan.notes[0], work[0] - before,
+                             task.path.n_pieces))
     finally:
         interior_point.solve = solve
-    steps = intervals = 0
-    for _, _, _, note in rows:
-        words = note.replace(",", "").split()
-        if "Newton" in words:
-            steps += int(words[words.index("Newton") - 1])
-            intervals += int(words[words.index("intervals") - 1])
     print(f"{a.program}: {len(tasks)} segments, {len(curved)} curved")
-    print(f"curved segments planned in {sum(r[0] for r in rows):.2f} s: {steps} Newton steps, "
-          f"{intervals} intervals, work {work[0] / 1e6:.2f}M unknown-steps, planned T {sum(r[2] for r in rows):.5f} s")
+    groups = [("curved segments", rows)]
+    if a.split:
+        groups += [(f"of fewer than {a.split} knot spans", [r for r in rows if r[5] < a.split]),
+                   (f"of {a.split} knot spans or more", [r for r in rows if r[5] >= a.split])]
+    for label, group in groups:
+        steps = intervals = 0
+        for r in group:
+            words = r[3].replace(",", "").split()
+            if "Newton" in words:
+                steps += int(words[words.index("Newton") - 1])
+                intervals += int(words[words.index("intervals") - 1])
+        print(f"{label} ({len(group)}) planned in {sum(r[0] for r in group):.2f} s: {steps} Newton steps, "
+              f"{intervals} intervals, work {sum(r[4] for r in group) / 1e6:.2f}M unknown-steps, "
+              f"planned T {sum(r[2] for r in group):.5f} s")
     print("| wall s | segment | T s | notes |")
     print("|---|---|---|---|")
-    for wall, i, T, note in sorted(rows, reverse=True)[: a.top]:
+    for wall, i, T, note, _, _ in sorted(rows, reverse=True)[: a.top]:
         print(f"| {wall:.3f} | {i} | {T:.6g} | {note} |")
     return 0
 

@@ -91,7 +91,8 @@ BUDGET_GROWTH = 2
 #: rows 581 -> 585 (T equal or lower there to 1e-5, within 1.5e-6 elsewhere).  A
 #: re-solve after a dense check expects the change the uniform scaling would cost
 #: (:func:`scaling_cost`; it was 0, so 1e-3): blur_torus's two rasters (costs 1.2e-4
-#: to 1.6e-2) 686 -> 609 Newton steps, the solver's work -11 %, T equal to 1e-7; the
+#: to 1.6e-2) 686 -> 609 Newton steps, T equal to 1e-7 (`bench_segments.py --split
+#: 2000`, the refinement's budget change already in); the
 #: 100,000-block program 438 -> 437 steps (T +3e-7); its small segments, scorpion and
 #: Pasta (measured 2026-12-22) unchanged.  Restarting there at the weight the finished
 #: solve ended at instead: 686 -> 1,141 steps (a third of it: 1,730)

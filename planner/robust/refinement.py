@@ -50,14 +50,15 @@ UTIL_POINTS = 5
 MAX_PARTS = 8
 #: ... and into at most this many where the budget binds (:func:`_within_budget`:
 #: the parts go where each gains most, and a lossy interval can take more than
-#: MAX_PARTS of them).  Measured (2026-12-22, with the engine's BUDGET_FLOOR 2000,
-#: against 8 and a floor of 3000 before): blur_torus's 95 small curved segments,
-#: every one at the budget, the solver's work (unknowns x Newton steps) 19.02M ->
-#: 12.57M, the sum of their T 49.95810 -> 49.94856 s (8 at 2000: 49.99352 s; 16:
-#: 49.96283 s; 64: 49.94531 s); scorpion's segments work -7.6 %, T +4.5e-5; Pasta's
-#: work -3.4 %, T +1e-6; the reference rows as before (worst 1.00166); the
-#: 100,000-block program, flowsnake and bench_robust's cases (their budget,
-#: BUDGET_GROWTH x the first grid, is not reached) unchanged.  With the floor kept at
+#: MAX_PARTS of them).  Measured (2026-12-22, `benchmarks/bench_segments.py
+#: blur_torus.ngc --split 2000`, with the engine's BUDGET_FLOOR 2000, against 8 and a
+#: floor of 3000 before): its 95 small curved segments, every one at the budget, the
+#: solver's work (unknowns x Newton steps) 10.09M -> 6.91M, the sum of their T
+#: 49.95810 -> 49.94856 s (8 at 2000: 49.99352 s; 16: 49.96283 s; 64: 49.94531 s); its
+#: two rasters, at their budget of 2x the first grid, T 65.22459 -> 64.76353 s;
+#: scorpion's segments T +4.5e-5 at J 5e4, A 3000, V 200; Pasta's T +1e-6; the
+#: reference rows as before (worst 1.00166); the 100,000-block program, flowsnake and
+#: bench_robust's cases (their budget is not reached) unchanged.  With the floor kept at
 #: 3000, 32 parts lengthen no corpus program (six under linuxcnc_scurve: equal or
 #: shorter; the micro fixture +1.3e-6).  MAX_PARTS 16 in every round instead: the
 #: 100,000-block program's work +22 %
