@@ -61,20 +61,9 @@ class CodeFile:
 _OPENERS = ("sub", "if", "while", "do", "repeat")
 
 
-#: the longest line LinuxCNC 2.9's interpreter reads (characters, without the line
-#: end): rs274 accepts a comment line of 252 characters and refuses one of 253 with
-#: "Command too long" (measured 2026-12-22)
-MAX_LINE_CHARS = 252
-
-
 def index_file(name: str, lines: list) -> CodeFile:
-    """Scan ``lines`` for O-words and match them (see the module docstring); a line
-    longer than MAX_LINE_CHARS is refused, as LinuxCNC refuses it."""
+    """Scan ``lines`` for O-words and match them (see the module docstring)."""
     cf = CodeFile(name, lines)
-    if lines and max(map(len, lines)) > MAX_LINE_CHARS:
-        k = next(i for i, ln in enumerate(lines) if len(ln) > MAX_LINE_CHARS)
-        cf.fail(k, f"the line is {len(lines[k])} characters long; LinuxCNC reads at most {MAX_LINE_CHARS} "
-                   "(rs274: 'Command too long')")
     stack: list = []  # (keyword, label, index, [branch indices])
     for k, raw in enumerate(lines):
         if "o" not in raw and "O" not in raw:

@@ -185,6 +185,13 @@ def _num_text(v: float) -> str:
     return "0" if t in ("-0", "") else t
 
 
+#: the longest line LinuxCNC 2.9's interpreter reads (characters, without the line
+#: end): rs274 reads a comment line of 252 characters and refuses one of 253 with
+#: "Command too long"; it reads no line after the program's end (M2, M30, the closing
+#: %), and neither does this reader (measured 2026-12-22)
+MAX_LINE_CHARS = 252
+
+
 class _Reader(SplineBlocks, ArcBlocks):
     def __init__(self, name: str, options: ReadOptions | None = None, path=None):
         self.name = name
@@ -418,6 +425,9 @@ class _Reader(SplineBlocks, ArcBlocks):
             if self.ended:
                 self._verbatim("comment", src, reason="after the end of the program")
                 return
+            if len(raw) > MAX_LINE_CHARS:
+                raise _Fail(f"the line is {len(raw)} characters long; LinuxCNC reads at most {MAX_LINE_CHARS} "
+                            "(rs274: 'Command too long')")
             stripped = raw.strip()
             fast = self.nurbs is None and self.g6 is None
             if fast and self._settled and stripped and stripped[0] != "/" and stripped != "%":

@@ -731,6 +731,13 @@ def test_word_patterns_match_what_the_backtracking_ones_do():
 
 
 def test_the_longest_line_linuxcnc_reads_is_read():
-    """252 characters: rs274 reads it (253 is refused, as rs274 refuses it: REFUSALS)."""
+    """252 characters: rs274 reads it (253 is refused, as rs274 refuses it: REFUSALS);
+    after the program's end (M2, the closing %) rs274 reads no line, so a longer one
+    there is no error (checked with rs274 2.9: both accepted), and it is kept."""
     p = read_program(HEAD + "(" + "a" * 250 + ")\nG1 X1 F100\nM2\n", "long.ngc")
     assert [m.kind for m in p.motions] == ["rapid", "line"]
+    tail = "(" + "b" * 298 + ")"
+    p = read_program(HEAD + "G1 X1 F100\nM2\n" + tail + "\n", "end.ngc")
+    assert p.blocks[-1].source.text == tail
+    p = read_program("%\n" + HEAD + "G1 X1 F100\n%\n" + tail + "\n", "pct.ngc")
+    assert p.blocks[-1].source.text == tail
