@@ -89,13 +89,13 @@ def _rows_of(alpha, beta, A):
     return fa, fb, fwd, ba, bb, bwd, box_i, box_j
 
 
-def node_profile(path, limits, constraints, grid, factor, accel=None):
-    """Acceleration-only node profile b_0..b_N on ``grid`` (module docstring, step 1);
-    ``accel``: per moving axis acceleration limits to use (default: :func:`_pseudo_accel`)."""
-    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
+def node_profile(path, limits, constraints, grid, factor, moving, A, speed, Jt):
+    """Acceleration-only node profile b_0..b_N on ``grid`` (module docstring, step 1):
+    ``A`` the acceleration limits of the ``moving`` axes (:func:`_pseudo_accel`),
+    ``speed`` and ``Jt`` |r'| and the jerk along the tangent at the nodes
+    (:func:`along_tangent`)."""
     h = np.diff(grid)
     N = h.size
-    A = _pseudo_accel(path, limits, moving) if accel is None else accel
     pl = path.piece_index(0.5 * (grid[:-1] + grid[1:]))
     d = {}
     for side, uu in (("l", grid[:-1]), ("r", grid[1:])):
@@ -120,7 +120,7 @@ def node_profile(path, limits, constraints, grid, factor, accel=None):
     with np.errstate(divide="ignore"):
         jc = np.min((limits.jerk[moving] * fn[:, None] / np.abs(r3n)) ** (2.0 / 3.0), axis=1)
     upper = np.minimum(upper, jc)
-    upper = np.minimum(upper, from_rest_cap(path, limits, grid, moving))
+    upper = np.minimum(upper, from_rest_cap(grid, speed, Jt))
     upper[:-1] = np.minimum(upper[:-1], box_i)
     upper[1:] = np.minimum(upper[1:], box_j)
     return kernels.node_pass(h, upper, fa, fb, fc, ba, bb, bc)
@@ -136,11 +136,11 @@ def along_tangent(path, grid, moving, *per_axis):
         return speed, tuple(np.min(np.where(tk > 0, X / tk, np.inf), axis=1) for X in per_axis)
 
 
-def from_rest_cap(path, limits, grid, moving):
+def from_rest_cap(grid, speed, Jt):
     """b of a jerk-limited start from rest along the local tangent, from both ends:
     v = J_t t^2 / 2 after s = J_t t^3 / 6, i.e. speed^2 = J_t^(2/3) (6 s)^(4/3) / 4 with
-    J_t = min_k J_k / |t_k| (the warm start's shape near the ends, b ~ u^(4/3))."""
-    speed, (Jt,) = along_tangent(path, grid, moving, limits.jerk[moving])
+    J_t = min_k J_k / |t_k| (the warm start's shape near the ends, b ~ u^(4/3));
+    ``speed`` |r'| at the nodes ``grid``."""
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
         s_end = s[-1] - s
@@ -152,21 +152,20 @@ def start_point(path, limits, constraints, grid, factor, rows: Rows):
     """The interior point's start on ``grid`` (module docstring)."""
     moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
     accel = _pseudo_accel(path, limits, moving)
-    b_node = node_profile(path, limits, constraints, grid, factor, accel)
+    speed, (Jt, At) = along_tangent(path, grid, moving, limits.jerk[moving], accel)
+    b_node = node_profile(path, limits, constraints, grid, factor, moving, accel, speed, Jt)
     t_node = _node_times(grid, b_node)
     window = float(np.max(accel / limits.jerk[moving]))
     if np.all(np.isfinite(t_node)):
-        b_node = jerk_limited(path, limits, grid, b_node, t_node, accel)
+        b_node = jerk_limited(b_node, t_node, speed, Jt, At)
     return warm_start(rows, b_node, t_node, window)
 
 
-def jerk_limited(path, limits, grid, b_node, t_node, accel):
+def jerk_limited(b_node, t_node, speed, Jt, At):
     """``b_node`` (at the times ``t_node``) lowered to the speeds of
     :func:`.kernels.jerk_envelope` along the path: jerk J_t = min_k J_k / |t_k| and
     acceleration A_t = min_k accel_k / |t_k| along the unit tangent t (module
-    docstring, step 1)."""
-    moving = np.nonzero(path.moving_axes() & np.isfinite(limits.jerk))[0]
-    speed, (Jt, At) = along_tangent(path, grid, moving, limits.jerk[moving], accel)
+    docstring, step 1; :func:`along_tangent`, ``speed`` = |r'|)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         v = kernels.jerk_envelope(t_node, speed * np.sqrt(np.maximum(b_node, 0.0)), Jt, At)
         return np.where(speed > 0, np.minimum((v / speed) ** 2, b_node), b_node)
