@@ -158,8 +158,8 @@ def _read_csv(path: str) -> Stream:
     # drop trailing blank lines only
     while lines and not lines[-1].strip():
         lines.pop()
-    if len(lines) < 2:
-        raise InputError(path, 2, f"need at least 2 samples, found {len(lines)}")
+    if not lines:
+        raise InputError(path, 2, "no samples after the header")
     use = cols + ([line_col] if line_col is not None else [])
     try:
         data = np.loadtxt(lines, delimiter=",", usecols=use, ndmin=2, dtype=float)
@@ -227,8 +227,8 @@ def _read_npy(path: str) -> Stream:
         t = arr[:, 0]
         pos = arr[:, 1:]
         axes = tuple(range(pos.shape[1]))
-    if t.size < 2:
-        raise InputError(path, None, f"need at least 2 samples, found {t.size}")
+    if t.size < 1:
+        raise InputError(path, None, "no samples")
     bad = ~(np.isfinite(t) & np.all(np.isfinite(pos), axis=1))
     if np.any(bad):
         raise InputError(path, None, f"sample {int(np.flatnonzero(bad)[0])} is not finite")
@@ -533,6 +533,8 @@ def verify_stream(
     """
     if not (allowance >= 0 and math.isfinite(allowance)):
         raise ValueError(f"allowance = {allowance!r} must be >= 0")
+    if stream.t.size == 1:
+        return _one_sample(stream, limits, allowance, program)
     clock = _stream_clock(stream)
     dev = _deviation(stream, program, clock.times)
     extremes, warnings = [], []
@@ -560,6 +562,27 @@ def verify_stream(
         deviation_line=dev.line,
         warnings=tuple(warnings),
     )
+
+
+def _one_sample(stream: Stream, limits: AxisLimits, allowance: float, program) -> VerifyReport:
+    """A stream of one sample holds one position: every derivative is 0, so every
+    limit holds, and it is at rest at both ends (jerkpost writes one for a program
+    with no moves).  With a program it must have no moves either (a program that moves
+    is not followed by a stream that does not), and then there is no deviation."""
+    if program is not None and list(program.motions):
+        raise InputError(stream.name, stream.first_row, "a stream of one sample does not follow a program with moves")
+    extremes = tuple(
+        Extreme(axis=AXES[k], quantity=q, limit=_finite(getattr(limits, q)[k]), value=0.0,
+                ratio=0.0 if math.isfinite(getattr(limits, q)[k]) else None, time=float(stream.t[0]), sample=0,
+                line=int(stream.line[0]) if stream.line is not None else None, window=0, noise=0.0)
+        for k in stream.axes for q in QUANTITIES)
+    rest = RestCheck(True, 0.0, 0.0)
+    return VerifyReport(stream=stream.name, samples=1, period=math.nan, duration=0.0, allowance=allowance,
+                        extremes=extremes, start=rest, end=rest)
+
+
+def _finite(x) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 def _rest_tolerance(k, limits, extremes, win, T, allowance):
@@ -596,8 +619,10 @@ def _rest(values) -> RestCheck:
 # Text output
 # ----------------------------------------------------------------------------------
 def format_report(rep: VerifyReport) -> str:
+    clock = (f"{rep.samples} samples, Ts = {rep.period * 1e3:.6g} ms, {rep.duration:.6g} s" if rep.samples > 1
+             else "1 sample (one position held: no motion)")
     out = [
-        f"{rep.stream}: {rep.samples} samples, Ts = {rep.period * 1e3:.6g} ms, {rep.duration:.6g} s",
+        f"{rep.stream}: {clock}",
         f"{'axis':4} {'quantity':12} {'max |value|':>14} {'limit':>10} {'ratio':>8}  {'at t (s)':>10}  {'line':>6}  window",
     ]
     for e in rep.extremes:

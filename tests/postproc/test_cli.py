@@ -198,6 +198,19 @@ def test_verify_subcommand_is_registered():
     assert "verify" in r.output and "run" in r.output
 
 
+@pytest.mark.parametrize("text", ["%\n%\n", "G21 G90\nM2\n"])
+def test_program_without_moves_writes_a_stream_that_verify_accepts(tmp_path, text):
+    src = tmp_path / "none.ngc"
+    src.write_text(text)
+    out = tmp_path / "none.csv"
+    r = _run([src, "-o", out, *LIMITS])
+    assert r.exit_code == 0, r.output
+    assert out.read_text().splitlines() == ["t,x,y,z", "0,0,0,0"]
+    r = _run(["verify", out, "--program", src, *LIMITS])
+    assert r.exit_code == 0, r.output
+    assert "every limit holds" in r.output
+
+
 @pytest.mark.slow  # up to 2.6 s (measured 2026-12-21, full suite on 2 cores)
 def test_console_script_in_a_pipe_has_no_progress_bar(prog, tmp_path):
     p = subprocess.run([sys.executable, "-m", "jerkpost.postproc.cli", str(prog), "-o", str(tmp_path / "o.ngc"), *LIMITS],

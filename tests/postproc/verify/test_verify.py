@@ -235,7 +235,7 @@ def read_stream_from_arrays(t, pos):
         ("t,x\n0,1\n0.001,zz\n0.002,3\n", ":3:", "not a number"),
         ("t,x\n0,1\n0.001\n", ":3:", "columns"),
         ("t,x\n0,1\n0.001,1\n0.0015,1\n0.0025,1\n", ":4:", "fixed period"),
-        ("t,x\n0,1\n", ":2:", "at least 2"),
+        ("t,x\n", ":2:", "no samples"),
         ("", ":1:", "empty"),
         ("t,x\n0,1\n0,1\n", "", "increase"),
     ],
@@ -248,6 +248,29 @@ def test_bad_streams(tmp_path, text, where, message):
     assert message in r.output
     assert f"bad.csv{where}" in r.output
     assert "Traceback" not in r.output
+
+
+def test_one_sample_holds_one_position(tmp_path):
+    # jerkpost writes one sample for a program with no moves: no motion, every limit holds
+    p = tmp_path / "one.csv"
+    p.write_text("t,x,y,z\n0,1.5,2,3\n")
+    r = _run([str(p), "--json", "-"] + _limit_args())
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    assert rep["samples"] == 1 and rep["ok"] and rep["start"]["at_rest"] and rep["end"]["at_rest"]
+    assert {e["value"] for e in rep["extremes"]} == {0.0}
+    empty = tmp_path / "empty.ngc"
+    empty.write_text("%\n(no moves)\n%\n")
+    assert _run([str(p), "--program", str(empty)] + _limit_args()).exit_code == 0
+    moves = tmp_path / "moves.ngc"
+    moves.write_text("G21 G90\nG1 X10 F600\nM2\n")
+    r = _run([str(p), "--program", str(moves)] + _limit_args())
+    assert r.exit_code == 2 and "one.csv:2:" in r.output and "does not follow" in r.output, r.output
+    np.save(tmp_path / "one.npy", np.array([[0.0, 1.0, 2.0]]))
+    assert _run([str(tmp_path / "one.npy")] + _limit_args()).exit_code == 0
+    np.save(tmp_path / "none.npy", np.zeros((0, 3)))
+    r = _run([str(tmp_path / "none.npy")] + _limit_args())
+    assert r.exit_code == 2 and "no samples" in r.output
 
 
 def test_bad_options(tmp_path):
