@@ -41,8 +41,10 @@ import numpy as np
 from jerkpost.planner.tolerances import CLOCK_RTOL
 
 from .. import collector
+from ..errors import InputError
 from ..gcode.lexer import code_spans
 from ..gcode.program import Line, Motion
+from ..gcode.reader import MAX_LINE_CHARS
 from ..geometry.sampling import block_length
 from ..units import LENGTH_SCALE
 
@@ -193,6 +195,28 @@ def _refed(text: str, block, timing: dict, in_force: str | None) -> tuple[str, s
     return (set_feed(text, f_text), f_text) if change else (text, None)
 
 
+_FEED_MODE_WORD = re.compile(r"[Gg]\s*0*9\s*[345](?![.\d])")
+
+
+def _feed_apart(text: str, f_text: str, block, src) -> list[str]:
+    """A line that its new F word takes past MAX_LINE_CHARS (LinuxCNC refuses it; its
+    text ``text``) as two lines: ``F<value>`` alone, then the source line without its
+    F words; the same program,
+    since F is modal and set before the line's motion.  Under G93 (an F on every move
+    line) or with a G93/G94/G95 word on the line (an F read before the mode changes
+    means another thing) that is not the same: refused at its line."""
+    code = "".join(text[a:b] for a, b in code_spans(text))
+    if block.modal.feed_mode == "inverse_time" or _FEED_MODE_WORD.search(code):
+        raise InputError(src.file, src.line, f"with its planned feed (F{f_text}) the line is {len(text)} characters "
+                                             f"long, and LinuxCNC reads at most {MAX_LINE_CHARS}: shorten it")
+    text = src.text
+    for m in reversed(find_feed_words(text)):
+        text = text[: m.start()] + text[m.end():].lstrip(" ")
+    # a block-deleted line's feed is block-deleted with it
+    skip = "/" if text.lstrip().startswith("/") else ""
+    return [f"{skip}F{f_text}", text.rstrip(" ")]
+
+
 #: lines written to the output at once by write_blocks
 _CHUNK_LINES = 8192
 
@@ -217,16 +241,21 @@ def write_blocks(job, out: TextIO) -> None:
             j += 1
         text = src.text
         written = None
+        moved = None
         extra = []
         for k in range(i, j):
             b = blocks[k]
             if b.__class__ is Motion:
                 text, f_text = _refed(text, b, timing, in_force)
                 written = f_text or written
+                moved = b
                 if b.extra_lines:
                     extra.extend(s.text for s in b.extra_lines)
         in_force = written if written is not None else _feed_in(text, in_force)
-        lines.append(text)
+        if written is not None and len(text) > MAX_LINE_CHARS:
+            lines.extend(_feed_apart(text, written, moved, src))
+        else:
+            lines.append(text)
         for e in extra:
             in_force = _feed_in(e, in_force)
             lines.append(e)

@@ -198,3 +198,78 @@ def test_rs274_accepts_output_and_path_matches_input(job, mode, tmp_path):
     # resampled chords cut them by up to v Ts / 2), rs274's 4 decimals, and the hausdorff
     # bound's own step (0.001 mm)
     assert hausdorff(p_in, p_out, 0.001) <= 0.01 + 1e-4 + 0.001
+
+
+def _pad(n):
+    return "(" + "x" * (n - 2) + ")"
+
+
+LIMITS_LONG = dict(jerk=[500.0, 500.0, 500.0], acceleration=[1000.0, 1000.0, 1000.0])
+
+
+def _long_job(text):
+    from jerkpost.planner.limits import AxisLimits
+    from jerkpost.postproc.api import retime
+
+    return retime(text, AxisLimits(**LIMITS_LONG), name="long.ngc")
+
+
+#: a 248-character move without an F word after one with F1000, then one with its own F
+LONG = f"G21 G90\nG0 X0 Y0\nG1 X10 Y0 F1000\nG1 X10 Y3 {_pad(238)}\nG1 X12 Y3 F1000 {_pad(234)}\nG1 X20 Y3 F1000\nM2\n"
+
+
+def test_a_line_its_new_feed_takes_past_252_characters_gets_its_feed_on_a_line_before():
+    """LinuxCNC reads lines of 252 characters at most (the reader refuses longer ones).
+    A move whose planned F would take it past that gets the F on a line of its own
+    before it, and the line loses its own F word (F is modal); a block-deleted line's
+    F line is block-deleted with it."""
+    src = LONG.splitlines()
+    assert [len(s) for s in src][3:5] == [248, 250]
+    lines = _out(_long_job(LONG)).splitlines()
+    assert max(map(len, lines)) <= 252
+    assert re.fullmatch(r"F[\d.]+", lines[3]) and lines[4] == src[3]
+    assert re.fullmatch(r"F[\d.]+", lines[5]) and lines[6] == f"G1 X12 Y3 {_pad(234)}"
+    assert lines[:3] == [src[0], src[1], set_feed(src[2], lines[2].split("F")[1])] and lines[7:] != src[5:]
+    deleted = LONG.replace("G1 X12 Y3", "/G1 X12 Y3")
+    lines = _out(_long_job(deleted)).splitlines()
+    assert re.fullmatch(r"/F[\d.]+", lines[5]) and lines[6] == f"/G1 X12 Y3 {_pad(234)}"
+
+
+@requires_rs274
+def test_rs274_runs_a_feed_on_a_line_of_its_own_as_planned(tmp_path):
+    lines = _out(_long_job(LONG)).splitlines()
+    src, dst = tmp_path / "in.ngc", tmp_path / "out.ngc"
+    src.write_text(LONG)
+    dst.write_text("\n".join(lines) + "\n")
+    # rs274 itself, on the lines as written (run_rs274 numbers them, which would take
+    # these past 252)
+    import subprocess
+
+    from tests.helpers.rs274 import RS274
+
+    def canon(path):
+        p = subprocess.run([RS274, "-g", str(path)], capture_output=True, text=True, timeout=60,
+                           stdin=subprocess.DEVNULL)
+        assert p.returncode == 0 and "too long" not in p.stdout + p.stderr, p.stdout + p.stderr
+        return [c.split("N.....")[1].strip() for c in p.stdout.splitlines()
+                if re.search(r"STRAIGHT_|SET_FEED_RATE", c)]
+
+    ref_in, ref_out = canon(src), canon(dst)
+    assert [c for c in ref_out if "STRAIGHT" in c] == [c for c in ref_in if "STRAIGHT" in c]
+    # each feed move at the F the writer gave its block
+    feeds = [float(c[14:-1]) for c in ref_out if c.startswith("SET_FEED_RATE")][:4]
+    assert feeds == pytest.approx([float(lines[2].split("F")[1]), float(lines[3][1:]), float(lines[5][1:]),
+                                   float(lines[7].split("F")[1])], abs=1e-4)
+
+
+@pytest.mark.parametrize("text", [
+    f"G21 G90\nG0 X0 Y0\nG93\nG1 X10 Y0 F30 {_pad(238)}\nG94\nM2\n",  # G93: an F on every move line
+    f"G21 G90\nG0 X0 Y0\nG94 G1 X10 Y0 F9999 {_pad(230)}\nM2\n",  # F before the line's G94 is not the same
+])
+def test_a_line_its_feed_cannot_leave_past_252_characters_is_refused_at_its_line(text):
+    from jerkpost.postproc.errors import InputError
+
+    job = _long_job(text)
+    line = next(k + 1 for k, s in enumerate(text.splitlines()) if len(s) > 200)
+    with pytest.raises(InputError, match=f"^long.ngc:{line}: with its planned feed .* LinuxCNC reads at most 252"):
+        _out(job)
