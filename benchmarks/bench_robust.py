@@ -85,6 +85,9 @@ def run_one(spans: int, case: str = "all") -> dict:
 
 
 def main(argv):
+    if argv[:1] in (["-h"], ["--help"]):
+        print(__doc__)
+        return
     case = "all"
     if argv[:1] == ["--case"]:
         case, argv = argv[1], argv[2:]

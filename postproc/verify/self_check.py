@@ -44,6 +44,7 @@ from jerkpost.planner.limits import AxisLimits
 from jerkpost.planner.path import AXES
 from jerkpost.planner.tolerances import PEAK_TIE_RTOL
 
+from ..errors import InputError
 from .check import ORDER, QUANTITIES, Extreme, axis_windows, noise_budget
 
 #: A ratio to a limit up to 1 + SELF_CHECK_ALLOWANCE passes (module docstring).
@@ -193,8 +194,24 @@ class ClockCheck:
         return ClockCheckResult(self.what, self.period, self._samples, self._runs, self.allowance, tuple(extremes))
 
 
+#: samples of a timeline at most: the self-check takes about 0.4 us a sample (measured
+#: 2026-12-22: 1e8 samples, a 1e5 s line at --vx 1e-4, in 41 s), so 2e9 (23 days of
+#: motion at 1 ms) is about a quarter of an hour.  A plan longer than that comes from
+#: limits or feeds that are off by orders of magnitude (--vx 1e-9 planned a 11 mm line
+#: to last 317 years, and its check would have run for 150 years)
+MAX_SAMPLES = 2e9
+
+
 def for_job(job, period: float, what: str) -> ClockCheck:
-    """A :class:`ClockCheck` for the outputs of ``job`` at ``period``."""
+    """A :class:`ClockCheck` for the outputs of ``job`` at ``period``; an
+    :class:`InputError` if that is more than :data:`MAX_SAMPLES` samples."""
+    duration = job.timeline.duration
+    if duration / period > MAX_SAMPLES:
+        raise InputError(job.name, None, (
+            f"the plan lasts {duration:.4g} s ({duration / 86400:.3g} days): {duration / period:.3g} samples "
+            f"at Ts = {period * 1e3:g} ms for the {what} and its self-check, more than the {MAX_SAMPLES:.0e} "
+            f"jerkpost takes ({MAX_SAMPLES * period / 86400:.3g} days at that period); check the limits and the "
+            "feeds"))
     return ClockCheck(job.limits, period, position_extent(job), what)
 
 

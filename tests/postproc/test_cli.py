@@ -198,6 +198,16 @@ def test_verify_subcommand_is_registered():
     assert "verify" in r.output and "run" in r.output
 
 
+@pytest.mark.parametrize("suffix", [".ngc", ".csv"])
+def test_a_plan_of_centuries_is_refused_before_it_is_sampled(prog, tmp_path, suffix):
+    # --vx 1e-9 plans the 11 mm line to last 317 years: 1e13 samples to write and check
+    out = tmp_path / f"out{suffix}"
+    r = _run([prog, "-o", out, *LIMITS, "--vx", "1e-9"])
+    assert r.exit_code == 2, r.output
+    assert "part.ngc: the plan lasts" in r.output and "check the limits and the feeds" in r.output
+    assert not out.exists() and not list(tmp_path.glob("*.tmp*"))
+
+
 @pytest.mark.parametrize("text", ["%\n%\n", "G21 G90\nM2\n"])
 def test_program_without_moves_writes_a_stream_that_verify_accepts(tmp_path, text):
     src = tmp_path / "none.ngc"
