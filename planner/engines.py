@@ -1,22 +1,22 @@
 """Engine choice for one segment: exact greedy, robust, or automatic.
 
 * ``"exact"``: the paper's greedy engine (``jerkpost.planner.exact.greedy.plan_exact``, closed-form
-  arcs).  It handles jerk limits only; where it has no plan (``NoPlan``) this raises
-  :class:`ExactEngineError` carrying the reason.
+  arcs).  It handles jerk limits only: it plans without the programmed feed, and its
+  plan is kept if its path speed stays within the feed (checked densely,
+  :func:`_within_feed`); where it has no plan (``NoPlan``), or the feed refuses it,
+  this raises :class:`ExactEngineError` carrying the reason.
 * ``"robust"``: :func:`jerkpost.planner.robust.engine.plan_robust`, every limit.  Straight segments
   with an affine parametrisation (rapids, G1 lines) are planned there by the
   closed-form S-curve; such a plan carries engine "robust" and a note that starts
   with "closed-form S-curve".
-* ``"auto"`` (default): a straight segment with an affine parametrisation goes to the
-  closed-form S-curve (time-optimal there, and microseconds instead of the exact
-  engine's tenths of a second).  Otherwise the exact engine when the segment has jerk
-  limits only and no chord-error constraint, has at most ``EXACT_AUTO_MAX_PIECES`` knot
-  spans, that engine returns a plan within ``EXACT_AUTO_MAX_SCANS`` arc scans (it costs
-  15-40 ms per scan; docs/design/exact-engine.md), and the plan's path speed stays within the programmed feed
-  (checked densely: the exact engine does not know feeds, so a feed that never
-  binds does not force the robust engine); the robust engine otherwise (also when
-  ``jerkpost.planner.exact.greedy`` is not available).  When the exact engine was not used, the
-  robust plan's notes say why.
+* ``"auto"`` (default): the robust engine.  The exact engine is not tried: measured
+  (docs/results/exact-auto.md, ``benchmarks/bench_exact_auto.py``: jerk limits only, 500
+  mm/s^3) on thirteen curved segments of short programs (single arcs of 45-270 degrees,
+  G5 and G5.1 cubics, two G5.1 blocks, two semicircles), it planned only the paper's
+  own example (0.098 % faster than the robust engine) and ran out of its 120 arc scans
+  or dead-ended on the twelve others, after 0.6-2.5 s each where the robust engine
+  takes 0.01-0.05 s.  Before, "auto" tried it on segments of at most 16 knot spans
+  within 120 scans.
 
 Every plan that :func:`plan_segment` returns carries a certified lower bound on the
 segment's time (``Plan.lower_bound``, :mod:`jerkpost.planner.robust.lower_bound`).
@@ -32,23 +32,13 @@ from .errors import JerkpostError
 from .limits import AxisLimits, PathConstraints
 from .path import PiecewisePolyPath
 from .plan import NoPlan, Plan
-from .tolerances import LIMIT_RTOL
 from .robust.engine import affine_direction, mandatory_nodes, plan_robust
 from .robust.lower_bound import bound_grid, lower_bound
+from .tolerances import LIMIT_RTOL
 
 ENGINES = ("auto", "exact", "robust")
 
-#: "auto" tries the exact engine only on segments with at most this many knot spans
-#: (on the golden fixtures the exact engine planned none over 6 within its scan budget).
-EXACT_AUTO_MAX_PIECES = 16
-
-#: "auto" gives the exact engine at most this many arc scans per segment (the paper's
-#: example takes 100; measured on the golden fixtures: 16-17 per line, 348 on a
-#: 6-span arc chain (5 s), 1,480 on a 43-span helix (62 s), against 0.3-0.6 s for the
-#: robust engine within 0.2 % of the optimum)
-EXACT_AUTO_MAX_SCANS = 120
-
-#: samples per plan for the feed check of an exact plan in "auto"
+#: samples per plan for the feed check of an exact plan
 _FEED_CHECK_SAMPLES = 20001
 
 
@@ -88,38 +78,20 @@ def _plan_with(path, limits, constraints, engine):
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if engine == "robust":
         return plan_robust(path, limits, constraints)
-    jerk_only = limits.jerk_only and constraints.empty
     if engine == "exact":
-        if not jerk_only:
+        if not (limits.jerk_only and constraints.chord_error is None):
             raise ExactEngineError("the exact engine plans jerk limits only (no velocity, "
-                                   "acceleration, feed or chord-error limits)")
+                                   "acceleration or chord-error limits)")
         exact = _exact_engine()
         if exact is None:
             raise ExactEngineError("jerkpost.planner.exact.greedy is not available")
         out = exact(path, limits)
         if isinstance(out, NoPlan) or not out:
             raise ExactEngineError(getattr(out, "reason", "no plan"), getattr(out, "u", None))
+        if not _within_feed(out, constraints):
+            raise ExactEngineError("its plan exceeds the programmed feed (it plans jerk limits only)")
         return out
-    # auto
-    why = "segment has velocity, acceleration or chord-error limits"
-    if affine_direction(path) is not None:
-        why = "straight segment: closed-form S-curve"
-    elif limits.jerk_only and constraints.chord_error is None:
-        exact = _exact_engine()
-        if exact is None:
-            why = "exact engine not available"
-        elif path.n_pieces > EXACT_AUTO_MAX_PIECES:
-            why = f"{path.n_pieces} knot spans > {EXACT_AUTO_MAX_PIECES}"
-        else:
-            out = exact(path, limits, EXACT_AUTO_MAX_SCANS)
-            if isinstance(out, Plan):
-                if _within_feed(out, constraints):
-                    return out
-                why = "the exact plan exceeds the programmed feed"
-            else:
-                why = f"exact engine: {getattr(out, 'reason', 'no plan')}"
-    plan = plan_robust(path, limits, constraints)
-    return replace(plan, notes=plan.notes + (f"auto: robust engine ({why})",))
+    return plan_robust(path, limits, constraints)
 
 
 def _within_feed(plan: Plan, constraints: PathConstraints) -> bool:

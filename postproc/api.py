@@ -684,8 +684,9 @@ def retime(
     tolerance : largest distance (mm) the fitted curves may stray from the programmed
         path; None: each block's G64 P, else ``toolpath.DEFAULT_TOLERANCE`` (0.01 mm).
     period : interpolation period Ts (s) of the stream and of inverse-time output.
-    planner : "auto" (exact greedy engine where only jerk binds and it finds a plan,
-        the robust engine otherwise), "exact" or "robust".
+    planner : "auto" (the robust engine: ``jerkpost.planner.engines``), "robust", or
+        "exact" (the paper's greedy engine: jerk limits only, and its plan must stay
+        within the programmed feed).
     chord_error : bound (mm) on the chord error v^2 Ts^2 kappa / 8 of a controller
         interpolating linearly every ``period``; None: not constrained.
     name : file name used in messages (default: the path, or "<string>").

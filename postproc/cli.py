@@ -380,7 +380,8 @@ def _limit_opts(f):
               help="output format (default: from OUT's suffix); hal: LinuxCNC halstreamer input")
 @click.option("--mode", type=click.Choice(("blocks", "inverse-time")), default="blocks", show_default=True, help="G-code output mode")
 @click.option("--columns", default="", metavar="LIST", help="extra stream columns: velocity,acceleration,jerk,line or all")
-@click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
+@click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True,
+              help="auto: the robust engine; exact: the paper's greedy engine (jerk limits only)")
 @click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
 @click.option("--report", "report_path", metavar="FILE.json", help="write the JSON report")
 @click.option("--plot", "plot_path", metavar="FILE.png", help="write the plot (needs matplotlib)")
@@ -607,7 +608,8 @@ class _FilterCommand(click.Command):
               help="period of the limit check (s)  [default: the INI's [EMCMOT] SERVO_PERIOD, else 0.001]")
 @click.option("--mode", type=click.Choice(("blocks", "inverse-time")), default="blocks", show_default=True,
               help="G-code output mode")
-@click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True)
+@click.option("--planner", type=click.Choice(("auto", "exact", "robust")), default="auto", show_default=True,
+              help="auto: the robust engine; exact: the paper's greedy engine (jerk limits only)")
 @click.option("--chord-error", type=float, callback=_positive, help="bound on the chord error at the period (mm)")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
               help="processes that fit and plan at once  [default: 2, or 1 on a single CPU]")

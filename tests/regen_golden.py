@@ -36,7 +36,7 @@ MACHINE = ["--machine", "linuxcnc_scurve"]
 
 #: case name -> (program relative to the repository, command-line options, write inverse-time)
 CASES = {
-    "paper": ("fixtures/paper/paper_example.ngc", ["--jx", "500", "--jy", "500"], True),
+    "paper": ("fixtures/paper/paper_example.ngc", ["--jx", "500", "--jy", "500", "--planner", "exact"], True),
     "lines": ("fixtures/golden/lines.ngc", MACHINE, True),
     "arcs": ("fixtures/golden/arcs.ngc", MACHINE, True),
     "helix": ("fixtures/golden/helix.ngc", MACHINE, True),

@@ -59,9 +59,9 @@ def test_paper_example_is_the_parabola_itself(tol):
 @pytest.mark.slow
 @pytest.mark.parametrize("tol", [None, 1e-5])
 def test_paper_example_from_gcode_plans_with_the_exact_engine(tol):
-    """Through the library call: one segment, planned by the exact engine (auto), with
-    the paper's T, arcs and switch points."""
-    job = retime(PAPER, AxisLimits(jerk=[1.0, 1.0, np.inf]), tolerance=tol)
+    """Through the library call: one segment, planned by the exact engine, with the
+    paper's T, arcs and switch points."""
+    job = retime(PAPER, AxisLimits(jerk=[1.0, 1.0, np.inf]), tolerance=tol, planner="exact")
     plan, = [p for p in job.plans if p is not None]
     assert plan.engine == "exact"
     assert abs(plan.duration / PAPER_T - 1) < PAPER_RTOL
