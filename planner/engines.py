@@ -15,7 +15,7 @@
   G5 and G5.1 cubics, two G5.1 blocks, two semicircles), it planned only the paper's
   own example (0.098 % faster than the robust engine) and ran out of its 120 arc scans
   or dead-ended on the twelve others, after 0.6-2.5 s each where the robust engine
-  takes 0.01-0.05 s.  Before, "auto" tried it on segments of at most 16 knot spans
+  takes 0.01-0.06 s.  Before, "auto" tried it on segments of at most 16 knot spans
   within 120 scans.
 
 Every plan that :func:`plan_segment` returns carries a certified lower bound on the

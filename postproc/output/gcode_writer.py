@@ -199,12 +199,11 @@ _FEED_MODE_WORD = re.compile(r"[Gg]\s*0*9\s*[345](?![.\d])")
 
 
 def _feed_apart(text: str, f_text: str, block, src) -> list[str]:
-    """A line that its new F word takes past MAX_LINE_CHARS (LinuxCNC refuses it; its
-    text ``text``) as two lines: ``F<value>`` alone, then the source line without its
-    F words; the same program,
-    since F is modal and set before the line's motion.  Under G93 (an F on every move
-    line) or with a G93/G94/G95 word on the line (an F read before the mode changes
-    means another thing) that is not the same: refused at its line."""
+    """A line that its new F word takes past MAX_LINE_CHARS (``text``, which LinuxCNC
+    would refuse) as two lines: ``F<value>`` alone, then the source line without its F
+    words; the same program, since F is modal and set before the line's motion.  Under
+    G93 (an F on every move line) or with a G93/G94/G95 word on the line (an F read
+    before the mode changes means another thing) it is not: refused at its line."""
     code = "".join(text[a:b] for a, b in code_spans(text))
     if block.modal.feed_mode == "inverse_time" or _FEED_MODE_WORD.search(code):
         raise InputError(src.file, src.line, f"with its planned feed (F{f_text}) the line is {len(text)} characters "
