@@ -213,7 +213,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.blend_tol = None
         self.naive_tol = None
         self.wcs = "G54"
-        self.retract_r = False  # G99
+        self.retract_r = True  # G99, LinuxCNC's initial mode (rs274: a cycle with neither G98 nor G99 retracts to R)
         self.motion = None  # current motion mode (G code * 10) or None
         self._modal = None
         # parameters, offsets, position (mm, program coordinates)
@@ -343,6 +343,8 @@ class _Reader(SplineBlocks, ArcBlocks):
             "_imperial": lambda: 1.0 if self.units == "inch" else 0.0,
             "_absolute": lambda: 1.0 if self.distance == "absolute" else 0.0,
             "_incremental": lambda: 1.0 if self.distance == "incremental" else 0.0,
+            "_retract_r_plane": lambda: 1.0 if self.retract_r else 0.0,
+            "_retract_old_z": lambda: 0.0 if self.retract_r else 1.0,
             "_coord_system": lambda: float({v: k for k, v in C.WCS_NAMES.items()}[self.wcs]),
             "_plane": lambda: float(self.plane * 10),
             "_feed": lambda: self.feed / s,

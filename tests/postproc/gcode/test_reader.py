@@ -673,14 +673,17 @@ def test_fast_paths_are_taken(monkeypatch):
 @pytest.mark.parametrize("cycle", ["G73 X1 Y1 Z-1 R1 Q0.5", "G81 X1 Y1 Z-1 R1", "G82 X1 Y1 Z-1 R1 P1",
                                    "G83 X1 Y1 Z-1 R1 Q0.5", "G85 X1 Y1 Z-1 R1", "G86 X1 Y1 Z-1 R1 P1",
                                    "G87 X1 Y1 Z-1 R1 I1 J1 K1", "G89 X1 Y1 Z-1 R1 P1"])
-def test_every_canned_cycle_becomes_moves_and_is_modal(cycle):
-    p = read_program(HEAD + "G0 Z5\nF100 M3 S1000\n" + cycle + "\nX5\nG80\n", "c.ngc")
+@pytest.mark.parametrize("retract, level", [("", 1.0), ("G99 ", 1.0), ("G98 ", 5.0)])
+def test_every_canned_cycle_becomes_moves_and_is_modal(cycle, retract, level):
+    # neither G98 nor G99: LinuxCNC's initial G99, back to R (rs274 does so); G98: back
+    # to the level before the cycle
+    p = read_program(HEAD + "G0 Z5\nF100 M3 S1000\n" + retract + cycle + "\nX5\nG80\n", "c.ngc")
     assert not p.opaque
     for line in (5, 6):
         kinds = [m.kind for m in p.motions if m.source.line == line]
         assert "rapid" in kinds and "line" in kinds
     hole2 = [m for m in p.motions if m.source.line == 6]
-    assert hole2[0].end[0] == 5.0 and hole2[-1].end[2] == 5.0  # back to the initial level (G98)
+    assert hole2[0].end[0] == 5.0 and hole2[-1].end[2] == level
     assert min(m.end[2] for m in hole2) == -1.0
 
 
