@@ -87,6 +87,16 @@ def split_comments(text: str):
     return code, comments
 
 
+def comments_of(text: str) -> str:
+    """The comments of a line as written (``(...)`` and a final ``; ...``), in order,
+    joined by a space: what a line rewritten from its words keeps (a (MSG, ...) is an
+    operator message)."""
+    spans = code_spans(text)
+    ends = [b for _, b in spans]
+    starts = [a for a, _ in spans[1:]] + [len(text)]
+    return " ".join(text[b:a].strip() for b, a in zip(ends, starts) if b < a and text[b:a].strip())
+
+
 def squeeze(parts) -> str:
     """Code parts -> one lower-case string without whitespace."""
     return "".join("".join(parts).split()).lower()

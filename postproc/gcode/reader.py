@@ -126,7 +126,7 @@ from . import codes as C
 from .codes import AXES, MM_PER_INCH, LineError as _Fail, gname as _gname
 from .cycles import CycleError, CycleState, expand as expand_cycle
 from .expressions import ExprError, evaluate, param_index
-from .lexer import LexError, parse_oword, parse_statement, split_comments, squeeze
+from .lexer import LexError, comments_of, parse_oword, parse_statement, split_comments, squeeze
 from .machine import Offsets
 from .owords import Executor, FlowError, index_file
 from .parameters import Parameters, read_tool_table, read_var_file
@@ -530,6 +530,8 @@ class _Reader(SplineBlocks, ArcBlocks):
                 return None, src
         if not st.plain:
             text = " ".join([a + _num_text(v) for a, v in words])
+            if "(" in src.text or ";" in src.text:
+                text = f"{text} {comments_of(src.text)}".rstrip()
             src = Source(src.file, src.line, text, src.visit)
         return words, src
 

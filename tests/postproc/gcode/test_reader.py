@@ -744,3 +744,13 @@ def test_the_longest_line_linuxcnc_reads_is_read():
     assert p.blocks[-1].source.text == tail
     p = read_program("%\n" + HEAD + "G1 X1 F100\n%\n" + tail + "\n", "pct.ngc")
     assert p.blocks[-1].source.text == tail
+
+
+def test_an_evaluated_line_keeps_its_comments():
+    """A line with parameters or expressions is written from its words with their
+    values; its comments stay, in order, a (MSG, ...) with them (found by a sweep:
+    blocks-mode G-code dropped them, and with them rs274's COMMENT and MESSAGE)."""
+    p = read_program(HEAD + "#1 = 5\nG1 X#1 F100 M8 (coolant, speed) S[#1 * 2] ; the rest\n"
+                     "G1 X[#1 * 2] (MSG, param line message)\nG1 Y#1\n", "e.ngc")
+    texts = [m.source.text for m in p.motions if m.source.line > 3]
+    assert texts == ["G1 X5 F100 M8 S10 (coolant, speed) ; the rest", "G1 X10 (MSG, param line message)", "G1 Y5"]

@@ -112,7 +112,7 @@ G0 X0 Y0 Z5
 F600
 o<zig> sub
   G1 Z-1
-  G1 X[#1 + 10] Y#2
+  G1 X[#1 + 10] Y#2 (MSG, zig)
   G0 Z5
 o<zig> endsub
 #1 = 0
@@ -158,3 +158,6 @@ def test_blocks_output_of_an_interpreted_program_runs_the_same_path_in_rs274():
     pb, kb, _, _ = canonical_path(b)
     assert ka == kb and pa.shape == pb.shape
     assert abs(pa - pb).max() <= 1e-4, text
+    # an evaluated line keeps its comments: rs274 gives the operator the same messages
+    messages = [[c.args for c in r.commands if c.name == "MESSAGE"] for r in (a, b)]
+    assert len(messages[0]) == 3 and messages[0] == messages[1]
