@@ -220,6 +220,10 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
         from .output.stream_writer import check_streamable
 
         check_streamable(program)
+    elif settings.mode == "inverse-time":
+        from .output.gcode_writer import check_resamplable
+
+        check_resamplable(program)
     cb, close = (progress, lambda: None) if progress is not None else _progress_callback(settings.progress)
     try:
         return retime(

@@ -517,6 +517,10 @@ class Program:
     name: str
     blocks: tuple[Block, ...] = field(default_factory=tuple)
     warnings: tuple[str, ...] = ()
+    #: (Source, reason) of the first line of each kind whose motion inverse-time G-code
+    #: cannot write back (moves under a work offset, G92/G52, a rotation or a tool length
+    #: offset; canned cycles): :func:`jerkpost.postproc.output.gcode_writer.check_resamplable`
+    not_resamplable: tuple = ()
 
     # the blocks never change: each selection is made once (a pass over 100,000 blocks
     # took 25 ms, and a run asks for them several times)

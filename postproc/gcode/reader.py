@@ -203,6 +203,10 @@ class _Reader(SplineBlocks, ArcBlocks):
         self._line_points: list = []
         self.warnings: list = []
         self._warned: set = set()
+        # moves through a non-identity frame (_geom), and the lines inverse-time G-code
+        # cannot write back (_not_resampled)
+        self._framed = 0
+        self._not_resamplable: dict = {}
         # modal state
         self.units = "mm"
         self.plane = 17
@@ -292,10 +296,13 @@ class _Reader(SplineBlocks, ArcBlocks):
             self._warned.add(key)
             self.warnings.append(f"{src.file}:{src.line}: {text}")
 
-    def _geom(self, g):
-        """Program -> machine coordinates (identity without offsets)."""
+    def _geom(self, g, rapid=False):
+        """Program -> machine coordinates (identity without offsets).  A feed move through
+        another frame is counted (``_framed``; a rapid is written as it was by every
+        writer, and the controller applies the offset to it)."""
         if self.offsets.identity:
             return g
+        self._framed += not rapid
         frame = self.offsets.frame
         return frame.geometry(g)
 
@@ -418,7 +425,12 @@ class _Reader(SplineBlocks, ArcBlocks):
         if self._lines:
             lines_between(self._line_points, self._lines)
         self._lines, self._line_points = [], []  # freed now, not when the reader is collected
-        return Program(self.name, tuple(self.blocks), tuple(self.warnings))
+        return Program(self.name, tuple(self.blocks), tuple(self.warnings), tuple(self._not_resamplable.values()))
+
+    def _not_resampled(self, kind, src, reason):
+        """The first line of ``kind`` whose motion inverse-time G-code cannot write back."""
+        if kind not in self._not_resamplable:
+            self._not_resamplable[kind] = (src, reason)
 
     def _run_line(self, code, k, visit):
         raw = code.lines[k]
@@ -438,7 +450,11 @@ class _Reader(SplineBlocks, ArcBlocks):
                 if m is not None and m.group(0) and self._fast(src, m):
                     return
                 fast = False  # tried
+            framed = self._framed
             self._line(src, stripped, code, fast)
+            if self._framed != framed:
+                self._not_resampled("frame", src, "it moves under a work offset, G92/G52, a rotation or a tool "
+                                    "length offset, and the resampled moves are machine coordinates")
         except LexError as exc:
             msg = str(exc)
             raise GCodeError(code.name, k + 1, msg if msg.startswith("cannot read")
@@ -1040,6 +1056,7 @@ class _Reader(SplineBlocks, ArcBlocks):
             raise _Fail(f"{_gname(code)}: canned cycles cannot run under inverse time (G93)")
         if code in (860, 870, 880) and self.spindle is None:
             raise _Fail(f"{_gname(code)}: the spindle is not turning (M3 or M4 first)")
+        self._not_resampled("cycle", src, "its canned cycle would be written without its motion")
         moves, final = expand_cycle(code, params, self.cycle, self.pos, self.plane,
                                     self.distance == "incremental", self.retract_r, scale, self.units)
         path_mode = self.path_mode  # LinuxCNC runs a cycle in exact path mode (G61)
@@ -1075,7 +1092,7 @@ class _Reader(SplineBlocks, ArcBlocks):
         self.pos = end
         self._note_move(src, "rapid" if code == 0 else "line", absolute)
         if code == 0:
-            geom = self._geom(Line.between(start, end))
+            geom = self._geom(Line.between(start, end), rapid=True)
             self.blocks.append(Motion("rapid", geom, None, src, self.modal, unknown_axes=unknown))
             return
         feed, f_inv = self._feed(f_inverse, "G1")

@@ -42,7 +42,7 @@ from jerkpost.planner.tolerances import CLOCK_RTOL
 
 from .. import collector
 from ..errors import InputError
-from ..gcode.lexer import code_spans
+from ..gcode.lexer import code_spans, comments_of
 from ..gcode.program import Line, Motion
 from ..gcode.reader import MAX_LINE_CHARS
 from ..geometry.sampling import block_length
@@ -266,33 +266,88 @@ def write_blocks(job, out: TextIO) -> None:
         out.write("\n".join(lines) + "\n")
 
 
-_MOTION_WORD = re.compile(r"^[Gg]0*(?:0|1|2|3|5|5\.1|5\.2|5\.3|6\.2)$")
-_WORD = re.compile(r"([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+_MOTION_WORD = re.compile(r"^[Gg]0*(?:0|1|2|3|5|5\.1|5\.2|5\.3|6\.2|53)$")
+#: a word's number: LinuxCNC allows spaces inside it ("X1 0" is X10, "F 3 00" F300)
+_NUMBER = re.compile(r"[-+]?[ \t]*(?:\d[\d \t]*(?:\.[\d \t]*)?|\.[ \t]*\d[\d \t]*)")
+
+
+def _words_in(text: str, a: int, b: int):
+    """(letter, value or None, start, end) of the words of text[a:b] (code, no
+    comments): a number (with the spaces LinuxCNC allows inside it), or a bracketed
+    expression (value None: a constant expression, as a line the reader did not have to
+    evaluate keeps it)."""
+    i = a
+    while i < b:
+        c = text[i]
+        if not c.isalpha():
+            i += 1
+            continue
+        j = i + 1
+        while j < b and text[j] in " \t":
+            j += 1
+        if j < b and text[j] == "[":
+            depth, k = 0, j
+            while k < b:
+                depth += {"[": 1, "]": -1}.get(text[k], 0)
+                if depth == 0:
+                    break
+                k += 1
+            yield c.upper(), None, i, min(k + 1, b)
+            i = k + 1
+            continue
+        m = _NUMBER.match(text, j, b)
+        if m is not None and m.group(0).strip():
+            end = m.end()
+            while end > j and text[end - 1] in " \t":
+                end -= 1
+            yield c.upper(), re.sub(r"[ \t]", "", m.group(0)), i, end
+            i = end
+            continue
+        i = j
 
 
 def strip_motion(text: str) -> str:
-    """The line without its motion: motion G codes, axis, arc and spline words and F
-    are removed, everything else (M, S, T, mode G codes, comments) is kept.  Empty when
-    nothing but the motion was there."""
-    kept, cut = [], 0
-    spans = code_spans(text)
+    """The line without its motion: motion G codes (G53 with them: it only modifies the
+    line's move), axis, arc and spline words and F are removed, everything else (M, S,
+    T, mode G codes, comments) is kept.  Empty when nothing but the motion was there; a
+    line whose code was all motion keeps its comments."""
     code_words = []
-    for a, b in spans:
-        code_words.extend(_WORD.finditer(text, a, b))
-    has_g4 = any(m.group(1).upper() == "G" and float(m.group(2)) == 4 for m in code_words)
-    drop = set("XYZIJKRF") | (set() if has_g4 else set("PQLE"))
-    pieces = []
-    for m in code_words:
-        letter, value = m.group(1).upper(), m.group(2)
-        if letter in drop or (letter == "G" and _MOTION_WORD.match("G" + value.lstrip("+"))):
-            pieces.append(text[cut : m.start()])
-            cut = m.end()
+    for a, b in code_spans(text):
+        code_words.extend(_words_in(text, a, b))
+    gs = {float(value) for letter, value, _, _ in code_words if letter == "G" and value is not None}
+    # P is G4's dwell and G64's tolerance (Q too); elsewhere P, Q, L, E belong to the motion
+    drop = set("XYZIJKRF") | (set() if 4.0 in gs else set("LE") | (set() if 64.0 in gs else set("PQ")))
+    pieces, cut = [], 0
+    for letter, value, start, end in code_words:
+        if letter in drop or (letter == "G" and value is not None and _MOTION_WORD.match("G" + value.lstrip("+"))):
+            pieces.append(text[cut:start])
+            cut = end
     pieces.append(text[cut:])
-    kept = "".join(pieces)
-    kept = re.sub(r"[ \t]+", " ", kept).strip()
-    code = "".join(kept[a:b] for a, b in code_spans(kept)).strip()
-    code = re.sub(r"^[Nn]\d+", "", code).strip()
-    return kept if code else ""
+    kept = re.sub(r"[ \t]+", " ", "".join(pieces)).strip()
+    spans = code_spans(kept)
+    code = "".join(kept[a:b] for a, b in spans).strip()
+    if re.sub(r"^/?\s*[Nn]\d+", "", code).strip().lstrip("/").strip():
+        return kept
+    # nothing but the motion (and a line number): its comments, if any
+    return comments_of(kept)
+
+
+def _has_code(text: str) -> bool:
+    """Whether ``text`` has words outside its comments."""
+    return bool("".join(text[a:b] for a, b in code_spans(text)).strip())
+
+
+def check_resamplable(program) -> None:
+    """Raise InputError at the first line whose motion ``inverse-time`` cannot write
+    back faithfully (``Program.not_resamplable``): moves under a work offset, G92/G52,
+    a rotation or a tool length offset (the resampled G1 moves are machine
+    coordinates, and the offset stays in force in the output: the path would move by
+    it), or a canned cycle (its line would stay without its motion).  Found by a sweep
+    of generated programs (2026-12-22): rs274 ran such outputs 8-25 mm off the input's
+    path, or refused them."""
+    for src, reason in sorted(program.not_resamplable, key=lambda r: (r[0].file != program.name, r[0].line)):
+        raise InputError(src.file, src.line, f"cannot write inverse-time G-code: {reason}; write blocks-mode "
+                                             "G-code (--mode blocks) or a stream instead")
 
 
 def _segment_program_ranges(job):
@@ -314,6 +369,7 @@ def write_inverse_time(job, out: TextIO, period: float | None = None, monitor=No
     :class:`jerkpost.postproc.verify.self_check.ClockCheck`) is given the positions of each
     resampled segment, one run per segment, before they are rounded to the printed
     decimals."""
+    check_resamplable(job.program)
     period = job.options.period if period is None else period
     blocks = job.program.blocks
     ranges = _segment_program_ranges(job)
@@ -423,7 +479,7 @@ def _write_pending(pending, t: float, rs: _Resampling, reassert: str | None) -> 
         for text in pending.pop()[1]:
             rs.feed.observe(text)
             rs.out.write(text + "\n")
-            if reassert and strip_motion(text):
+            if reassert and _has_code(strip_motion(text)):
                 rs.out.write(reassert + "\n")
 
 

@@ -273,3 +273,74 @@ def test_a_line_its_feed_cannot_leave_past_252_characters_is_refused_at_its_line
     line = next(k + 1 for k, s in enumerate(text.splitlines()) if len(s) > 200)
     with pytest.raises(InputError, match=f"^long.ngc:{line}: with its planned feed .* LinuxCNC reads at most 252"):
         _out(job)
+
+
+@pytest.mark.parametrize("text, kept", [
+    ("G1 X1 M8 S100 (c)", "M8 S100 (c)"),
+    ("G1 X1 0 F 3 00", ""),  # spaces inside numbers, as LinuxCNC reads them: X10 F300
+    ("G1 Y 1 . 5 M9", "M9"),
+    ("G1 Y[5 NE 4] X[1 + [2 * 3]] M8", "M8"),  # constant expressions, kept raw by the reader
+    ("G53 G1 X0 Y0 F200", ""),  # G53 modifies the line's move only
+    ("G1 X1 (feed)", "(feed)"),  # nothing but motion: its comment stays
+    ("N10 G1 X1", ""),
+    ("G64 P0.01 Q0.02 G1 X1", "G64 P0.01 Q0.02"),  # G64's P and Q are not the move's
+    ("G4 P0.5", "G4 P0.5"),
+    ("/G1 X1 M8", "/ M8"),
+    ("G1 X5 F99 M8 S1200 ; semi", "M8 S1200 ; semi"),
+])
+def test_strip_motion_keeps_every_word_but_the_motion(text, kept):
+    """Inverse-time G-code keeps the non-motion words of a resampled line; what is left
+    must read as LinuxCNC reads it (found by a sweep: 'G1 X1 0' left '0', 'Y[5 NE 4]'
+    left 'Y[5 N]', 'G53 G1 ..' left 'G53', and rs274 refused each)."""
+    from jerkpost.postproc.output.gcode_writer import strip_motion
+
+    assert strip_motion(text) == kept
+
+
+@pytest.mark.parametrize("text, line, what", [
+    ("G21 G90 G0 X0 Y0 Z5\nG81 X5 Y0 Z-2 R1 F100\nG80\nM2\n", 2, "canned cycle"),
+    ("G21 G90 G0 X0 Y0 Z0\nG52 X10 Y5\nG0 X0 Y0\nG1 X5 F200\nG52 X0 Y0\nM2\n", 4, "work offset"),
+    ("G21 G90\nG10 L2 P1 R30\nG0 X0 Y0 Z0\nG1 X5 F200\nM2\n", 4, "rotation"),
+])
+def test_inverse_time_refuses_what_it_cannot_write_back(tmp_path, text, line, what):
+    """A canned cycle would be left without its motion, and moves under an offset
+    would be written in machine coordinates with the offset still in force (rs274 ran
+    such outputs 10-25 mm off the path): refused at the line, before planning, and by
+    the writer itself; blocks mode writes them."""
+    from click.testing import CliRunner
+
+    from jerkpost.planner.limits import AxisLimits
+    from jerkpost.postproc.api import retime
+    from jerkpost.postproc.cli import main
+    from jerkpost.postproc.errors import InputError
+
+    src = tmp_path / "p.ngc"
+    src.write_text(text)
+    lim = ["--jx", "500", "--jy", "500", "--jz", "500"]
+    r = CliRunner().invoke(main, [str(src), "-o", str(tmp_path / "o.ngc"), "--mode", "inverse-time", *lim])
+    assert r.exit_code == 2 and f"p.ngc:{line}: cannot write inverse-time G-code" in r.output and what in r.output
+    assert not (tmp_path / "o.ngc").exists()
+    job = retime(text, AxisLimits(jerk=[500.0] * 3), name="p.ngc")
+    with pytest.raises(InputError, match=f"^p.ngc:{line}: cannot write inverse-time"):
+        _out(job, "inverse-time")
+    assert _out(job, "blocks")
+
+
+@requires_rs274
+def test_rs274_reads_the_inverse_time_output_of_unusual_words(tmp_path):
+    text = ("G21 G90 G0 X0 Y0 Z0\nG1 X1 0 F 3 00 M8 (spaces in numbers)\nG1 Y[5 NE 4] (an expression)\n"
+            "G53 G1 X0 Y0\nG64 P0.01 G1 X2 (modes on a move)\nM9\nM2\n")
+    from jerkpost.planner.limits import AxisLimits
+    from jerkpost.postproc.api import retime
+
+    job = retime(text, AxisLimits(jerk=[5e4] * 3, acceleration=[3000.0] * 3), name="w.ngc")
+    src, dst = tmp_path / "in.ngc", tmp_path / "out.ngc"
+    src.write_text(text)
+    dst.write_text(_out(job, "inverse-time"))
+    ref_in, ref_out = run_rs274(src), run_rs274(dst)
+    assert ref_in.ok and ref_out.ok and not ref_out.messages, (ref_out.error, ref_out.messages[:5])
+    p_in, *_ = canonical_path(ref_in)
+    p_out, *_ = canonical_path(ref_out)
+    assert hausdorff(p_in, p_out, 0.001) <= 0.01 + 1e-4 + 0.001
+    names = [c.name for c in ref_out.commands]
+    assert "FLOOD_ON" in names and "FLOOD_OFF" in names and names.count("COMMENT") >= 3
