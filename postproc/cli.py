@@ -155,10 +155,6 @@ def resolve_machine(machine: str | None, overrides: dict, period: float | None =
     return Machine(profile, limits, period)
 
 
-def resolve_limits(machine: str | None, overrides: dict, require: bool = False):
-    """(AxisLimits, profile name or None): :func:`resolve_machine` without the period."""
-    m = resolve_machine(machine, overrides, require=require)
-    return m.limits, m.name
 # --- end machine -----------------------------------------------------------------------
 
 
@@ -368,6 +364,25 @@ def _limit_opts(f):
     return f
 
 
+def _reader_opts(f):
+    """The reader's LinuxCNC context: --subroutine-path, --var-file, --tool-table,
+    --start (``jerkpost`` and ``jerkpost verify --program`` read a program alike)."""
+    opts = [
+        click.option("--subroutine-path", "subroutine_path", multiple=True, metavar="DIR",
+                     type=click.Path(file_okay=False), help="folder searched for o<name> call subroutine files "
+                     "(name.ngc) after the program's own folder; repeatable (LinuxCNC's SUBROUTINE_PATH)"),
+        click.option("--var-file", "var_file", metavar="FILE", type=click.Path(dir_okay=False),
+                     help="LinuxCNC parameter file (.var): work offsets, G28/G30 positions (mm)"),
+        click.option("--tool-table", "tool_table", metavar="FILE", type=click.Path(dir_okay=False),
+                     help="LinuxCNC tool table (.tbl): tool length offsets for G43 (mm)"),
+        click.option("--start", "start", nargs=3, type=float, metavar="X Y Z", default=None,
+                     help="machine position (mm) where the program starts (default: rs274's, X0 Y0 Z0)"),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return f
+
+
 @main.command("run")
 @click.argument("inputs", nargs=-1, metavar="IN...")
 @click.option("-o", "--output", "output", metavar="OUT", help="output file ('-' = stdout)")
@@ -391,17 +406,7 @@ def _limit_opts(f):
 @click.option("--plot", "plot_path", metavar="FILE.png", help="write the plot (needs matplotlib)")
 @click.option("--quiet", "-q", is_flag=True, help="no summary, no progress bar")
 @click.option("--debug", is_flag=True, help="show tracebacks of internal errors")
-# --- reader options
-@click.option("--subroutine-path", "subroutine_path", multiple=True, metavar="DIR",
-              type=click.Path(file_okay=False), help="folder searched for o<name> call subroutine files "
-              "(name.ngc) after the program's own folder; repeatable (LinuxCNC's SUBROUTINE_PATH)")
-@click.option("--var-file", "var_file", metavar="FILE", type=click.Path(dir_okay=False),
-              help="LinuxCNC parameter file (.var): work offsets, G28/G30 positions (mm)")
-@click.option("--tool-table", "tool_table", metavar="FILE", type=click.Path(dir_okay=False),
-              help="LinuxCNC tool table (.tbl): tool length offsets for G43 (mm)")
-@click.option("--start", "start", nargs=3, type=float, metavar="X Y Z", default=None,
-              help="machine position (mm) where the program starts (default: rs274's, X0 Y0 Z0)")
-# --- end of reader options
+@_reader_opts
 @click.pass_context
 def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, fmt, mode, columns, planner,
                 chord_error, report_path, plot_path, quiet, debug, subroutine_path, var_file, tool_table,
@@ -557,7 +562,9 @@ def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
 @click.option("--ends", type=click.Choice(["rest", "trim"]), default="rest", show_default=True,
               help="rest: the machine is at rest before and after the stream; trim: check only full windows")
 @click.option("--json", "json_out", default=None, metavar="FILE", help="write the report as JSON to FILE ('-' for stdout)")
-def verify_command(stream, machine, program_file, allowance, ends, json_out, **limit_values):
+@_reader_opts
+def verify_command(stream, machine, program_file, allowance, ends, json_out, subroutine_path, var_file, tool_table,
+                   start, **limit_values):
     """Check a timed motion (CSV or .npy stream) against per-axis limits.
 
     Exit status 0 when every limit holds within the allowance, 3 when one does not,
@@ -566,8 +573,9 @@ def verify_command(stream, machine, program_file, allowance, ends, json_out, **l
     from .verify.check import format_report, verify_files
 
     try:
-        limits, _ = resolve_limits(machine, _overrides(limit_values), require=True)
-        rep = verify_files(stream, limits, allowance, program_file, ends)
+        m = resolve_machine(machine, _overrides(limit_values), require=True)
+        reader = machine_reader_options(m.profile, _reader_options(subroutine_path, var_file, tool_table, start))
+        rep = verify_files(stream, m.limits, allowance, program_file, ends, reader)
     except (InputError, ValueError, OSError) as e:
         click.echo(f"jerkpost verify: {e}", err=True)
         sys.exit(2)

@@ -649,9 +649,11 @@ def format_report(rep: VerifyReport) -> str:
 
 
 def verify_files(stream_path: str, limits: AxisLimits, allowance: float = DEFAULT_ALLOWANCE,
-                 program_file: str | None = None, ends: str = "rest") -> VerifyReport:
+                 program_file: str | None = None, ends: str = "rest", reader=None) -> VerifyReport:
     """Read the stream at ``stream_path`` (and the program, for source lines and the
-    deviation) and check it against ``limits``."""
+    deviation, with the reader's context ``reader``: a
+    :class:`jerkpost.postproc.gcode.reader.ReadOptions`, e.g. its tool table) and check
+    it against ``limits``."""
     if not (allowance >= 0 and math.isfinite(allowance)):
         raise InputError("jerkpost verify", None, f"--allowance {allowance!r} must be >= 0")
     stream = read_stream(stream_path)
@@ -659,5 +661,5 @@ def verify_files(stream_path: str, limits: AxisLimits, allowance: float = DEFAUL
     if program_file:
         from ..gcode.reader import read_file
 
-        program = read_file(program_file)
+        program = read_file(program_file, reader)
     return verify_stream(stream, limits, allowance, program=program, ends=ends)

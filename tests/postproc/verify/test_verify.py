@@ -337,3 +337,24 @@ def test_windows_follow_the_printed_precision(tmp_path):
     for key, m4 in windows["4 decimals"].items():
         assert m4 >= windows["12 digits"][key]
     assert windows["4 decimals"][("X", "jerk")] > 10 * windows["12 digits"][("X", "jerk")]
+
+
+def test_verify_reads_the_program_with_its_context(tmp_path):
+    """--program is read with the same context as the run (--tool-table, --var-file,
+    --start, --subroutine-path): without the tool table a G43 program's path is
+    another, and the deviation measured against it was 10 mm (found by a sweep)."""
+    from jerkpost.postproc.cli import main
+
+    (tmp_path / "tools.tbl").write_text("T1 P1 Z10.0 D6.0 ;ten mm\n")
+    prog = tmp_path / "g43.ngc"
+    prog.write_text("G21 G90 G0 X0 Y0 Z20\nT1 M6\nG43 H1\nG0 Z5\nG1 X10 Y5 Z0 F600\nG49\nM2\n")
+    lim = ["--jx", "5e4", "--jy", "5e4", "--jz", "5e4"]
+    out = tmp_path / "g43.csv"
+    r = CliRunner().invoke(main, [str(prog), "-o", str(out), "--tool-table", str(tmp_path / "tools.tbl"), *lim])
+    assert r.exit_code == 0, r.output
+    devs = []
+    for extra in ([], ["--tool-table", str(tmp_path / "tools.tbl")]):
+        r = _run([str(out), "--program", str(prog), "--json", "-", *lim, *extra])
+        assert r.exit_code == 0, r.output
+        devs.append(json.loads(r.output)["deviation"])
+    assert devs[0] > 5.0 and devs[1] < 1e-6
