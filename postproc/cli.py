@@ -201,8 +201,11 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
     if machine.profile is not None and not settings.quiet:
         for w in machine.profile.warnings:
             click.echo(f"jerkpost: warning: {w}", err=True)
+    encoding = "utf-8"
     if in_path == "-":
-        program, name = sys.stdin.read(), "<stdin>"
+        from .gcode.reader import decode
+
+        (program, encoding), name = decode(sys.stdin.buffer.read()), "<stdin>"
     else:
         if os.path.isdir(in_path):
             raise InputError(in_path, None, "is a directory, not a G-code program")
@@ -212,6 +215,10 @@ def plan_job(in_path: str, settings: RunSettings, stream: bool = False, progress
     reader = machine_reader_options(machine.profile, settings.reader)
     with collector.paused(freeze=freeze):
         program = read_program_input(program, name, reader)
+    if encoding != "utf-8":
+        from .gcode.reader import with_encoding
+
+        program = with_encoding(program, encoding)
     if stream:
         from .output.stream_writer import check_streamable
 
@@ -279,11 +286,11 @@ def _write_main(job, out_path: str, fmt: str, settings: RunSettings, outputs: Ou
 
         if settings.mode == "blocks":
             result = self_check.check_plan(job)
-            with outputs.writing(out_path, binary=False) as f:
+            with outputs.writing(out_path, binary=False, encoding=job.program.encoding) as f:
                 write_gcode(job, f, "blocks")
             return result
         monitor = self_check.for_job(job, job.options.period, "inverse-time G-code")
-        with outputs.writing(out_path, binary=False) as f:
+        with outputs.writing(out_path, binary=False, encoding=job.program.encoding) as f:
             write_gcode(job, f, settings.mode, monitor=monitor)
         return monitor.result()
     from .output.stream_writer import write_hal_stream, write_stream

@@ -521,6 +521,10 @@ class Program:
     #: cannot write back (moves under a work offset, G92/G52, a rotation or a tool length
     #: offset; canned cycles): :func:`jerkpost.postproc.output.gcode_writer.check_resamplable`
     not_resamplable: tuple = ()
+    #: the encoding the file was read in ("utf-8", or "latin-1" for bytes that are not
+    #: UTF-8): the G-code writers write it back in the same, so that its comments keep
+    #: their bytes
+    encoding: str = "utf-8"
 
     # the blocks never change: each selection is made once (a pass over 100,000 blocks
     # took 25 ms, and a run asks for them several times)

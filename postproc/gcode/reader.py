@@ -117,7 +117,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .. import collector
@@ -1193,10 +1193,21 @@ def read_file(path, options: ReadOptions | None = None) -> Program:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise InputError(name, None, f"cannot read the file: {exc.strerror or exc}") from None
+    text, encoding = decode(data)
+    return with_encoding(read_program(text, name, options, path), encoding)
+
+
+def decode(data: bytes) -> tuple[str, str]:
+    """(text, encoding) of a program's bytes: UTF-8, else Latin-1 (every byte is a
+    character there); a UTF-8 byte-order mark is dropped."""
+    encoding = "utf-8"
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
-        text = data.decode("latin-1")
-    if text.startswith("\ufeff"):
-        text = text[1:]
-    return read_program(text, name, options, path)
+        text, encoding = data.decode("latin-1"), "latin-1"
+    return (text[1:] if text.startswith("\ufeff") else text), encoding
+
+
+def with_encoding(program: Program, encoding: str) -> Program:
+    """``program`` marked as read in ``encoding`` (the writers write it back in it)."""
+    return program if encoding == program.encoding else replace(program, encoding=encoding)

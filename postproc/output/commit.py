@@ -99,7 +99,7 @@ class OutputSet:
         if exc_type is not None:
             self.discard()
 
-    def _open(self, final: str, binary: bool):
+    def _open(self, final: str, binary: bool, encoding: str = "utf-8"):
         folder = _folder(final) if final != "-" else None
         if folder and not os.path.isdir(folder):
             raise OSError(errno.ENOENT, os.strerror(errno.ENOENT), folder)
@@ -108,14 +108,15 @@ class OutputSet:
         self._pending.append((tmp, final))
         if binary:
             return os.fdopen(fd, "wb")
-        return os.fdopen(fd, "w", encoding="utf-8", newline="\n")
+        return os.fdopen(fd, "w", encoding=encoding, newline="\n")
 
     @contextmanager
-    def writing(self, final: str, binary: bool):
-        """The temporary file of ``final``, open for writing and closed after the block;
-        an OSError on the way (full disk, folder gone) becomes :class:`OutputError`."""
+    def writing(self, final: str, binary: bool, encoding: str = "utf-8"):
+        """The temporary file of ``final``, open for writing (text in ``encoding``) and
+        closed after the block; an OSError on the way (full disk, folder gone) becomes
+        :class:`OutputError`."""
         try:
-            with self._open(final, binary) as f:
+            with self._open(final, binary, encoding) as f:
                 yield f
         except OSError as e:
             raise OutputError(_describe(final, e)) from e

@@ -198,6 +198,26 @@ def test_verify_subcommand_is_registered():
     assert "verify" in r.output and "run" in r.output
 
 
+def test_a_latin1_program_keeps_its_bytes(tmp_path):
+    """A program that is not UTF-8 is read as Latin-1 and written back in it: its
+    comments keep their bytes (found by a sweep: they came back as UTF-8), from a file
+    and from stdin."""
+    data = b"G21 G90\nG0 X0 Y0\nG1 X10 F600 (Durchmesser \xd86)\nG1 Y10 (Gr\xfc\xdfe)\nM2\n"
+    src = tmp_path / "lat.ngc"
+    src.write_bytes(data)
+    out = tmp_path / "out.ngc"
+    assert _run([src, "-o", out, *LIMITS, "-q"]).exit_code == 0
+    p = subprocess.run([sys.executable, "-m", "jerkpost.postproc.cli", "-", "-o", "-", *LIMITS, "-q"], input=data,
+                       capture_output=True, cwd=REPO, timeout=300)
+    assert p.returncode == 0, p.stderr
+    for written in (out.read_bytes(), p.stdout):
+        lines, given = written.split(b"\n"), data.split(b"\n")
+        assert len(lines) == len(given)
+        changed = [(a, b) for a, b in zip(given, lines) if a != b]
+        assert [b.split(b"F")[0] for _, b in changed] == [b"G1 X10 "]  # only the F word changed
+        assert lines[3] == given[3] and lines[2].endswith(b"(Durchmesser \xd86)")
+
+
 @pytest.mark.parametrize("suffix", [".ngc", ".csv"])
 def test_a_plan_of_centuries_is_refused_before_it_is_sampled(prog, tmp_path, suffix):
     # --vx 1e-9 plans the 11 mm line to last 317 years: 1e13 samples to write and check
