@@ -39,6 +39,11 @@ from .output.timeline import EventItem, MoveItem, RestItem, Timeline, build_time
 
 #: Default interpolation period of the stream and of inverse-time G-code (s).
 DEFAULT_PERIOD = 0.001
+#: the shortest period (s): the self-check estimates a jerk from positions Ts apart, and
+#: a float64 position's rounding (1e-14 mm on 100 mm) is 1e-14 / Ts^3 mm/s^3 in it: at
+#: 1e-7 s a plan that held its limits failed its own check (1.005 x a jerk limit, found
+#: by a sweep of the command line, 2026-12-22); 1e-6 s passed it
+MIN_PERIOD = 1e-6
 PLANNERS = ("auto", "exact", "robust")
 
 
@@ -531,14 +536,27 @@ def _raise_error(error: tuple) -> None:
 # --- end fitting and planning ---------------------------------------------------------------
 
 
-def _check_arguments(planner, period, tolerance, jobs) -> None:
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def _check_arguments(planner, period, tolerance, jobs, **positive) -> None:
+    """retime's arguments, each named in its error: ValueError for a bad value, TypeError
+    for a value that is not a number (``positive``: optional numbers that must be > 0)."""
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, not {planner!r}")
-    if not (period > 0 and np.isfinite(period)):
-        raise ValueError(f"period = {period!r} s must be > 0")
-    if tolerance is not None and not (tolerance > 0 and np.isfinite(tolerance)):
-        raise ValueError(f"tolerance = {tolerance!r} mm must be > 0")
-    if not (isinstance(jobs, int) and jobs >= 1):
+    if not _is_number(period):
+        raise TypeError(f"period must be a number (s), not {type(period).__name__}")
+    if not (period >= MIN_PERIOD and np.isfinite(period)):
+        raise ValueError(f"period = {period!r} s must be >= {MIN_PERIOD:g} s")
+    for key, value in (("tolerance", tolerance), *positive.items()):
+        if value is None:
+            continue
+        if not _is_number(value):
+            raise TypeError(f"{key} must be a number or None, not {type(value).__name__}")
+        if not (value > 0 and np.isfinite(value)):
+            raise ValueError(f"{key} = {value!r} must be > 0")
+    if not (_is_number(jobs) and int(jobs) == jobs and jobs >= 1):
         raise ValueError(f"jobs = {jobs!r} must be an integer >= 1")
 
 
@@ -714,7 +732,11 @@ def retime(
     from .geometry import toolpath
 
     jobs = DEFAULT_JOBS if jobs is None else jobs
-    _check_arguments(planner, period, tolerance, jobs)
+    if not isinstance(limits, AxisLimits):
+        raise TypeError(f"limits must be an AxisLimits, not {type(limits).__name__}")
+    _check_arguments(planner, period, tolerance, jobs, chord_error=chord_error, path_speed=path_speed,
+                     path_acceleration=path_acceleration, path_jerk=path_jerk)
+    jobs = int(jobs)
     _capped(PathConstraints(), path_speed)  # checks path_speed
     limits.within_path_caps((True,) * 3, path_acceleration, path_jerk)  # checks the caps
     prog = read_program_input(program, name, reader_options)

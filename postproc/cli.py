@@ -311,9 +311,13 @@ def run_one(in_path: str, out_path: str, settings: RunSettings, report_path=None
     """Run one program and write its outputs; returns the report dict (``freeze``:
     :func:`plan_job`'s)."""
     fmt = format_for(out_path, settings.fmt)  # a usage error before any work
-    for p, what in ((out_path, "output"), (report_path, "report"), (plot_path, "plot")):
-        if p and in_path != "-" and _same_file(in_path, p):
+    named = [(p, what) for p, what in ((out_path, "output"), (report_path, "report"), (plot_path, "plot")) if p]
+    for k, (p, what) in enumerate(named):
+        if in_path != "-" and _same_file(in_path, p):
             raise UsageProblem(f"{what} {p!r} is the input file: refusing to overwrite it")
+        for q, other in named[:k]:
+            if p == q == "-" or _same_file(p, q):
+                raise UsageProblem(f"the {what} and the {other} are the same file ({p!r}): one would replace the other")
     prepare_folders((out_path, report_path, plot_path))  # now: a folder removed later is a fault
     job = plan_job(in_path, settings, stream=fmt != "gcode", freeze=freeze)
     return write_outputs(job, out_path, settings, report_path, plot_path)
@@ -365,6 +369,17 @@ def _positive(ctx, param, value):
     return value
 
 
+def _period(ctx, param, value):
+    """--period: positive, and no shorter than the self-check can check
+    (:data:`jerkpost.postproc.api.MIN_PERIOD`)."""
+    from .api import MIN_PERIOD
+
+    value = _positive(ctx, param, value)
+    if value is not None and value < MIN_PERIOD:
+        raise click.BadParameter(f"{value!r} s is below {MIN_PERIOD:g} s, the shortest period jerkpost can check")
+    return value
+
+
 def _limit_opts(f):
     for opt, q, k, unit in reversed(_LIMIT_OPTIONS):
         f = click.option(opt, type=float, default=None, callback=_positive, help=f"{q} limit of axis {'XYZ'[k]} ({unit})")(f)
@@ -400,7 +415,7 @@ def _reader_opts(f):
 @_limit_opts
 @click.option("--machine", metavar="PROFILE", help="machine profile: TOML file, a bundled name, or a LinuxCNC machine INI file")
 @click.option("--tolerance", type=float, callback=_positive, help="path tolerance of the fitted curves (mm)")
-@click.option("--period", type=float, default=None, callback=_positive,
+@click.option("--period", type=float, default=None, callback=_period,
               help="interpolation period Ts (s)  [default: the INI's [EMCMOT] SERVO_PERIOD, else 0.001]")
 @click.option("--format", "fmt", type=click.Choice(FORMATS),
               help="output format (default: from OUT's suffix); hal: LinuxCNC halstreamer input")
@@ -543,9 +558,10 @@ def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
     one = RunSettings(**{**settings.__dict__, "progress": False, "jobs": 1})
     for p in inputs:
         out_path, rep = _batch_output(p, out_dir, settings.fmt)
-        if out_path in seen:
-            raise click.UsageError(f"{p} and {seen[out_path]} would both write {out_path}")
-        seen[out_path] = p
+        for target in (out_path, rep):  # a.ngc and a.tap write DIR/a.json both
+            if target in seen:
+                raise click.UsageError(f"{p} and {seen[target]} would both write {target}")
+            seen[target] = p
         tasks.append(BatchTask(p, out_path, rep, one, debug))
     try:
         failed = run_batch(tasks, jobs, lambda r: click.echo(r.line))
@@ -623,7 +639,7 @@ class _FilterCommand(click.Command):
               help="the machine's LinuxCNC INI file (or a TOML profile)")
 @_limit_opts
 @click.option("--tolerance", type=float, callback=_positive, help="path tolerance of the fitted curves (mm)")
-@click.option("--period", type=float, default=None, callback=_positive,
+@click.option("--period", type=float, default=None, callback=_period,
               help="period of the limit check (s)  [default: the INI's [EMCMOT] SERVO_PERIOD, else 0.001]")
 @click.option("--mode", type=click.Choice(("blocks", "inverse-time")), default="blocks", show_default=True,
               help="G-code output mode")

@@ -102,8 +102,15 @@ def run_filter(in_path: str, settings, out=None, err=None) -> int:
     except Exception as e:  # noqa: BLE001 - LinuxCNC shows this line to the user
         err.write(f"jerkpost filter: internal error: {type(e).__name__}: {_one_line(str(e))} (this is a bug)\n")
         return 1
-    out.write(text.encode("utf-8"))
-    out.flush()
+    try:
+        out.write(text.encode("utf-8"))
+        out.flush()
+    except OSError as e:  # stdout closed or full: one line, as every other failure
+        from .output.commit import stdout_error, stdout_lost
+
+        stdout_lost()
+        err.write(f"jerkpost filter: {stdout_error(e)}\n")
+        return 1
     for w in warnings:
         err.write(f"jerkpost: warning: {_one_line(w)}\n")
     progress(100)

@@ -186,10 +186,33 @@ def _unlink(path: str | None) -> None:
 
 
 def _copy_to_stdout(tmp: str) -> None:
+    """The temporary file onto stdout; a stdout that is closed (``| head``) or full is an
+    :class:`OutputError` (stdout is then pointed at /dev/null, so that Python's own last
+    flush does not fail again)."""
     try:
         with open(tmp, "rb") as f:
             while chunk := f.read(1 << 20):
                 sys.stdout.buffer.write(chunk)
         sys.stdout.buffer.flush()
+    except OSError as e:
+        stdout_lost()
+        raise OutputError(stdout_error(e)) from None
     finally:
         _unlink(tmp)
+
+
+def stdout_error(e: OSError) -> str:
+    """One line for a write to stdout that failed."""
+    if isinstance(e, BrokenPipeError):
+        return "stdout: cannot write: the reader closed the pipe before the output was written"
+    return f"stdout: cannot write: {e.strerror or e}"
+
+
+def stdout_lost() -> None:
+    """Point stdout at /dev/null after a failed write (its buffer is dropped)."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError):
+        pass

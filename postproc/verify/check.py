@@ -655,7 +655,7 @@ def verify_files(stream_path: str, limits: AxisLimits, allowance: float = DEFAUL
     :class:`jerkpost.postproc.gcode.reader.ReadOptions`, e.g. its tool table) and check
     it against ``limits``."""
     if not (allowance >= 0 and math.isfinite(allowance)):
-        raise InputError("jerkpost verify", None, f"--allowance {allowance!r} must be >= 0")
+        raise ValueError(f"--allowance {allowance!r} must be >= 0")
     stream = read_stream(stream_path)
     program = None
     if program_file:

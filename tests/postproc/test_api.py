@@ -314,3 +314,32 @@ def test_a_fit_that_ends_above_its_tolerance_is_reported_as_a_warning():
     held = retime(_semicircle_wave(1.0, 20), limits, name="wide.ngc")
     assert all(s.deviation <= s.tolerance for s in held.segments if hasattr(s, "deviation"))
     assert not [w for w in held.warnings if "deviation bound" in w]
+
+
+@pytest.mark.parametrize("kw, error, named", [
+    (dict(limits=None), TypeError, "limits"),
+    (dict(limits={"jerk": 1.0}), TypeError, "limits"),
+    (dict(period="0.001"), TypeError, "period"),
+    (dict(period=None), TypeError, "period"),
+    (dict(period=1e-7), ValueError, "period"),
+    (dict(tolerance="0.01"), TypeError, "tolerance"),
+    (dict(path_speed="5"), TypeError, "path_speed"),
+    (dict(path_jerk=-1.0), ValueError, "path_jerk"),
+    (dict(chord_error=-1.0), ValueError, "chord_error"),
+    (dict(chord_error=float("nan")), ValueError, "chord_error"),
+    (dict(jobs=True), ValueError, "jobs"),
+    (dict(jobs=1.5), ValueError, "jobs"),
+])
+def test_bad_arguments_are_named_before_any_work(kw, error, named):
+    """Every argument of retime is checked up front and named in its error (found by a
+    sweep of the library: a str period was "'>' not supported", a negative chord error
+    an internal PlanningFailure after the read)."""
+    args = dict(limits=AxisLimits(jerk=[500.0] * 3))
+    args.update(kw)
+    with pytest.raises(error, match=named):
+        retime("G21 G90\nG0 X0 Y0\nG1 X10 Y5 F600\nM2\n", args.pop("limits"), **args)
+
+
+def test_a_numpy_integer_is_a_number_of_jobs():
+    job = retime("G21 G90\nG0 X0 Y0\nG1 X10 Y5 F600\nM2\n", AxisLimits(jerk=[500.0] * 3), jobs=np.int64(1))
+    assert job.duration > 0

@@ -198,6 +198,48 @@ def test_verify_subcommand_is_registered():
     assert "verify" in r.output and "run" in r.output
 
 
+@pytest.mark.parametrize("extra", [["--report", "{out}"], ["--report", "{d}/r.json", "--plot", "{d}/r.json"]])
+def test_two_outputs_on_one_path_are_refused(prog, tmp_path, extra):
+    # the report written over the G-code (exit 0, the G-code gone) before
+    out = tmp_path / "same.ngc"
+    r = _run([prog, "-o", out, *LIMITS, *[a.format(out=out, d=tmp_path) for a in extra]])
+    assert r.exit_code == 2 and "are the same file" in r.output, r.output
+    assert not out.exists() and not (tmp_path / "r.json").exists()
+
+
+def test_a_batch_whose_reports_would_collide_is_refused(tmp_path):
+    # a.ngc and a.tap both write DIR/a.json: the first report was replaced by the second
+    for name in ("a.ngc", "a.tap"):
+        (tmp_path / name).write_text(LINE)
+    r = _run([tmp_path / "a.ngc", tmp_path / "a.tap", "--out-dir", tmp_path / "o", *LIMITS])
+    assert r.exit_code == 2 and "would both write" in r.output and "a.json" in r.output
+    assert not (tmp_path / "o" / "a.ngc").exists()
+
+
+@pytest.mark.parametrize("args", [["-o", "-", *LIMITS, "--format", "csv", "-q"], ["--machine", "linuxcnc_scurve"]],
+                         ids=["run", "filter"])
+def test_a_full_or_closed_stdout_is_one_line_and_exit_1(prog, args):
+    """A stdout that is full, or closed by its reader (``| head``), was an internal error
+    ("this is a bug"; the filter printed a traceback)."""
+    command = ["filter"] if "--machine" in args else []
+    run = [sys.executable, "-m", "jerkpost.postproc.cli", *command, str(prog), *args]
+    with open("/dev/full", "wb") as full:
+        p = subprocess.run(run, stdout=full, stderr=subprocess.PIPE, text=True, cwd=REPO, timeout=300)
+    assert p.returncode == 1 and "stdout: cannot write: No space left on device" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and "this is a bug" not in p.stderr
+    p = subprocess.Popen(run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    p.stdout.close()  # the reader is gone before anything was written
+    err = p.stderr.read()
+    assert p.wait(timeout=300) == 1 and "the reader closed the pipe" in err, err
+    assert "Traceback" not in err and "this is a bug" not in err
+
+
+def test_a_period_shorter_than_the_self_check_can_check_is_a_usage_error(prog, tmp_path):
+    r = _run([prog, "-o", tmp_path / "o.csv", *LIMITS, "--period", "1e-7"])
+    assert r.exit_code == 2 and "--period" in r.output and "1e-06 s" in r.output
+    assert not (tmp_path / "o.csv").exists()
+
+
 def test_a_latin1_program_keeps_its_bytes(tmp_path):
     """A program that is not UTF-8 is read as Latin-1 and written back in it: its
     comments keep their bytes (found by a sweep: they came back as UTF-8), from a file

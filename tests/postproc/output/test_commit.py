@@ -80,7 +80,7 @@ def test_disk_faults_name_the_file(tmp_path, monkeypatch):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     with OutputSet() as out:
-        monkeypatch.setattr(out, "_open", lambda final, binary: Full())
+        monkeypatch.setattr(out, "_open", lambda final, binary, encoding="utf-8": Full())
         with pytest.raises(OutputError, match=rf"^{target}: cannot write: No space left on device$"):
             _write(out, target, "x")
     gone = tmp_path / "gone" / "out.csv"

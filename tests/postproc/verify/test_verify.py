@@ -281,7 +281,7 @@ def test_bad_options(tmp_path):
     r = _run([str(csv), "--jx", "-5"])
     assert r.exit_code == 2 and "--jx" in r.output and "positive" in r.output  # validated like run's options
     r = _run([str(csv), "--jx", "5", "--allowance", "-0.1"])
-    assert r.exit_code == 2 and "allowance" in r.output
+    assert r.exit_code == 2 and "allowance" in r.output and r.output.count("jerkpost verify") == 1
     r = _run([str(tmp_path / "missing.csv"), "--jx", "5"])
     assert r.exit_code == 2 and "missing.csv" in r.output and "Traceback" not in r.output
     np.save(tmp_path / "w.npy", np.zeros((5, 7)))
