@@ -223,7 +223,7 @@ def envelope_bound(path, limits, constraints, grid) -> float:
     h = np.diff(grid)
     (lo1, hi1, c1), (lo2, hi2, _) = _ranges(path, grid)
     m = np.where(lo1 * hi1 > 0, np.minimum(np.abs(lo1), np.abs(hi1)), 0.0)  # min |r_k'|
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         box = np.min(np.where(m > 0, (limits.velocity / m) ** 2, np.inf), axis=1)
         speed2 = np.sum(m**2, axis=1)
         feed = constraints.feed_at(0.5 * (grid[:-1] + grid[1:]))

@@ -81,7 +81,7 @@ def _rows_of(alpha, beta, A):
     fwd = (beta > 0) & (alpha <= 0)
     bwd = (alpha > 0) & (beta <= 0)
     same = (alpha > 0) & (beta > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         fa = np.where(fwd, A / beta, 0.0); fb = np.where(fwd, -alpha / beta, 0.0)
         ba = np.where(bwd, A / alpha, 0.0); bb = np.where(bwd, -beta / alpha, 0.0)
         box_i = np.min(np.where(same, A / alpha, np.inf), axis=1)
@@ -117,7 +117,7 @@ def node_profile(path, limits, constraints, grid, factor, moving, A, speed, Jt):
     feed = np.minimum(constraints.feed_at(grid, "left"), constraints.feed_at(grid, "right"))
     fn = np.concatenate([factor[:1], np.minimum(factor[:-1], factor[1:]), factor[-1:]])
     upper = np.minimum(upper, box_b(limits, constraints, full1, full2, feed) * fn**2)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         jc = np.min((limits.jerk[moving] * fn[:, None] / np.abs(r3n)) ** (2.0 / 3.0), axis=1)
     upper = np.minimum(upper, jc)
     upper = np.minimum(upper, from_rest_cap(grid, speed, Jt))
@@ -131,7 +131,7 @@ def along_tangent(path, grid, moving, *per_axis):
     the limit along the unit tangent t there: min_k X_k / |t_k| (inf where |r'| = 0)."""
     r1 = path(grid, 1)[:, moving]
     speed = np.linalg.norm(r1, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         tk = np.abs(r1) / speed[:, None]
         return speed, tuple(np.min(np.where(tk > 0, X / tk, np.inf), axis=1) for X in per_axis)
 

@@ -448,3 +448,19 @@ def test_refinement_rounds_cut_short_still_give_a_converged_verified_plan(monkey
     assert "solves" in cut.notes[0] and "step limit" not in cut.notes[0]
     assert_holds(cut, lim, pc)
     assert cut.duration == pytest.approx(full.duration, rel=2e-3)
+
+
+def test_rows_with_vanishing_coefficients_warn_nothing():
+    """A row coefficient of 1e-310 makes A / alpha overflow to inf, which is the meaning
+    (no bound): no RuntimeWarning may reach the user (seven did, with --tolerance 5 on
+    a generated program, even with -q)."""
+    import warnings
+
+    from jerkpost.planner.robust.warm_start import _rows_of
+
+    a = np.array([[1e-310, -1.0, 1e-310]])
+    b = np.array([[1e-310, 1e-310, -1.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fa, fb, fwd, ba, bb, bwd, box_i, box_j = _rows_of(a, b, np.array([[1e10, 1e10, 1e10]]))
+    assert np.isinf(box_i[0]) and np.isinf(box_j[0]) and np.isinf(fa[0, 1]) and np.isinf(ba[0, 2])
