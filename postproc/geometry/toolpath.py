@@ -50,7 +50,7 @@ from . import corners
 from .sampling import ZERO_LENGTH, end_curvatures, run_geometry, sample_blocks
 from .fit import Curve, curve_samples, fit_curve, initial_knots
 from .pieces import Layout, RunJoints, arc_length_map, layout
-from ..errors import GCodeError
+from ..errors import GCodeError, InputError
 from ..gcode.program import Motion, Program, Verbatim
 
 #: Default tolerance (mm) between the fitted curve and the programmed path.
@@ -62,6 +62,12 @@ SAGITTA_SHARE = 0.02
 DATA_SPACING = 100.0
 #: Deviation sampling step, in tolerances ("densely").
 DENSE_STEP = 1.0
+#: a run whose length / (DENSE_STEP x tolerance) is above this is refused (its dense
+#: deviation samples alone would not fit in memory: --tolerance 1e-6 on an 800 mm spiral
+#: of 3,000 blocks asked for 8.2e8 of them and the process grew to 24 GB; 1e-5, 8.2e7
+#: samples, planned in 22 s at a peak of 4.2 GB; found by a sweep of the command line,
+#: 2026-12-22)
+MAX_DENSE_SAMPLES = 1e8
 
 
 @dataclass(frozen=True, eq=False)
@@ -403,6 +409,18 @@ class _Data:
     straight: np.ndarray  # (K,) both legs of the corner straight
 
 
+def _check_samples(blocks, length: float, tol: float) -> None:
+    """InputError at the run's first line if checking its fit would take more than
+    MAX_DENSE_SAMPLES samples (``length`` mm of moves at tolerance ``tol``)."""
+    n = length / (DENSE_STEP * tol)
+    if n > MAX_DENSE_SAMPLES:
+        first = blocks[0].source
+        raise InputError(first.file, first.line, (
+            f"a tolerance of {tol:g} mm over the {length:.4g} mm of moves from here would take {n:.3g} samples to "
+            f"check the fit; jerkpost takes at most {MAX_DENSE_SAMPLES:.0e} (a tolerance of at least "
+            f"{length / (DENSE_STEP * MAX_DENSE_SAMPLES):.2g} mm here: --tolerance, or G64 P)"))
+
+
 def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
     """One segment for the run: exact pieces where the program is polynomial, the fit
     elsewhere (jerkpost.postproc.geometry.pieces); corners that miss the tolerance get
@@ -414,6 +432,7 @@ def _fit_run(blocks, geo, prev, nxt, theta, exact, override) -> Segment:
     live = np.nonzero(lengths > ZERO_LENGTH)[0]
     if _straight(geo, live, prev, nxt, theta):
         return _line_segment(blocks, geo, live, feeds, tol)
+    _check_samples(blocks, float(np.sum(lengths)), tol)
     rounded = (theta > corners.BLEND_MIN_ANGLE) & ~exact
     smp = sample_blocks(blocks, geo, sagitta=SAGITTA_SHARE * tol, spacing=DATA_SPACING * tol,
                         ends=_curved_ends(blocks, geo, prev[rounded], nxt[rounded], theta[rounded], tol))

@@ -343,3 +343,14 @@ def test_bad_arguments_are_named_before_any_work(kw, error, named):
 def test_a_numpy_integer_is_a_number_of_jobs():
     job = retime("G21 G90\nG0 X0 Y0\nG1 X10 Y5 F600\nM2\n", AxisLimits(jerk=[500.0] * 3), jobs=np.int64(1))
     assert job.duration > 0
+
+
+def test_a_tolerance_too_fine_to_check_is_refused_at_the_run():
+    """A 251 mm circle at 1e-6 mm would take 2.5e8 dense samples to check its fit (an
+    800 mm spiral at 1e-6 grew a process to 24 GB): refused at once, naming the run's
+    line and the tolerance it could take."""
+    from jerkpost.postproc.errors import InputError
+
+    text = "G21 G90\nG0 X40 Y0\nG2 X40 Y0 I-40 J0 F1200\nG1 X50 Y10\nM2\n"
+    with pytest.raises(InputError, match=r"^<string>:3: a tolerance of 1e-06 mm .* at least 2.\de-06 mm"):
+        retime(text, AxisLimits(jerk=[5e4] * 3), tolerance=1e-6)
