@@ -776,5 +776,7 @@ def retime(
         f"{b.source.file}:{b.source.line}: '{b.source.text.strip()}' is passed through unplanned: "
         "its motion cannot be known from the program (G-code output only, no stream)"
         for b in prog.opaque) + _tolerance_misses(segments, plans)
+    if not prog.motions:  # an empty file from a CAM stage that failed would pass unnoticed
+        warnings += (f"{prog.name}: the program has no moves",)
     return JobResult(program=prog, segments=segments, plans=tuple(plans), timeline=clock.timeline(), limits=limits,
                      options=options, warnings=warnings, block_index=clock.block_index, starts=tuple(clock.starts))

@@ -277,6 +277,7 @@ def test_program_without_moves_writes_a_stream_that_verify_accepts(tmp_path, tex
     out = tmp_path / "none.csv"
     r = _run([src, "-o", out, *LIMITS])
     assert r.exit_code == 0, r.output
+    assert "warning: " in r.output and "none.ngc: the program has no moves" in r.output
     assert out.read_text().splitlines() == ["t,x,y,z", "0,0,0,0"]
     r = _run(["verify", out, "--program", src, *LIMITS])
     assert r.exit_code == 0, r.output
