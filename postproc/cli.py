@@ -445,6 +445,12 @@ def run_command(ctx, inputs, output, out_dir, jobs, machine, tolerance, period, 
         raise click.BadParameter(str(e), param_hint="--columns") from None
     if fmt == "hal" and cols:
         raise click.UsageError("--columns is for csv/npy streams: a hal stream is X Y Z, one line per period")
+    try:
+        gcode_out = (fmt or (format_for(output, None) if output else "gcode")) == "gcode"
+    except UsageProblem:
+        gcode_out = False  # reported with the run
+    if cols and gcode_out:
+        raise click.UsageError("--columns is for csv/npy streams; the output here is G-code")
     settings = RunSettings(
         overrides=_overrides(limit_values), machine=machine, tolerance=tolerance, period=period, planner=planner,
         chord_error=chord_error, fmt=fmt, mode=mode, columns=cols, quiet=quiet,

@@ -51,12 +51,10 @@ def parse_columns(text: str | None) -> tuple[str, ...]:
     if not text:
         return ()
     names = [c.strip().lower() for c in text.split(",") if c.strip()]
-    if names == ["all"]:
-        return _ORDER
-    bad = [c for c in names if c not in COLUMN_GROUPS]
+    bad = [c for c in names if c not in COLUMN_GROUPS and c != "all"]
     if bad:
         raise ValueError(f"unknown stream column {bad[0]!r} (choose from {', '.join(_ORDER)}, or all)")
-    return tuple(c for c in _ORDER if c in names)
+    return _ORDER if "all" in names else tuple(c for c in _ORDER if c in names)
 
 
 def field_names(columns=()) -> tuple[str, ...]:

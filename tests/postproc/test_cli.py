@@ -240,6 +240,15 @@ def test_a_period_shorter_than_the_self_check_can_check_is_a_usage_error(prog, t
     assert not (tmp_path / "o.csv").exists()
 
 
+def test_columns_are_for_streams_and_all_combines(prog, tmp_path):
+    # --columns with G-code output was ignored in silence; "all,line" was refused
+    r = _run([prog, "-o", tmp_path / "o.ngc", *LIMITS, "--columns", "all"])
+    assert r.exit_code == 2 and "--columns is for csv/npy streams" in r.output
+    r = _run([prog, "-o", tmp_path / "o.csv", *LIMITS, "--columns", "all,line", "-q"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "o.csv").read_text().splitlines()[0] == "t,x,y,z,vx,vy,vz,ax,ay,az,jx,jy,jz,line"
+
+
 def test_a_latin1_program_keeps_its_bytes(tmp_path):
     """A program that is not UTF-8 is read as Latin-1 and written back in it: its
     comments keep their bytes (found by a sweep: they came back as UTF-8), from a file
