@@ -129,6 +129,8 @@ def load_profile(path) -> MachineProfile:
     if unknown:
         raise InputError(where, None, f"unknown key {unknown[0]!r} (known: {', '.join(sorted(_TOP_KEYS))})")
     name = data.get("name")
+    if name is not None and not isinstance(name, str):
+        raise InputError(where, None, f"name = {name!r} must be a string (name = \"...\")")
     if not isinstance(name, str) or not name.strip():
         raise InputError(where, None, "name = \"...\" is missing: a profile names its machine")
 

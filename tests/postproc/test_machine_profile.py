@@ -76,6 +76,7 @@ def test_inch_profile_is_converted_once(tmp_path):
         (("jerk = 4000", "jerk = inf"), r"axis\.y\.jerk = inf is not finite"),
         (("jerk = 4000", "jerks = 4000"), r"unknown key axis\.y\.jerks"),
         (('name = "Test mill"', ""), r"name = .* is missing"),
+        (('name = "Test mill"', "name = 5"), r"name = 5 must be a string"),
         (('length = "mm"', 'length = "m"'), r"units\.length = 'm' must be"),
         (("[axis.z]", "[axis.w]"), r"unknown axis \[axis\.w\]"),
         (("[units]", "[unit]"), r"unknown key 'unit'"),
