@@ -52,9 +52,9 @@ class _Progress:
             self.err.flush()
 
 
-def filtered_gcode(in_path: str, settings, progress) -> tuple[str, tuple[str, ...]]:
-    """Plan ``in_path``, render and check it: the G-code text (module docstring) and
-    the warnings for the user (the INI file's, the job's)."""
+def filtered_gcode(in_path: str, settings, progress) -> tuple[bytes, tuple[str, ...]]:
+    """Plan ``in_path``, render and check it: the G-code (module docstring), in the
+    program's own encoding, and the warnings for the user (the INI file's, the job's)."""
     from .cli import load_machine, plan_job
     from .output.gcode_writer import write_gcode
     from .verify import self_check
@@ -72,7 +72,7 @@ def filtered_gcode(in_path: str, settings, progress) -> tuple[str, tuple[str, ..
         check = monitor.result()
     self_check.gate(check, job)
     profile = load_machine(settings.machine)
-    return buf.getvalue(), (profile.warnings if profile else ()) + tuple(job.warnings)
+    return buf.getvalue().encode(job.program.encoding), (profile.warnings if profile else ()) + tuple(job.warnings)
 
 
 def run_filter(in_path: str, settings, out=None, err=None) -> int:
@@ -103,7 +103,7 @@ def run_filter(in_path: str, settings, out=None, err=None) -> int:
         err.write(f"jerkpost filter: internal error: {type(e).__name__}: {_one_line(str(e))} (this is a bug)\n")
         return 1
     try:
-        out.write(text.encode("utf-8"))
+        out.write(text)
         out.flush()
     except OSError as e:  # stdout closed or full: one line, as every other failure
         from .output.commit import stdout_error, stdout_lost

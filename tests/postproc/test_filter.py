@@ -57,6 +57,19 @@ def test_filter_writes_the_retimed_program_and_its_progress(tmp_path):
     assert proc.stdout == out.read_bytes()  # what `jerkpost run` writes, byte for byte
 
 
+def test_filter_writes_a_latin1_program_back_in_latin1(tmp_path):
+    """The filter's G-code is what `jerkpost run` writes, in the program's own encoding
+    (it wrote UTF-8 whatever the program's)."""
+    src = tmp_path / "lat.ngc"
+    src.write_bytes(b"G21 G90\nG0 X0 Y0\nG1 X10 F600 (Durchmesser \xd86)\nM2\n")
+    proc = _as_linuxcnc_runs_it([*FILTER, MILL], src)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "run.ngc"
+    r = CliRunner().invoke(main, [str(src), "-o", str(out), "--machine", str(MILL), "-q"])
+    assert r.exit_code == 0, r.output
+    assert proc.stdout == out.read_bytes() and b"(Durchmesser \xd86)" in proc.stdout
+
+
 @pytest.mark.parametrize("case, program, machine, status, message", [
     ("bad program", BAD, MILL, 2, r"bad_arc\.ngc:5: "),
     ("missing program", FIXTURES / "linuxcnc" / "nope.ngc", MILL, 2, r"nope\.ngc: no such file"),
