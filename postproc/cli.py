@@ -590,21 +590,23 @@ def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
               help="relative allowance: a ratio up to 1 + allowance passes")
 @click.option("--ends", type=click.Choice(["rest", "trim"]), default="rest", show_default=True,
               help="rest: the machine is at rest before and after the stream; trim: check only full windows")
+@click.option("--max-deviation", type=float, default=None, callback=_positive, metavar="MM",
+              help="with --program: fail (exit 3) if the stream strays further than this from the path")
 @click.option("--json", "json_out", default=None, metavar="FILE", help="write the report as JSON to FILE ('-' for stdout)")
 @_reader_opts
-def verify_command(stream, machine, program_file, allowance, ends, json_out, subroutine_path, var_file, tool_table,
-                   start, **limit_values):
+def verify_command(stream, machine, program_file, allowance, ends, max_deviation, json_out, subroutine_path, var_file,
+                   tool_table, start, **limit_values):
     """Check a timed motion (CSV or .npy stream) against per-axis limits.
 
-    Exit status 0 when every limit holds within the allowance, 3 when one does not,
-    2 for bad input.
+    Exit status 0 when every limit holds within the allowance (and, with --max-deviation,
+    the stream stays that close to the program's path), 3 when not, 2 for bad input.
     """
     from .verify.check import format_report, verify_files
 
     try:
         m = resolve_machine(machine, _overrides(limit_values), require=True)
         reader = machine_reader_options(m.profile, _reader_options(subroutine_path, var_file, tool_table, start))
-        rep = verify_files(stream, m.limits, allowance, program_file, ends, reader)
+        rep = verify_files(stream, m.limits, allowance, program_file, ends, reader, max_deviation)
     except (InputError, ValueError, OSError) as e:
         click.echo(f"jerkpost verify: {e}", err=True)
         sys.exit(2)

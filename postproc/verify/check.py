@@ -33,7 +33,7 @@ with a full estimation window on both sides, for a fragment of a trace.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -362,10 +362,20 @@ class VerifyReport:
     deviation_time: float | None = None
     deviation_line: int | None = None
     warnings: tuple = field(default_factory=tuple)
+    #: the largest deviation from the programmed path that passes (mm; None: reported only)
+    max_deviation: float | None = None
+
+    @property
+    def limits_hold(self) -> bool:
+        return all(e.ratio is None or e.ratio <= 1.0 + self.allowance for e in self.extremes)
+
+    @property
+    def on_path(self) -> bool:
+        return self.max_deviation is None or self.deviation is None or self.deviation <= self.max_deviation
 
     @property
     def ok(self) -> bool:
-        return all(e.ratio is None or e.ratio <= 1.0 + self.allowance for e in self.extremes)
+        return self.limits_hold and self.on_path
 
     def worst(self, quantity: str) -> float | None:
         """Largest ratio to the limit of one quantity over the axes (None: no limit)."""
@@ -642,24 +652,32 @@ def format_report(rep: VerifyReport) -> str:
         out.append(f"largest deviation from the programmed path: {rep.deviation:.6g} mm at t = {rep.deviation_time:.4f} s, line {rep.deviation_line}")
     for w in rep.warnings:
         out.append(f"warning: {w}")
-    out.append(
-        f"verdict: {'every limit holds' if rep.ok else 'a limit is exceeded'} (allowance {rep.allowance:.2%})"
-    )
+    verdict = f"{'every limit holds' if rep.limits_hold else 'a limit is exceeded'} (allowance {rep.allowance:.2%})"
+    if rep.max_deviation is not None and rep.deviation is not None:
+        verdict += (f"; on the programmed path (within --max-deviation {rep.max_deviation:g} mm)" if rep.on_path else
+                    f"; off the programmed path ({rep.deviation:.4g} mm from it, more than --max-deviation "
+                    f"{rep.max_deviation:g} mm)")
+    out.append(f"verdict: {verdict}")
     return "\n".join(out)
 
 
 def verify_files(stream_path: str, limits: AxisLimits, allowance: float = DEFAULT_ALLOWANCE,
-                 program_file: str | None = None, ends: str = "rest", reader=None) -> VerifyReport:
+                 program_file: str | None = None, ends: str = "rest", reader=None,
+                 max_deviation: float | None = None) -> VerifyReport:
     """Read the stream at ``stream_path`` (and the program, for source lines and the
     deviation, with the reader's context ``reader``: a
     :class:`jerkpost.postproc.gcode.reader.ReadOptions`, e.g. its tool table) and check
-    it against ``limits``."""
+    it against ``limits``; with ``max_deviation`` (mm, needs the program) a deviation
+    above it fails too."""
     if not (allowance >= 0 and math.isfinite(allowance)):
         raise ValueError(f"--allowance {allowance!r} must be >= 0")
+    if max_deviation is not None and not program_file:
+        raise ValueError("--max-deviation needs --program (the path to measure it from)")
     stream = read_stream(stream_path)
     program = None
     if program_file:
         from ..gcode.reader import read_file
 
         program = read_file(program_file, reader)
-    return verify_stream(stream, limits, allowance, program=program, ends=ends)
+    rep = verify_stream(stream, limits, allowance, program=program, ends=ends)
+    return rep if max_deviation is None else replace(rep, max_deviation=max_deviation)

@@ -358,3 +358,24 @@ def test_verify_reads_the_program_with_its_context(tmp_path):
         assert r.exit_code == 0, r.output
         devs.append(json.loads(r.output)["deviation"])
     assert devs[0] > 5.0 and devs[1] < 1e-6
+
+
+def test_max_deviation_makes_the_path_part_of_the_verdict(tmp_path):
+    """--max-deviation: a stream further from --program's path than that fails (exit 3;
+    without it a stream checked against the wrong program passed, its 5 mm deviation only
+    reported)."""
+    t, pos, _ = _scurve_samples()
+    csv = _write_csv(tmp_path / "s.csv", t, pos, "%.12g")
+    end = START + D * DIRECTION
+    right, wrong = tmp_path / "line.ngc", tmp_path / "other.ngc"
+    right.write_text(f"G21 G90\nG0 X{START[0]:.7f} Y{START[1]:.7f} Z{START[2]:.7f}\n"
+                     f"G1 X{end[0]:.7f} Y{end[1]:.7f} Z{end[2]:.7f} F6000\nM2\n")
+    wrong.write_text(f"G21 G90\nG0 X{START[0] + 5:.7f} Y{START[1]:.7f} Z{START[2]:.7f}\n"
+                     f"G1 X{end[0] + 5:.7f} Y{end[1]:.7f} Z{end[2]:.7f} F6000\nM2\n")
+    assert _run([str(csv), "--program", str(wrong)] + _limit_args()).exit_code == 0  # reported only
+    r = _run([str(csv), "--program", str(wrong), "--max-deviation", "0.01"] + _limit_args())
+    assert r.exit_code == 3 and "off the programmed path" in r.output, r.output
+    r = _run([str(csv), "--program", str(right), "--max-deviation", "0.01", "--json", "-"] + _limit_args())
+    assert r.exit_code == 0 and json.loads(r.output)["max_deviation"] == 0.01
+    r = _run([str(csv), "--max-deviation", "0.01"] + _limit_args())
+    assert r.exit_code == 2 and "needs --program" in r.output
