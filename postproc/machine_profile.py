@@ -30,6 +30,7 @@ servo period, the interpreter's parameter file and subroutine folders).
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -117,14 +118,62 @@ def load_profile(path) -> MachineProfile:
         return load_ini_profile(path)
     try:
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            raw = f.read()
     except FileNotFoundError:
         raise InputError(where, None, "machine profile not found") from None
     except OSError as e:
         raise InputError(where, None, f"cannot read machine profile: {e.strerror}") from None
+    text = raw.decode("utf-8", errors="replace")
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise InputError(where, None, f"not valid TOML: {e}") from None
+        at = re.search(r"\(at line (\d+), column \d+\)", str(e))
+        raise InputError(where, int(at.group(1)) if at else None, f"not valid TOML: {e}") from None
+    try:
+        return _profile(where, data)
+    except InputError as e:
+        if e.line is not None:
+            raise
+        raise InputError(where, _key_line(text, e.message), e.message) from None
 
+
+#: the key an error message names first: a dotted key (axis.y.jerk, units.length), a
+#: table ([axis.w]) or a top-level key ('unit', name)
+_NAMED_KEY = re.compile(r"\[(axis\.\w+)\]|\b((?:axis|units)\.\w+(?:\.\w+)?)\b|'(\w+)'|^(name) = ")
+
+
+def _key_line(text: str, message: str) -> int | None:
+    """The line of ``text`` (a TOML profile) that holds the key ``message`` names: the
+    ``key =`` line in its table, or the table's header; None if not found (e.g. a key
+    that is missing)."""
+    m = _NAMED_KEY.search(message)
+    if m is None:
+        return None
+    table_only, dotted, quoted, top = m.groups()
+    wanted = table_only or dotted or quoted or top
+    table = ""
+    header_line = None
+    for number, line in enumerate(text.splitlines(), start=1):
+        code = line.split("#", 1)[0].strip()
+        h = re.fullmatch(r"\[\s*([\w.\s]+?)\s*\]", code)
+        if h:
+            table = h.group(1).replace(" ", "")
+            if table == wanted or (dotted and wanted.startswith(table + ".") and header_line is None
+                                   and wanted.count(".") == table.count(".")):
+                header_line = number
+            if table == wanted:
+                return number
+            continue
+        k = re.match(r"([\w.\s\"-]+?)\s*=", code)
+        if k:
+            key = k.group(1).replace(" ", "").replace('"', "")
+            if (f"{table}.{key}" if table else key) == wanted:
+                return number
+    return header_line
+
+
+def _profile(where: str, data: dict) -> MachineProfile:
+    """The profile of the parsed TOML ``data`` (errors name no line: the caller finds it)."""
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
         raise InputError(where, None, f"unknown key {unknown[0]!r} (known: {', '.join(sorted(_TOP_KEYS))})")

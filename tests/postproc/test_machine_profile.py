@@ -84,10 +84,13 @@ def test_inch_profile_is_converted_once(tmp_path):
     ],
 )
 def test_bad_profiles_are_clear_errors(tmp_path, edit, message):
-    p = _write(tmp_path, GOOD.replace(*edit, 1))
+    text = GOOD.replace(*edit, 1)
+    p = _write(tmp_path, text)
     with pytest.raises(InputError, match=message) as e:
         load_profile(p)
-    assert str(e.value).startswith(f"{p}: ")
+    # at the line of the edit (found by a sweep: no line was named); a missing key has none
+    lines = [k for k, ln in enumerate(text.splitlines(), start=1) if edit[1] and edit[1] in ln]
+    assert str(e.value).startswith(f"{p}:{lines[0]}: " if lines else f"{p}: "), (str(e.value), lines)
 
 
 def test_missing_profile(tmp_path):
