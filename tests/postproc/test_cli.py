@@ -98,7 +98,7 @@ def test_machine_profile_and_override(prog, tmp_path):
     bad = tmp_path / "m.toml"
     bad.write_text('name = "m"\n[units]\nlength = "mm"\n[axis.x]\njerk = -1\n')
     r = _run([prog, "-o", tmp_path / "o2.ngc", "--machine", bad])
-    assert r.exit_code == 2 and r.stderr.startswith(f"{bad}: axis.x.jerk = -1")
+    assert r.exit_code == 2 and r.stderr.startswith(f"{bad}:5: axis.x.jerk = -1")
 
 
 def test_out_equal_to_in_is_refused(prog):

@@ -163,15 +163,17 @@ def test_bad_values_are_the_toml_profile_errors_with_file_and_line(tmp_path, ini
                                                                    key, ini_old):
     text = MILL.replace(ini_old, f"{key} = {ini_value}")
     ini = _write(tmp_path, text)
-    toml = _write(tmp_path, TOML.replace("jerk = 18000", f"{quantity} = {toml_value}"), "m.toml")
+    toml_text = TOML.replace("jerk = 18000", f"{quantity} = {toml_value}")
+    toml = _write(tmp_path, toml_text, "m.toml")
     with pytest.raises(InputError) as ie:
         load_profile(ini)
     with pytest.raises(InputError) as te:
         load_profile(toml)
-    line = _line_of(text, f"{key} = {ini_value}")
+    line, tline = _line_of(text, f"{key} = {ini_value}"), _line_of(toml_text, f"{quantity} = {toml_value}")
     ini_msg = str(ie.value).replace(f"[AXIS_Y] {key}", "KEY").replace(f"'{ini_value}'", "V")
     toml_msg = str(te.value).replace(f"axis.y.{quantity}", "KEY").replace(f"'{toml_value.strip(chr(34))}'", "V")
-    assert ini_msg == toml_msg.replace(f"{toml}: ", f"{ini}:{line}: "), (ini_msg, toml_msg)
+    # the same message, each at its own file and line
+    assert ini_msg == toml_msg.replace(f"{toml}:{tline}: ", f"{ini}:{line}: "), (ini_msg, toml_msg)
 
 
 @pytest.mark.parametrize("edit, message", [
