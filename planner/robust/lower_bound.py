@@ -24,9 +24,11 @@ docs/design/robust-engine.md gives the argument in full):
   the acceleration row bounds the growth of b, b' <= 2 (A_k + c_k W) / m_k
   (m_k = min |r_k'|, c_k from the range of r_k''), forward from rest at u = 0 and
   backward from rest at u = 1 (:func:`.kernels.envelope`).  Then
-  T >= sum_i h_i / sqrt(W_i).  It tends to the acceleration-only optimum's
-  tangential part as the grid is refined; it omits the chord-error box and the
-  centripetal coupling (a relaxation: still a bound).
+  T >= sum_i h_i / sqrt(W_i).  The chord-error box b <= 8 eps |r'| / (Ts^2 |r' x r''|)
+  enters the same way, bounded over each interval by interval arithmetic
+  (:func:`_chord_box`; without it a spiral at --chord-error 1e-9 read a gap of 121).
+  It tends to the acceleration-only optimum's tangential part as the grid is refined;
+  it omits the centripetal coupling (a relaxation: still a bound).
 
 T_lower = max(T_axes, T_accel).  Floating-point rounding is the only approximation.
 """
@@ -217,6 +219,30 @@ def _ranges(path, grid, orders=(1, 2)):
     return out
 
 
+def _interval_product(alo, ahi, blo, bhi):
+    """Bounds of a b over a in [alo, ahi], b in [blo, bhi]."""
+    c = np.stack([alo * blo, alo * bhi, ahi * blo, ahi * bhi])
+    return c.min(axis=0), c.max(axis=0)
+
+
+def _chord_box(lo1, hi1, lo2, hi2, constraints):
+    """Per interval, an upper bound on the chord-error box b <= 8 eps |r'| / (Ts^2
+    |r' x r''|) (kappa |r'|^2 = |r' x r''| / |r'|) over the interval: |r'| at most the
+    norm of the components' largest magnitudes, |r' x r''| at least the norm of each
+    cross component's distance from 0 (interval arithmetic on the component ranges);
+    inf where that can be 0."""
+    r1max = np.sqrt(np.sum(np.maximum(np.abs(lo1), np.abs(hi1)) ** 2, axis=1))
+    dist2 = np.zeros(lo1.shape[0])
+    for i, j in ((1, 2), (2, 0), (0, 1)):  # (r' x r'')_k = r'_i r''_j - r'_j r''_i
+        plo, phi = _interval_product(lo1[:, i], hi1[:, i], lo2[:, j], hi2[:, j])
+        qlo, qhi = _interval_product(lo1[:, j], hi1[:, j], lo2[:, i], hi2[:, i])
+        lo, hi = plo - qhi, phi - qlo
+        dist2 += np.maximum(0.0, np.maximum(lo, -hi)) ** 2
+    cross = np.sqrt(dist2)
+    ts2 = float(constraints.period) ** 2
+    return np.where(cross > 0, 8.0 * float(constraints.chord_error) * r1max / (ts2 * cross), np.inf)
+
+
 def envelope_bound(path, limits, constraints, grid) -> float:
     """T_accel of the module docstring on ``grid``."""
     grid = np.asarray(grid, dtype=float)
@@ -228,6 +254,8 @@ def envelope_bound(path, limits, constraints, grid) -> float:
         speed2 = np.sum(m**2, axis=1)
         feed = constraints.feed_at(0.5 * (grid[:-1] + grid[1:]))
         box = np.minimum(box, np.where(speed2 > 0, feed**2 / speed2, np.inf))
+        if constraints.chord_error is not None:
+            box = np.minimum(box, _chord_box(lo1, hi1, lo2, hi2, constraints))
         A = limits.acceleration[None, :]
         ok = (m > 0) & np.isfinite(A)
         slope_a = np.where(ok, 2.0 * A / m, np.inf)

@@ -152,3 +152,19 @@ def test_axis_reversals_at_breaks_are_found_whatever_the_rounding(seed):
         np.testing.assert_allclose(lb._extrema(noisy, 0), breaks[1:-1], rtol=0, atol=1e-12)
         assert lb._extrema(noisy, 1).size == 0  # the noise's sign changes split nothing
         assert lb.axis_bound(noisy, lim, PathConstraints()) == pytest.approx(T, rel=1e-9)
+
+
+def test_the_chord_error_box_is_in_the_bound():
+    """Where the chord error binds, the bound carries it (a spiral at --chord-error 1e-9
+    read a gap of 121 without it) and stays below the plan."""
+    from tests.helpers.plans import circle_path
+
+    path = circle_path(10.0, 1)
+    lim = AxisLimits(jerk=[5e4] * 3, acceleration=[3000.0] * 3, velocity=[200.0] * 3)
+    tight = PathConstraints(feed_breaks=[0.0, 1.0], feed=[200.0], chord_error=1e-7, period=1e-3)
+    loose = PathConstraints(feed_breaks=[0.0, 1.0], feed=[200.0])
+    plan = plan_segment(path, lim, tight)
+    with_box = lb.lower_bound(path, lim, tight, lb.bound_grid(plan.timing.u)).T_lower
+    without = lb.lower_bound(path, lim, loose, lb.bound_grid(plan.timing.u)).T_lower
+    assert with_box <= plan.duration * (1 + 1e-12)
+    assert plan.duration / with_box < 1.05 and with_box > 3 * without
