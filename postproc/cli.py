@@ -574,7 +574,8 @@ def _run_batch(inputs, out_dir, settings, jobs, debug) -> int:
     except (KeyboardInterrupt, interrupts.Interrupted) as e:
         return _interrupted(e)
     names = f"; failed: {', '.join(r.in_path for r in failed)}" if failed else ""
-    click.echo(f"{len(inputs) - len(failed)} of {len(inputs)} programs re-timed{names}", err=True)
+    if failed or not settings.quiet:  # -q: nothing more when every file succeeded
+        click.echo(f"{len(inputs) - len(failed)} of {len(inputs)} programs re-timed{names}", err=True)
     if not failed:
         return 0
     return 1 if any(r.status == 1 for r in failed) else 2

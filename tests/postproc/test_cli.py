@@ -189,8 +189,10 @@ def test_batch_all_good_exit_0_and_format(tmp_path):
     a = tmp_path / "a.ngc"
     a.write_text(LINE)
     r = _run([a, "--out-dir", tmp_path / "o", "--format", "npy", *LIMITS])
-    assert r.exit_code == 0
+    assert r.exit_code == 0 and "1 of 1 programs re-timed" in r.stderr
     assert sorted(os.listdir(tmp_path / "o")) == ["a.json", "a.npy"]
+    r = _run([a, "--out-dir", tmp_path / "q", "--format", "npy", *LIMITS, "-q"])
+    assert r.exit_code == 0 and r.stderr == ""  # -q: nothing when every file succeeded
 
 
 def test_verify_subcommand_is_registered():
