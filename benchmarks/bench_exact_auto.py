@@ -48,23 +48,14 @@ def main(argv=None) -> int:
     from jerkpost.planner.exact.greedy import plan_exact
     from jerkpost.planner.robust.engine import affine_direction, plan_robust
     from jerkpost.postproc import api
+    from bench_segments import plan_tasks
 
     lim = AxisLimits(jerk=[500.0, 500.0, 500.0])
     api.retime(programs()["arc 90 deg"], lim, planner="robust")  # start-up outside the clock
-    tasks = []
-    plan_one = api._plan_one
-
-    def recorded(task):
-        tasks.append(task)
-        return plan_one(task)
-
-    api._plan_one = recorded
     print("| program | segment | knot spans | exact engine | exact s | robust s | T exact | T robust |")
     print("|---|---|---|---|---|---|---|---|")
     for name, text in programs().items():
-        tasks.clear()
-        api.retime(text, lim, planner="robust", jobs=1)
-        for k, task in enumerate(tasks):
+        for k, task in enumerate(plan_tasks(text, lim, planner="robust")):
             path = task.path
             if affine_direction(path) is not None:
                 continue
@@ -81,7 +72,6 @@ def main(argv=None) -> int:
                 ok, T_e = f"no plan: {out.reason[:70]}", "-"
             print(f"| {name} | {k} | {path.n_pieces} | {ok} | {t_e:.2f} | {t_r:.2f} | {T_e} | {robust.duration:.6g} |",
                   flush=True)
-    api._plan_one = plan_one
     return 0
 
 

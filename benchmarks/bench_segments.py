@@ -24,6 +24,26 @@ import warnings
 from pathlib import Path
 
 
+def plan_tasks(program, limits, **retime_options) -> list:
+    """The segments ``retime`` plans for ``program`` (its PlanTasks, in order), recorded
+    as it plans them in this process."""
+    from jerkpost.postproc import api
+
+    tasks = []
+    plan_one = api._plan_one
+
+    def keep(task):
+        tasks.append(task)
+        return plan_one(task)
+
+    api._plan_one = keep
+    try:
+        api.retime(program, limits, jobs=1, **retime_options)
+    finally:
+        api._plan_one = plan_one
+    return tasks
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("program")
@@ -49,19 +69,7 @@ def main(argv=None) -> int:
         limits = merge_limits(load_profile(resolve_profile_path(a.machine)))
     else:
         limits = AxisLimits(jerk=a.jerk, acceleration=a.acceleration, velocity=a.velocity)
-    program = reader.read_file(Path(a.program))
-    tasks = []
-    plan_one = api._plan_one
-
-    def keep(task):
-        tasks.append(task)
-        return plan_one(task)
-
-    api._plan_one = keep
-    try:
-        api.retime(program, limits, jobs=1)
-    finally:
-        api._plan_one = plan_one
+    tasks = plan_tasks(reader.read_file(Path(a.program)), limits)
     curved = [t for t in tasks if affine_direction(t.path) is None]
 
     work = [0]

@@ -737,8 +737,6 @@ def retime(
     _check_arguments(planner, period, tolerance, jobs, chord_error=chord_error, path_speed=path_speed,
                      path_acceleration=path_acceleration, path_jerk=path_jerk)
     jobs = int(jobs)
-    _capped(PathConstraints(), path_speed)  # checks path_speed
-    limits.within_path_caps((True,) * 3, path_acceleration, path_jerk)  # checks the caps
     prog = read_program_input(program, name, reader_options)
     options = Options(tolerance=tolerance, period=period, planner=planner, chord_error=chord_error, machine=machine,
                       path_speed=path_speed, path_acceleration=path_acceleration, path_jerk=path_jerk)

@@ -143,33 +143,26 @@ _NAMED_KEY = re.compile(r"\[(axis\.\w+)\]|\b((?:axis|units)\.\w+(?:\.\w+)?)\b|'(
 
 
 def _key_line(text: str, message: str) -> int | None:
-    """The line of ``text`` (a TOML profile) that holds the key ``message`` names: the
-    ``key =`` line in its table, or the table's header; None if not found (e.g. a key
+    """The line of ``text`` (a TOML profile) that holds the key ``message`` names: its
+    ``key =`` line, or the header of the table it names; None if not found (e.g. a key
     that is missing)."""
     m = _NAMED_KEY.search(message)
     if m is None:
         return None
-    table_only, dotted, quoted, top = m.groups()
-    wanted = table_only or dotted or quoted or top
+    wanted = next(g for g in m.groups() if g)
     table = ""
-    header_line = None
     for number, line in enumerate(text.splitlines(), start=1):
         code = line.split("#", 1)[0].strip()
         h = re.fullmatch(r"\[\s*([\w.\s]+?)\s*\]", code)
         if h:
             table = h.group(1).replace(" ", "")
-            if table == wanted or (dotted and wanted.startswith(table + ".") and header_line is None
-                                   and wanted.count(".") == table.count(".")):
-                header_line = number
             if table == wanted:
                 return number
             continue
         k = re.match(r"([\w.\s\"-]+?)\s*=", code)
-        if k:
-            key = k.group(1).replace(" ", "").replace('"', "")
-            if (f"{table}.{key}" if table else key) == wanted:
-                return number
-    return header_line
+        if k and (f"{table}." if table else "") + k.group(1).replace(" ", "").replace('"', "") == wanted:
+            return number
+    return None
 
 
 def _profile(where: str, data: dict) -> MachineProfile:

@@ -88,11 +88,23 @@ def format_coord(value: float, units: str) -> str:
     return format_quantised(quantise(value, units), units)
 
 
-_F_WORD = re.compile(r"[Ff]\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+#: a word's number as LinuxCNC reads it, spaces inside it allowed ("X1 0" is X10,
+#: "F 3 00" F300, "Y 1 . 5" Y1.5), from its sign to its last digit or point
+_NUMBER = (r"[-+]?[ \t]*(?:\d(?:[\d \t]*\d)?(?:[ \t]*\.(?:[ \t]*\d(?:[\d \t]*\d)?)?)?"
+           r"|\.[ \t]*\d(?:[\d \t]*\d)?)")
+_F_WORD = re.compile(r"[Ff][ \t]*(" + _NUMBER + ")")
+_NUMBER_RE = re.compile(_NUMBER)
+
+
+def feed_value(m) -> float:
+    """The value of an F word matched by :func:`find_feed_words` (its spaces dropped)."""
+    return float(re.sub(r"[ \t]", "", m.group(1)))
 
 
 def find_feed_words(text: str):
-    """Matches of F words outside comments, in order."""
+    """Matches of F words outside comments, in order (group 1: the number, as written:
+    :func:`feed_value`).  The whole number, spaces inside it included, so that a new
+    value replaces all of it."""
     if "F" not in text and "f" not in text:
         return []
     out = []
@@ -165,7 +177,7 @@ def _feed_in(text: str, before: str | None) -> str | None:
     if "F" not in text and "f" not in text:
         return before
     words = find_feed_words(text)
-    return format_feed(float(words[-1].group(1))) if words else before
+    return format_feed(feed_value(words[-1])) if words else before
 
 
 class _FeedState:
@@ -189,7 +201,7 @@ def _refed(text: str, block, timing: dict, in_force: str | None) -> tuple[str, s
     f_text = format_feed(f)
     own = find_feed_words(text)
     if own:
-        change = format_feed(float(own[-1].group(1))) != f_text
+        change = format_feed(feed_value(own[-1])) != f_text
     else:
         change = block.modal.feed_mode == "inverse_time" or in_force != f_text
     return (set_feed(text, f_text), f_text) if change else (text, None)
@@ -267,8 +279,6 @@ def write_blocks(job, out: TextIO) -> None:
 
 
 _MOTION_WORD = re.compile(r"^[Gg]0*(?:0|1|2|3|5|5\.1|5\.2|5\.3|6\.2|53)$")
-#: a word's number: LinuxCNC allows spaces inside it ("X1 0" is X10, "F 3 00" F300)
-_NUMBER = re.compile(r"[-+]?[ \t]*(?:\d[\d \t]*(?:\.[\d \t]*)?|\.[ \t]*\d[\d \t]*)")
 
 
 def _words_in(text: str, a: int, b: int):
@@ -295,13 +305,10 @@ def _words_in(text: str, a: int, b: int):
             yield c.upper(), None, i, min(k + 1, b)
             i = k + 1
             continue
-        m = _NUMBER.match(text, j, b)
-        if m is not None and m.group(0).strip():
-            end = m.end()
-            while end > j and text[end - 1] in " \t":
-                end -= 1
-            yield c.upper(), re.sub(r"[ \t]", "", m.group(0)), i, end
-            i = end
+        m = _NUMBER_RE.match(text, j, b)
+        if m is not None:
+            yield c.upper(), re.sub(r"[ \t]", "", m.group(0)), i, m.end()
+            i = m.end()
             continue
         i = j
 

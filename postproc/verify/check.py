@@ -581,18 +581,18 @@ def _one_sample(stream: Stream, limits: AxisLimits, allowance: float, program) -
     is not followed by a stream that does not), and then there is no deviation."""
     if program is not None and list(program.motions):
         raise InputError(stream.name, stream.first_row, "a stream of one sample does not follow a program with moves")
-    extremes = tuple(
-        Extreme(axis=AXES[k], quantity=q, limit=_finite(getattr(limits, q)[k]), value=0.0,
-                ratio=0.0 if math.isfinite(getattr(limits, q)[k]) else None, time=float(stream.t[0]), sample=0,
-                line=int(stream.line[0]) if stream.line is not None else None, window=0, noise=0.0)
-        for k in stream.axes for q in QUANTITIES)
+    line = int(stream.line[0]) if stream.line is not None else None
+    extremes = []
+    for k in stream.axes:
+        for q in QUANTITIES:
+            lim = float(getattr(limits, q)[k])
+            finite = math.isfinite(lim)
+            extremes.append(Extreme(axis=AXES[k], quantity=q, limit=lim if finite else None, value=0.0,
+                                    ratio=0.0 if finite else None, time=float(stream.t[0]), sample=0, line=line,
+                                    window=0, noise=0.0))
     rest = RestCheck(True, 0.0, 0.0)
     return VerifyReport(stream=stream.name, samples=1, period=math.nan, duration=0.0, allowance=allowance,
-                        extremes=extremes, start=rest, end=rest)
-
-
-def _finite(x) -> float | None:
-    return float(x) if math.isfinite(x) else None
+                        extremes=tuple(extremes), start=rest, end=rest)
 
 
 def _rest_tolerance(k, limits, extremes, win, T, allowance):

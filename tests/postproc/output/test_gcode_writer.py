@@ -32,6 +32,10 @@ def job():
 
 def test_feed_words_outside_comments_only():
     assert [m.group(1) for m in find_feed_words("G1 X1 F300 (F100) ; F5")] == ["300"]
+    # LinuxCNC reads "F 3 00" as F300: the new value replaces the whole number (it left
+    # "F250 00", which reads as F25000)
+    assert set_feed("G1 X1 0 F 3 00 (c)", "250") == "G1 X1 0 F 250 (c)"
+    assert set_feed("G1 X5 F1 . 5 M8", "2") == "G1 X5 F2 M8"
     assert set_feed("G1 X1 F300 (keep F9)", "12.5") == "G1 X1 F12.5 (keep F9)"
     assert set_feed("G1 X1 (cut)", "12.5") == "G1 X1 F12.5 (cut)"
     assert set_feed("G1 X1 ; cut", "7") == "G1 X1 F7 ; cut"
